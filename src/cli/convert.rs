@@ -1,0 +1,65 @@
+//! `forensics convert IN OUT`.
+
+use anyhow::{Result, anyhow};
+use serde::Serialize;
+
+use super::args::{ConvertArgs, Global};
+use super::output::{note, parse_time, print_json, spinner};
+use crate::frame::Quality;
+use crate::source::{self, Format, ReadOptions};
+
+#[derive(Serialize)]
+struct ConvertReport {
+    input: String,
+    output: String,
+    format: Format,
+    tags: usize,
+    samples: usize,
+    /// Samples of non-good quality that the wide layout wrote as null.
+    nulled_by_wide_layout: usize,
+}
+
+pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
+    let format = match a.to {
+        Some(f) => f,
+        None => Format::from_extension(&a.output, a.long).ok_or_else(|| {
+            anyhow!("{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --to", a.output.display())
+        })?,
+    };
+    let mut opts = ReadOptions::default();
+    opts.tags = a.tags.clone();
+    opts.from_ns = parse_time("--from", &a.from)?;
+    opts.to_ns = parse_time("--to-time", &a.to_time)?;
+    opts.salvage = a.salvage;
+    opts.sort = a.sort;
+    let sp = spinner(g, format!("reading {}", a.input.display()));
+    let log = source::read(&a.input, &opts)?;
+    if let Some(s) = &log.source.salvage {
+        note(g, &format!("warning: {}: salvaged: {s}", a.input.display()));
+    }
+    let nulled = if matches!(format, Format::ParquetWide | Format::CsvWide) {
+        log.series.iter().map(|s| (0..s.len()).filter(|&i| s.value[i].is_finite() && s.quality[i] != Quality::Good).count()).sum()
+    } else {
+        0
+    };
+    if nulled > 0 {
+        note(g, &format!("warning: the wide layout has no quality column: {nulled} non-good samples written as null; pass --long to keep them"));
+    }
+    sp.set_message(format!("writing {}", a.output.display()));
+    source::write(&a.output, &log, format)?;
+    sp.finish_and_clear();
+    let report = ConvertReport {
+        input: a.input.display().to_string(),
+        output: a.output.display().to_string(),
+        format,
+        tags: log.series.len(),
+        samples: log.series.iter().map(|s| s.len()).sum(),
+        nulled_by_wide_layout: nulled,
+    };
+    if a.json {
+        print_json(&report)?;
+    } else {
+        note(g, &format!("wrote {} ({} tags, {} samples)", report.output, report.tags, report.samples));
+    }
+    Ok(0)
+}

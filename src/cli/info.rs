@@ -1,0 +1,137 @@
+//! `forensics info LOG`.
+
+use anyhow::Result;
+use serde::Serialize;
+
+use super::args::{Global, InfoArgs};
+use super::output::{human_duration, load, print_json};
+use crate::frame::{ChannelInfo, rfc3339};
+
+/// `info --json` (schema: `schemas/info.schema.json`). Field names are stable.
+#[derive(Debug, Serialize)]
+pub struct InfoReport {
+    /// The file.
+    pub file: String,
+    /// `mcap`, `parquet`, `csv`.
+    pub format: String,
+    /// Layout (`wide`, `long`, `tag_sample`, `json_fields`).
+    pub layout: String,
+    /// First grid point (RFC 3339).
+    pub start: String,
+    /// Last grid point (RFC 3339).
+    pub end: String,
+    /// Span, seconds.
+    pub span_s: f64,
+    /// Grid period, seconds.
+    pub period_s: f64,
+    /// Grid points.
+    pub grid_points: usize,
+    /// Per tag.
+    pub tags: Vec<TagInfo>,
+    /// MCAP channels.
+    pub channels: Vec<ChannelInfo>,
+    /// MCAP chunk compressions.
+    pub compression: Vec<String>,
+    /// Whether the MCAP index was used.
+    pub indexed: bool,
+    /// What a salvaged read lost, if anything.
+    pub salvage: Option<String>,
+}
+
+/// One tag of [`InfoReport`].
+#[derive(Debug, Serialize)]
+pub struct TagInfo {
+    /// Tag name.
+    pub tag: String,
+    /// Samples stored in the file (selection applied).
+    pub samples: usize,
+    /// Valid grid points (finite value, good quality).
+    pub valid: usize,
+    /// Invalid grid points (missing or not good quality).
+    pub invalid: usize,
+    /// Grid points with a value of non-good quality.
+    pub bad_quality: usize,
+    /// Runs of invalid grid points.
+    pub gaps: usize,
+    /// Longest run of invalid grid points, seconds.
+    pub longest_gap_s: f64,
+    /// Samples that snapped onto an already filled grid point.
+    pub collisions: usize,
+    /// First and last valid value's range [min, max], when any.
+    pub range: Option<[f64; 2]>,
+}
+
+pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
+    let (log, frame) = load(&a.log, g)?;
+    let tags = (0..frame.tags.len())
+        .map(|j| {
+            let gaps = frame.gaps(j);
+            let valid = frame.valid_count(j);
+            let bad_quality = (0..frame.len).filter(|&k| !frame.valid[j][k] && frame.columns[j][k].is_finite()).count();
+            let vals = (0..frame.len).filter(|&k| frame.valid[j][k]).map(|k| frame.columns[j][k]);
+            let range = vals.fold(None, |acc: Option<[f64; 2]>, v| Some(acc.map_or([v, v], |[lo, hi]| [lo.min(v), hi.max(v)])));
+            TagInfo {
+                tag: frame.tags[j].clone(),
+                samples: frame.stats[j].raw_samples,
+                valid,
+                invalid: frame.len - valid,
+                bad_quality,
+                longest_gap_s: gaps.iter().map(|r| r.len()).max().unwrap_or(0) as f64 * frame.period_secs(),
+                gaps: gaps.len(),
+                collisions: frame.stats[j].collisions,
+                range,
+            }
+        })
+        .collect();
+    let report = InfoReport {
+        file: a.log.log.display().to_string(),
+        format: log.source.format.clone(),
+        layout: log.source.layout.clone(),
+        start: rfc3339(frame.start_ns),
+        end: rfc3339(frame.end_ns()),
+        span_s: (frame.end_ns() - frame.start_ns) as f64 * 1e-9,
+        period_s: frame.period_secs(),
+        grid_points: frame.len,
+        tags,
+        channels: log.source.channels.clone(),
+        compression: log.source.compression.clone(),
+        indexed: log.source.indexed,
+        salvage: log.source.salvage.clone(),
+    };
+    if a.json {
+        print_json(&report)?;
+    } else {
+        print_text(&report);
+    }
+    Ok(0)
+}
+
+fn print_text(r: &InfoReport) {
+    println!("{}  ({} {})", r.file, r.format, r.layout);
+    println!("  span    {} .. {}  ({})", r.start, r.end, human_duration(r.span_s));
+    println!("  period  {} s, {} grid points, {} tags", r.period_s, r.grid_points, r.tags.len());
+    if !r.compression.is_empty() {
+        println!(
+            "  mcap    {} channels, chunks {}, {}",
+            r.channels.len(),
+            r.compression.join("+"),
+            if r.indexed { "indexed read" } else { "linear scan (no usable summary)" }
+        );
+    }
+    if let Some(s) = &r.salvage {
+        println!("  SALVAGED: {s}");
+    }
+    let w = r.tags.iter().map(|t| t.tag.chars().count()).max().unwrap_or(3).max(3);
+    println!("  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", "samples", "valid", "bad", "gaps", "longest");
+    for t in &r.tags {
+        println!(
+            "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}",
+            t.tag,
+            t.samples,
+            t.valid,
+            t.bad_quality,
+            t.gaps,
+            if t.gaps == 0 { "-".to_string() } else { human_duration(t.longest_gap_s) }
+        );
+    }
+}

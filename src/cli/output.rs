@@ -1,0 +1,97 @@
+//! Shared CLI plumbing: reading a log as the user asked, progress on
+//! stderr, printing JSON.
+
+use std::io::{IsTerminal, Write};
+
+use anyhow::Result;
+
+use super::args::{Global, LogArgs};
+use crate::error::Error;
+use crate::frame::{AlignOptions, RawLog, TagFrame, parse_rfc3339};
+use crate::segment::parse_duration_ns;
+use crate::source::{self, ReadOptions};
+
+/// Parse `--from`/`--to`.
+pub fn parse_time(option: &'static str, s: &Option<String>) -> Result<Option<i64>, Error> {
+    s.as_deref()
+        .map(|t| {
+            parse_rfc3339(t).ok_or_else(|| Error::BadOption {
+                option,
+                detail: format!("'{t}' is not an RFC 3339 time; write e.g. 2024-01-01T00:00:00Z"),
+            })
+        })
+        .transpose()
+}
+
+/// Read options from the log arguments.
+pub fn read_options(a: &LogArgs) -> Result<ReadOptions, Error> {
+    let mut o = ReadOptions::default();
+    o.tags = a.tags.clone();
+    o.from_ns = parse_time("--from", &a.from)?;
+    o.to_ns = parse_time("--to", &a.to)?;
+    o.salvage = a.salvage;
+    o.sort = a.sort;
+    Ok(o)
+}
+
+/// Read the log and put it on a grid, showing a spinner meanwhile.
+pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
+    let opts = read_options(a)?;
+    let mut align = AlignOptions::default();
+    align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
+    align.hold_ns = a.hold.as_deref().map(|p| parse_duration_ns("--hold", p)).transpose()?.unwrap_or(0);
+    let sp = spinner(g, format!("reading {}", a.log.display()));
+    let log = source::read(&a.log, &opts)?;
+    sp.set_message("aligning to the time grid");
+    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
+    sp.finish_and_clear();
+    if let Some(s) = &log.source.salvage {
+        note(g, &format!("warning: {}: salvaged: {s}", a.log.display()));
+    }
+    Ok((log, frame))
+}
+
+/// Whether progress may be drawn: not quiet, and stdout and stderr are terminals.
+pub fn show_progress(g: &Global) -> bool {
+    !g.quiet && std::io::stdout().is_terminal() && std::io::stderr().is_terminal()
+}
+
+/// A spinner on stderr (hidden when progress is off).
+pub fn spinner(g: &Global, msg: String) -> indicatif::ProgressBar {
+    if !show_progress(g) {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{elapsed}]").expect("valid template"));
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb.set_message(msg);
+    pb
+}
+
+/// A note for the user on stderr, unless `--quiet`.
+pub fn note(g: &Global, msg: &str) {
+    if !g.quiet {
+        eprintln!("{msg}");
+    }
+}
+
+/// Print a JSON document on stdout.
+pub fn print_json<T: serde::Serialize>(v: &T) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    serde_json::to_writer_pretty(&mut out, v)?;
+    writeln!(out)?;
+    Ok(())
+}
+
+/// `2 h 13 min`, `45 s`, `3 d 4 h`.
+pub fn human_duration(secs: f64) -> String {
+    let s = secs.round() as i64;
+    let (d, h, m, sec) = (s / 86_400, s % 86_400 / 3_600, s % 3_600 / 60, s % 60);
+    match (d, h, m) {
+        (0, 0, 0) if secs < 1.0 && secs > 0.0 => format!("{:.0} ms", secs * 1e3),
+        (0, 0, 0) => format!("{sec} s"),
+        (0, 0, _) => format!("{m} min {sec} s"),
+        (0, _, _) => format!("{h} h {m} min"),
+        _ => format!("{d} d {h} h"),
+    }
+}

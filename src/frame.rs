@@ -1,0 +1,510 @@
+//! Raw samples as read from a log ([`RawLog`]) and the aligned, uniformly
+//! sampled [`TagFrame`] every diagnostic works on.
+//!
+//! Alignment rules (documented in `docs/architecture.md`):
+//! - the grid period is given, or inferred as the median spacing between
+//!   consecutive samples of the same tag, pooled over all tags;
+//! - every sample snaps to the nearest grid point (jitter below half a period
+//!   disappears); when two samples of one tag snap to the same point the one
+//!   nearer the grid point wins and the collision is counted;
+//! - a grid point with no sample is a gap: value NaN, invalid. Nothing is
+//!   interpolated. `hold_ns` (off by default) forward-fills for at most that
+//!   long, for historians that store on change;
+//! - only samples of `good` quality are valid.
+
+use crate::error::{Error, Result};
+
+/// Quality of one stored sample, as historians report it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Quality {
+    /// Trusted value.
+    Good,
+    /// The historian doubts the value; treated as invalid.
+    Uncertain,
+    /// Known-bad value (sensor fault, comms loss); invalid.
+    Bad,
+}
+
+impl Quality {
+    /// Parse a quality label. `good`/`ok` (any case) is good, `uncertain` is
+    /// uncertain, anything else is bad.
+    pub fn from_label(s: &str) -> Quality {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "good" | "ok" | "g" => Quality::Good,
+            "uncertain" | "u" | "questionable" => Quality::Uncertain,
+            _ => Quality::Bad,
+        }
+    }
+
+    /// OPC DA quality code: 192–255 good, 64–191 uncertain, below 64 bad.
+    pub fn from_opc(code: i64) -> Quality {
+        match code {
+            192.. => Quality::Good,
+            64..=191 => Quality::Uncertain,
+            _ => Quality::Bad,
+        }
+    }
+
+    /// The label written by our writers.
+    pub fn label(self) -> &'static str {
+        match self {
+            Quality::Good => "good",
+            Quality::Uncertain => "uncertain",
+            Quality::Bad => "bad",
+        }
+    }
+}
+
+/// The samples of one tag in file order, before alignment.
+///
+/// `value` is NaN where the file had null/missing; such samples are invalid
+/// whatever their quality.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TagSeries {
+    /// Tag name (`LC2.pv`).
+    pub tag: String,
+    /// Sample times, nanoseconds since the Unix epoch (UTC).
+    pub t_ns: Vec<i64>,
+    /// Values; NaN = missing.
+    pub value: Vec<f64>,
+    /// Per-sample quality.
+    pub quality: Vec<Quality>,
+}
+
+impl TagSeries {
+    /// An empty series for `tag`.
+    pub fn new(tag: impl Into<String>) -> Self {
+        TagSeries { tag: tag.into(), ..Default::default() }
+    }
+
+    /// Append one sample.
+    pub fn push(&mut self, t_ns: i64, value: f64, quality: Quality) {
+        self.t_ns.push(t_ns);
+        self.value.push(value);
+        self.quality.push(quality);
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t_ns.len()
+    }
+
+    /// True when there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.t_ns.is_empty()
+    }
+
+    /// Whether sample `i` is usable: finite value and good quality.
+    pub fn is_valid(&self, i: usize) -> bool {
+        self.value[i].is_finite() && self.quality[i] == Quality::Good
+    }
+
+    /// Check time order: duplicates and backwards steps are errors unless
+    /// `sort` is set, in which case samples are stably sorted by time and
+    /// exact duplicates keep the last one.
+    pub fn check_order(&mut self, sort: bool) -> Result<()> {
+        let backwards = self.t_ns.windows(2).position(|w| w[1] < w[0]);
+        if let Some(i) = backwards {
+            if !sort {
+                return Err(Error::BackwardsTimestamp {
+                    tag: self.tag.clone(),
+                    index: i + 1,
+                    time: rfc3339(self.t_ns[i + 1]),
+                    previous: rfc3339(self.t_ns[i]),
+                });
+            }
+            let mut idx: Vec<usize> = (0..self.len()).collect();
+            idx.sort_by_key(|&i| self.t_ns[i]);
+            self.t_ns = idx.iter().map(|&i| self.t_ns[i]).collect();
+            self.value = idx.iter().map(|&i| self.value[i]).collect();
+            self.quality = idx.iter().map(|&i| self.quality[i]).collect();
+        }
+        if let Some(i) = self.t_ns.windows(2).position(|w| w[1] == w[0]) {
+            if !sort {
+                return Err(Error::DuplicateTimestamp {
+                    tag: self.tag.clone(),
+                    time: rfc3339(self.t_ns[i + 1]),
+                    index: i + 1,
+                });
+            }
+            let mut keep = vec![true; self.len()];
+            for j in 0..self.len().saturating_sub(1) {
+                if self.t_ns[j] == self.t_ns[j + 1] {
+                    keep[j] = false;
+                }
+            }
+            let mut k = keep.iter();
+            self.t_ns.retain(|_| *k.next().unwrap());
+            let mut k = keep.iter();
+            self.value.retain(|_| *k.next().unwrap());
+            let mut k = keep.iter();
+            self.quality.retain(|_| *k.next().unwrap());
+        }
+        Ok(())
+    }
+}
+
+/// One channel of an MCAP file, as `info` reports it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ChannelInfo {
+    /// Channel topic.
+    pub topic: String,
+    /// Message encoding (`json`).
+    pub message_encoding: String,
+    /// Schema name, if any.
+    pub schema: Option<String>,
+    /// Schema encoding (`jsonschema`), if any.
+    pub schema_encoding: Option<String>,
+    /// Messages read from this channel.
+    pub messages: u64,
+    /// Tags this channel contributed.
+    pub tags: Vec<String>,
+}
+
+/// Where a log came from and how it was laid out.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct SourceInfo {
+    /// `mcap`, `parquet` or `csv`.
+    pub format: String,
+    /// `wide`, `long`, `tag_sample`, `json_fields`, or a mix.
+    pub layout: String,
+    /// MCAP channels (empty for tables).
+    pub channels: Vec<ChannelInfo>,
+    /// MCAP chunk compressions seen (`zstd`, `lz4`, `none`).
+    pub compression: Vec<String>,
+    /// Whether the MCAP summary/index was used to read selectively.
+    pub indexed: bool,
+    /// Messages or rows skipped because they were outside the selection.
+    pub skipped: u64,
+    /// Set when the file was damaged and only part of it was read
+    /// (`--salvage`): what was lost.
+    pub salvage: Option<String>,
+}
+
+/// All samples read from one log, per tag, unaligned.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RawLog {
+    /// One series per tag, in a stable (sorted by name) order.
+    pub series: Vec<TagSeries>,
+    /// What the reader saw.
+    pub source: SourceInfo,
+}
+
+impl RawLog {
+    /// Sort series by tag name so every reader gives the same order.
+    pub fn normalise(&mut self) {
+        self.series.sort_by(|a, b| a.tag.cmp(&b.tag));
+    }
+
+    /// Names of all tags.
+    pub fn tags(&self) -> Vec<&str> {
+        self.series.iter().map(|s| s.tag.as_str()).collect()
+    }
+
+    /// Earliest and latest sample time over all tags.
+    pub fn span_ns(&self) -> Option<(i64, i64)> {
+        let lo = self.series.iter().filter_map(|s| s.t_ns.first()).min()?;
+        let hi = self.series.iter().filter_map(|s| s.t_ns.last()).max()?;
+        Some((*lo, *hi))
+    }
+}
+
+/// How to put a [`RawLog`] on a uniform grid.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[non_exhaustive]
+pub struct AlignOptions {
+    /// Grid period in ns; `None` infers the median spacing.
+    pub period_ns: Option<i64>,
+    /// Forward-fill a missing grid point from the last valid sample at most
+    /// this long ago (ns). Default 0: never fill.
+    pub hold_ns: i64,
+}
+
+/// Statistics of one tag's alignment.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct AlignStats {
+    /// Samples in the file for this tag.
+    pub raw_samples: usize,
+    /// Two samples snapped to the same grid point (the nearer one kept).
+    pub collisions: usize,
+    /// Grid points filled by `hold`.
+    pub held: usize,
+}
+
+/// Aligned, uniformly sampled tags.
+///
+/// Column `j`, sample `k` is the value of `tags[j]` at
+/// `start_ns + k * period_ns`; `valid[j][k]` says whether it may be used.
+/// Invalid points hold NaN unless the file had a (bad-quality) value there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TagFrame {
+    /// Time of sample 0, ns since the Unix epoch.
+    pub start_ns: i64,
+    /// Grid period, ns.
+    pub period_ns: i64,
+    /// Number of grid points.
+    pub len: usize,
+    /// Tag names, one per column.
+    pub tags: Vec<String>,
+    /// Values, one column per tag.
+    pub columns: Vec<Vec<f64>>,
+    /// Validity, one column per tag.
+    pub valid: Vec<Vec<bool>>,
+    /// Per-tag alignment statistics.
+    pub stats: Vec<AlignStats>,
+}
+
+impl TagFrame {
+    /// Put `log` on a uniform grid (see the module docs for the rules).
+    ///
+    /// # Errors
+    /// [`Error::EmptySelection`] when the log has no samples, or fewer than
+    /// two so that no period can be inferred.
+    pub fn align(log: &RawLog, opts: &AlignOptions) -> Result<TagFrame> {
+        let (lo, hi) = log.span_ns().ok_or_else(|| Error::EmptySelection {
+            what: "the log".into(),
+            hint: "the file holds no samples for the selected tags and time range".into(),
+        })?;
+        let period_ns = match opts.period_ns {
+            Some(p) if p > 0 => p,
+            Some(p) => {
+                return Err(Error::BadOption { option: "--period", detail: format!("must be positive, got {p} ns") });
+            }
+            None => infer_period_ns(log).ok_or_else(|| Error::EmptySelection {
+                what: "the log".into(),
+                hint: "no tag has two samples with distinct times, so no period can be inferred; pass --period".into(),
+            })?,
+        };
+        let span = (hi - lo) as i128;
+        let len = (span / period_ns as i128 + i128::from(span % period_ns as i128 * 2 >= period_ns as i128)) as usize + 1;
+        let mut columns = Vec::with_capacity(log.series.len());
+        let mut valid = Vec::with_capacity(log.series.len());
+        let mut stats = Vec::with_capacity(log.series.len());
+        for s in &log.series {
+            let mut col = vec![f64::NAN; len];
+            let mut ok = vec![false; len];
+            // Distance (ns) of the sample currently held at each point; only
+            // needed to resolve collisions.
+            let mut dist = vec![i64::MAX; len];
+            let mut st = AlignStats { raw_samples: s.len(), ..Default::default() };
+            for i in 0..s.len() {
+                let off = s.t_ns[i] - lo;
+                let k = ((off + period_ns / 2).div_euclid(period_ns)) as usize;
+                let k = k.min(len - 1);
+                let d = (off - k as i64 * period_ns).abs();
+                if dist[k] != i64::MAX {
+                    st.collisions += 1;
+                    if d >= dist[k] {
+                        continue;
+                    }
+                }
+                dist[k] = d;
+                col[k] = s.value[i];
+                ok[k] = s.is_valid(i);
+            }
+            if opts.hold_ns > 0 {
+                let max_steps = (opts.hold_ns / period_ns) as usize;
+                let mut last: Option<usize> = None;
+                for k in 0..len {
+                    if ok[k] {
+                        last = Some(k);
+                    } else if dist[k] == i64::MAX {
+                        if let Some(l) = last.filter(|&l| k - l <= max_steps) {
+                            col[k] = col[l];
+                            ok[k] = true;
+                            st.held += 1;
+                        }
+                    }
+                }
+            }
+            columns.push(col);
+            valid.push(ok);
+            stats.push(st);
+        }
+        Ok(TagFrame {
+            start_ns: lo,
+            period_ns,
+            len,
+            tags: log.series.iter().map(|s| s.tag.clone()).collect(),
+            columns,
+            valid,
+            stats,
+        })
+    }
+
+    /// Grid period in seconds.
+    pub fn period_secs(&self) -> f64 {
+        self.period_ns as f64 * 1e-9
+    }
+
+    /// Time of grid point `k`, ns since the epoch.
+    pub fn time_ns(&self, k: usize) -> i64 {
+        self.start_ns + k as i64 * self.period_ns
+    }
+
+    /// Time of the last grid point.
+    pub fn end_ns(&self) -> i64 {
+        self.time_ns(self.len.saturating_sub(1))
+    }
+
+    /// Grid index nearest `t_ns`, clamped to the frame.
+    pub fn index_of(&self, t_ns: i64) -> usize {
+        let k = ((t_ns - self.start_ns) as f64 / self.period_ns as f64).round();
+        k.clamp(0.0, self.len.saturating_sub(1) as f64) as usize
+    }
+
+    /// Column index of `tag`.
+    pub fn column(&self, tag: &str) -> Option<usize> {
+        self.tags.iter().position(|t| t == tag)
+    }
+
+    /// Column index of `tag`, or [`Error::UnknownTag`] naming close matches.
+    pub fn require(&self, tag: &str) -> Result<usize> {
+        self.column(tag).ok_or_else(|| Error::UnknownTag { tag: tag.to_string(), near: near_names(tag, &self.tags) })
+    }
+
+    /// Number of valid points of column `j`.
+    pub fn valid_count(&self, j: usize) -> usize {
+        self.valid[j].iter().filter(|&&v| v).count()
+    }
+
+    /// Runs of invalid points of column `j` as half-open index ranges.
+    pub fn gaps(&self, j: usize) -> Vec<std::ops::Range<usize>> {
+        runs(&self.valid[j], false)
+    }
+}
+
+/// Half-open ranges where `mask[k] == value`.
+pub fn runs(mask: &[bool], value: bool) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (k, &m) in mask.iter().enumerate() {
+        match (m == value, start) {
+            (true, None) => start = Some(k),
+            (false, Some(s)) => {
+                out.push(s..k);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        out.push(s..mask.len());
+    }
+    out
+}
+
+/// Median positive spacing between consecutive samples of each tag, pooled.
+pub fn infer_period_ns(log: &RawLog) -> Option<i64> {
+    let mut d: Vec<i64> =
+        log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0)).collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable(mid);
+    Some(*m)
+}
+
+/// Names in `all` close to `name` (same after lower-casing, or within edit
+/// distance 2), for "did you mean" hints.
+pub fn near_names(name: &str, all: &[String]) -> Vec<String> {
+    let lname = name.to_lowercase();
+    let mut out: Vec<(usize, &String)> = all
+        .iter()
+        .filter_map(|t| {
+            let d = edit_distance(&lname, &t.to_lowercase());
+            (d <= 2.max(name.len() / 5)).then_some((d, t))
+        })
+        .collect();
+    out.sort();
+    out.into_iter().take(3).map(|(_, t)| t.clone()).collect()
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Format ns since the epoch as an RFC 3339 UTC string (`2024-01-01T00:00:00Z`,
+/// with sub-second digits only when non-zero).
+pub fn rfc3339(t_ns: i64) -> String {
+    let dt = chrono::DateTime::from_timestamp_nanos(t_ns);
+    dt.to_rfc3339_opts(chrono::SecondsFormat::AutoSi, true)
+}
+
+/// Parse an RFC 3339 time to ns since the epoch.
+pub fn parse_rfc3339(s: &str) -> Option<i64> {
+    chrono::DateTime::parse_from_rfc3339(s).ok()?.timestamp_nanos_opt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(tag: &str, t: &[i64], v: &[f64]) -> TagSeries {
+        TagSeries { tag: tag.into(), t_ns: t.to_vec(), value: v.to_vec(), quality: vec![Quality::Good; t.len()] }
+    }
+
+    #[test]
+    fn jitter_snaps_and_gaps_stay_gaps() {
+        let s = series("a", &[0, 1_020, 1_990, 5_000], &[1.0, 2.0, 3.0, 4.0]);
+        let log = RawLog { series: vec![s], ..Default::default() };
+        let f = TagFrame::align(&log, &AlignOptions::default()).unwrap();
+        assert_eq!(f.period_ns, 1_020);
+        let f = TagFrame::align(&log, &AlignOptions { period_ns: Some(1_000), ..Default::default() }).unwrap();
+        assert_eq!(f.len, 6);
+        assert_eq!(f.valid[0], vec![true, true, true, false, false, true]);
+        assert_eq!(f.columns[0][2], 3.0);
+        assert!(f.columns[0][3].is_nan());
+        assert_eq!(f.gaps(0), vec![3..5]);
+    }
+
+    #[test]
+    fn hold_fills_only_up_to_its_limit() {
+        let s = series("a", &[0, 4_000], &[1.0, 2.0]);
+        let log = RawLog { series: vec![s], ..Default::default() };
+        let opts = AlignOptions { period_ns: Some(1_000), hold_ns: 2_000 };
+        let f = TagFrame::align(&log, &opts).unwrap();
+        assert_eq!(f.valid[0], vec![true, true, true, false, true]);
+        assert_eq!(f.stats[0].held, 2);
+    }
+
+    #[test]
+    fn collision_keeps_nearer_sample() {
+        let s = series("a", &[0, 900, 1_200], &[1.0, 2.0, 3.0]);
+        let log = RawLog { series: vec![s], ..Default::default() };
+        let f = TagFrame::align(&log, &AlignOptions { period_ns: Some(1_000), ..Default::default() }).unwrap();
+        assert_eq!(f.columns[0][1], 2.0);
+        assert_eq!(f.stats[0].collisions, 1);
+    }
+
+    #[test]
+    fn order_errors_name_the_sample() {
+        let mut s = series("LC1.pv", &[0, 2, 1], &[1.0, 2.0, 3.0]);
+        let e = s.check_order(false).unwrap_err();
+        assert!(matches!(e, Error::BackwardsTimestamp { index: 2, .. }), "{e}");
+        s.check_order(true).unwrap();
+        assert_eq!(s.t_ns, vec![0, 1, 2]);
+        let mut d = series("x", &[0, 1, 1], &[1.0, 2.0, 3.0]);
+        assert!(matches!(d.check_order(false).unwrap_err(), Error::DuplicateTimestamp { index: 2, .. }));
+        d.check_order(true).unwrap();
+        assert_eq!(d.value, vec![1.0, 3.0]);
+    }
+
+    #[test]
+    fn rfc3339_round_trip() {
+        let t = 1_700_000_000_123_000_000;
+        assert_eq!(parse_rfc3339(&rfc3339(t)), Some(t));
+        assert_eq!(rfc3339(0), "1970-01-01T00:00:00Z");
+    }
+}

@@ -1,0 +1,20 @@
+//! `forensics`: offline forensics of process-control plants.
+//!
+//! Data flows one way: a log ([`source`]) becomes a [`frame::RawLog`], then an
+//! aligned [`frame::TagFrame`]; [`segment`] cuts it into operating periods and
+//! windows; diagnostics (pure functions) turn windows into findings; sinks
+//! ([`sink`]) write Rerun recordings and JSON. The [`plant`] description says
+//! what the tags mean. [`sim`] makes realistic closed-loop logs with known
+//! ground truth.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod error;
+pub mod frame;
+pub mod plant;
+pub mod segment;
+pub mod sink;
+pub mod sim;
+pub mod source;
+
+pub use error::{Error, Result};

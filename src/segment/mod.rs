@@ -1,0 +1,468 @@
+//! Operating periods (MPC on/off, gaps, bad data, flat-lined sensors), the
+//! service factor of each MPC application (§7.4), and windows over a frame.
+//!
+//! Rules (also in `docs/architecture.md`):
+//! - an MPC application is *on* where its status tag is valid and non-zero,
+//!   *off* where it is valid and zero; where the status tag is invalid the
+//!   application's state is unknown and the stretch is reported as a `gap`
+//!   of that tag;
+//! - per tag, a run of grid points with no value is a `gap`, a run of points
+//!   holding a value of non-good quality is `bad_data`;
+//! - a measurement tag whose valid value stays exactly constant for at least
+//!   [`SegmentOptions::flatline_min_samples`] points is `flatline` (a frozen
+//!   sensor or a historian that stopped updating). Measurement tags are the
+//!   plant's loop pvs, CV pvs and FF tags; without a plant, tags whose value
+//!   changes from one point to the next at least half of the time;
+//! - the service factor (§7.4) is the share of the whole log during which
+//!   the MPC was on; the share of the time with known status is given too.
+
+use std::ops::Range;
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::frame::{TagFrame, runs};
+use crate::plant::Plant;
+
+/// What kind of operating period a stretch of the log is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum PeriodKind {
+    /// The MPC application's status tag is on.
+    MpcOn,
+    /// The MPC application's status tag is off.
+    MpcOff,
+    /// No valid data for a tag.
+    Gap,
+    /// Data present but of bad quality.
+    BadData,
+    /// A sensor is flat-lined (constant for too long).
+    Flatline,
+}
+
+impl PeriodKind {
+    /// The JSON/CLI name (`mpc_on`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PeriodKind::MpcOn => "mpc_on",
+            PeriodKind::MpcOff => "mpc_off",
+            PeriodKind::Gap => "gap",
+            PeriodKind::BadData => "bad_data",
+            PeriodKind::Flatline => "flatline",
+        }
+    }
+}
+
+/// A stretch of the frame, `[start, end)` in grid indices.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Period {
+    /// Kind of period.
+    pub kind: PeriodKind,
+    /// MPC application (for mpc_on/mpc_off, and a gap of its status tag).
+    pub app: Option<String>,
+    /// Tag concerned (gap/bad_data/flatline), `None` for MPC periods.
+    pub tag: Option<String>,
+    /// First grid index.
+    pub start: usize,
+    /// One past the last grid index.
+    pub end: usize,
+}
+
+impl Period {
+    /// Number of grid points.
+    pub fn samples(&self) -> usize {
+        self.end - self.start
+    }
+}
+
+/// Options of [`periods`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct SegmentOptions {
+    /// Shortest exactly-constant run of a measurement tag reported as
+    /// `flatline`, in grid points. Default 60.
+    pub flatline_min_samples: usize,
+    /// Shortest gap or bad-data run reported, in grid points. Default 1
+    /// (every missing point is accounted for).
+    pub min_gap_samples: usize,
+}
+
+impl Default for SegmentOptions {
+    fn default() -> Self {
+        SegmentOptions { flatline_min_samples: 60, min_gap_samples: 1 }
+    }
+}
+
+/// Service statistics of one MPC application (§7.4).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ServiceFactor {
+    /// Application name.
+    pub app: String,
+    /// Status tag.
+    pub status_tag: String,
+    /// Share of the whole log with the MPC on, % (the thesis's service factor).
+    pub service_factor_pct: f64,
+    /// Share of the time with known status (valid status tag) with the MPC on, %.
+    pub service_factor_known_pct: f64,
+    /// Grid points on.
+    pub on_samples: usize,
+    /// Grid points off.
+    pub off_samples: usize,
+    /// Grid points with unknown status.
+    pub unknown_samples: usize,
+    /// Number of on stretches.
+    pub on_stretches: usize,
+    /// Longest on stretch, seconds.
+    pub longest_on_s: f64,
+    /// Longest on stretch, grid points.
+    pub longest_on_samples: usize,
+    /// Start index of the longest on stretch.
+    pub longest_on_start: Option<usize>,
+}
+
+/// The operating periods of a frame.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Segmentation {
+    /// All periods, sorted by start, then kind.
+    pub periods: Vec<Period>,
+    /// One entry per MPC application of the plant.
+    pub mpc: Vec<ServiceFactor>,
+}
+
+/// Cut `frame` into operating periods.
+///
+/// # Errors
+/// [`Error::Plant`] when an MPC status tag is not in the frame.
+pub fn periods(frame: &TagFrame, plant: Option<&Plant>, opts: &SegmentOptions) -> Result<Segmentation> {
+    let mut out = Segmentation::default();
+    if let Some(plant) = plant {
+        for (a, app) in plant.file.mpc.iter().enumerate() {
+            let j = frame.column(&app.status).ok_or_else(|| Error::Plant {
+                key: format!("mpc[{a}].status"),
+                detail: format!("status tag '{}' of MPC '{}' is not in the log (or not selected)", app.status, app.name),
+            })?;
+            let on: Vec<bool> = (0..frame.len).map(|k| frame.valid[j][k] && frame.columns[j][k] != 0.0).collect();
+            let off: Vec<bool> = (0..frame.len).map(|k| frame.valid[j][k] && frame.columns[j][k] == 0.0).collect();
+            let on_runs = runs(&on, true);
+            for r in &on_runs {
+                out.periods.push(Period { kind: PeriodKind::MpcOn, app: Some(app.name.clone()), tag: None, start: r.start, end: r.end });
+            }
+            for r in runs(&off, true) {
+                out.periods.push(Period { kind: PeriodKind::MpcOff, app: Some(app.name.clone()), tag: None, start: r.start, end: r.end });
+            }
+            let on_samples = on.iter().filter(|&&x| x).count();
+            let off_samples = off.iter().filter(|&&x| x).count();
+            let longest = on_runs.iter().max_by_key(|r| (r.len(), std::cmp::Reverse(r.start)));
+            out.mpc.push(ServiceFactor {
+                app: app.name.clone(),
+                status_tag: app.status.clone(),
+                service_factor_pct: pct(on_samples, frame.len),
+                service_factor_known_pct: pct(on_samples, on_samples + off_samples),
+                on_samples,
+                off_samples,
+                unknown_samples: frame.len - on_samples - off_samples,
+                on_stretches: on_runs.len(),
+                longest_on_s: longest.map_or(0.0, |r| r.len() as f64 * frame.period_secs()),
+                longest_on_samples: longest.map_or(0, |r| r.len()),
+                longest_on_start: longest.map(|r| r.start),
+            });
+        }
+    }
+    let measurement = measurement_tags(frame, plant);
+    for (j, tag) in frame.tags.iter().enumerate() {
+        let missing: Vec<bool> = (0..frame.len).map(|k| !frame.valid[j][k] && !frame.columns[j][k].is_finite()).collect();
+        let bad: Vec<bool> = (0..frame.len).map(|k| !frame.valid[j][k] && frame.columns[j][k].is_finite()).collect();
+        let app = plant.and_then(|p| p.file.mpc.iter().find(|a| a.status == *tag)).map(|a| a.name.clone());
+        for (kind, mask) in [(PeriodKind::Gap, &missing), (PeriodKind::BadData, &bad)] {
+            for r in runs(mask, true).into_iter().filter(|r| r.len() >= opts.min_gap_samples) {
+                out.periods.push(Period { kind, app: app.clone(), tag: Some(tag.clone()), start: r.start, end: r.end });
+            }
+        }
+        if measurement[j] {
+            for r in flatlines(&frame.columns[j], &frame.valid[j], opts.flatline_min_samples) {
+                out.periods.push(Period { kind: PeriodKind::Flatline, app: None, tag: Some(tag.clone()), start: r.start, end: r.end });
+            }
+        }
+    }
+    out.periods.sort_by(|a, b| (a.start, a.kind, &a.app, &a.tag).cmp(&(b.start, b.kind, &b.app, &b.tag)));
+    Ok(out)
+}
+
+fn pct(a: usize, b: usize) -> f64 {
+    if b == 0 { 0.0 } else { 100.0 * a as f64 / b as f64 }
+}
+
+fn measurement_tags(frame: &TagFrame, plant: Option<&Plant>) -> Vec<bool> {
+    match plant {
+        Some(p) => {
+            let mut names: Vec<&str> = p.file.loops.iter().map(|l| l.pv.as_str()).collect();
+            for app in &p.file.mpc {
+                names.extend(app.cv.iter().map(|c| c.pv.as_str()));
+                names.extend(app.ff.iter().map(|f| f.tag.as_str()));
+            }
+            frame.tags.iter().map(|t| names.contains(&t.as_str())).collect()
+        }
+        None => (0..frame.tags.len())
+            .map(|j| {
+                let c = &frame.columns[j];
+                let v = &frame.valid[j];
+                let (mut pairs, mut changes) = (0usize, 0usize);
+                for k in 1..frame.len {
+                    if v[k] && v[k - 1] {
+                        pairs += 1;
+                        changes += usize::from(c[k] != c[k - 1]);
+                    }
+                }
+                pairs > 0 && 2 * changes >= pairs
+            })
+            .collect(),
+    }
+}
+
+/// Runs of at least `min` valid points with exactly equal values.
+fn flatlines(c: &[f64], v: &[bool], min: usize) -> Vec<Range<usize>> {
+    let mut out = Vec::new();
+    let mut start: Option<usize> = None;
+    for k in 0..=c.len() {
+        let continues = k < c.len() && v[k] && start.is_some_and(|s| c[k] == c[s]);
+        if !continues {
+            if let Some(s) = start {
+                if k - s >= min.max(2) {
+                    out.push(s..k);
+                }
+            }
+            start = (k < c.len() && v[k]).then_some(k);
+        }
+    }
+    out
+}
+
+/// How to cut windows.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum WindowSpec {
+    /// Fixed length and step, in grid points.
+    Sliding {
+        /// Window length, points.
+        length: usize,
+        /// Step between window starts, points.
+        step: usize,
+    },
+    /// Calendar windows (UTC).
+    Calendar(Calendar),
+}
+
+/// Calendar window size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Calendar {
+    /// UTC days.
+    Day,
+    /// ISO weeks (Monday 00:00 UTC).
+    Week,
+}
+
+/// One window: `[start, end)` grid indices.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Window {
+    /// First grid index.
+    pub start: usize,
+    /// One past the last.
+    pub end: usize,
+    /// Label: calendar windows carry `2024-W03` / `2024-01-17`; sliding
+    /// windows their ordinal.
+    pub label: String,
+}
+
+/// Cut windows over a frame. With `within`, only windows lying entirely in
+/// periods of that kind (and app, when given) are returned: sliding windows
+/// restart at each such period; calendar windows are clipped to them.
+pub fn windows(frame: &TagFrame, spec: &WindowSpec, within: Option<(&[Period], PeriodKind, Option<&str>)>) -> Vec<Window> {
+    let spans: Vec<Range<usize>> = match within {
+        None => vec![0..frame.len],
+        Some((periods, kind, app)) => periods
+            .iter()
+            .filter(|p| p.kind == kind && app.is_none_or(|a| p.app.as_deref() == Some(a)))
+            .map(|p| p.start..p.end)
+            .collect(),
+    };
+    let mut out = Vec::new();
+    match spec {
+        WindowSpec::Sliding { length, step } => {
+            assert!(*length > 0 && *step > 0, "window length and step must be positive");
+            for span in spans {
+                let mut s = span.start;
+                while s + length <= span.end {
+                    out.push(Window { start: s, end: s + length, label: out.len().to_string() });
+                    s += step;
+                }
+            }
+        }
+        WindowSpec::Calendar(cal) => {
+            for span in spans {
+                let mut s = span.start;
+                while s < span.end {
+                    let (label, next_ns) = calendar_bounds(frame.time_ns(s), *cal);
+                    let e = (frame.index_of(next_ns).max(s + 1)).min(span.end);
+                    // index_of rounds; make sure e is the first point at/after next_ns.
+                    let e = if e < span.end && frame.time_ns(e) < next_ns { e + 1 } else { e };
+                    out.push(Window { start: s, end: e.min(span.end), label });
+                    s = e.min(span.end);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The label of the calendar window holding `t_ns` and the start of the next.
+fn calendar_bounds(t_ns: i64, cal: Calendar) -> (String, i64) {
+    use chrono::{Datelike, Duration, NaiveTime};
+    let dt = chrono::DateTime::from_timestamp_nanos(t_ns);
+    let day = dt.date_naive();
+    match cal {
+        Calendar::Day => {
+            let next = (day + Duration::days(1)).and_time(NaiveTime::MIN).and_utc();
+            (day.format("%Y-%m-%d").to_string(), next.timestamp_nanos_opt().unwrap_or(i64::MAX))
+        }
+        Calendar::Week => {
+            let iso = day.iso_week();
+            let monday = day - Duration::days(i64::from(day.weekday().num_days_from_monday()));
+            let next = (monday + Duration::days(7)).and_time(NaiveTime::MIN).and_utc();
+            (format!("{}-W{:02}", iso.year(), iso.week()), next.timestamp_nanos_opt().unwrap_or(i64::MAX))
+        }
+    }
+}
+
+/// Parse a duration: a number with a unit `ns`, `us`, `ms`, `s`, `min`, `h`,
+/// `d`, `w` (`1s`, `2.5min`, `1h`). Returns nanoseconds.
+///
+/// # Errors
+/// [`Error::BadOption`] naming `option`.
+pub fn parse_duration_ns(option: &'static str, s: &str) -> Result<i64> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e' || c == '-' || c == '+')).unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let bad = || Error::BadOption { option, detail: format!("'{s}' is not a duration; write e.g. 1s, 500ms, 10min, 1h, 7d") };
+    let x: f64 = num.parse().map_err(|_| bad())?;
+    let scale = match unit.trim() {
+        "ns" => 1.0,
+        "us" | "µs" => 1e3,
+        "ms" => 1e6,
+        "s" | "sec" => 1e9,
+        "m" | "min" => 60e9,
+        "h" => 3600e9,
+        "d" => 86_400e9,
+        "w" => 604_800e9,
+        _ => return Err(bad()),
+    };
+    let ns = (x * scale).round();
+    if !(ns.is_finite() && ns > 0.0 && ns < i64::MAX as f64) {
+        return Err(Error::BadOption { option, detail: format!("'{s}' must be a positive duration") });
+    }
+    Ok(ns as i64)
+}
+
+/// Parse a window length: a duration (`1h`) or a count of samples (`1024`).
+pub fn parse_samples(option: &'static str, s: &str, period_ns: i64) -> Result<usize> {
+    if let Ok(n) = s.trim().parse::<usize>() {
+        if n == 0 {
+            return Err(Error::BadOption { option, detail: "must be at least 1 sample".into() });
+        }
+        return Ok(n);
+    }
+    let ns = parse_duration_ns(option, s)?;
+    Ok(((ns as f64 / period_ns as f64).round() as usize).max(1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{AlignOptions, Quality, RawLog, TagSeries};
+
+    fn frame(cols: &[(&str, Vec<f64>)]) -> TagFrame {
+        let series = cols
+            .iter()
+            .map(|(n, v)| TagSeries {
+                tag: n.to_string(),
+                t_ns: (0..v.len() as i64).map(|k| k * 1_000_000_000).collect(),
+                value: v.clone(),
+                quality: vec![Quality::Good; v.len()],
+            })
+            .collect();
+        TagFrame::align(&RawLog { series, ..Default::default() }, &AlignOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn service_factor_and_longest_stretch() {
+        let status = vec![0., 1., 1., 0., 1., 1., 1., f64::NAN, 0., 0.];
+        let f = frame(&[("APP.on", status)]);
+        let plant = Plant::parse(
+            "[[mpc]]\nname = \"APP\"\nstatus = \"APP.on\"\ncontrol_interval_s = 60\nprediction_horizon = 10\n",
+        )
+        .unwrap();
+        let s = periods(&f, Some(&plant), &SegmentOptions::default()).unwrap();
+        let sf = &s.mpc[0];
+        assert_eq!((sf.on_samples, sf.off_samples, sf.unknown_samples), (5, 4, 1));
+        assert!((sf.service_factor_pct - 50.0).abs() < 1e-12);
+        assert!((sf.service_factor_known_pct - 500.0 / 9.0).abs() < 1e-12);
+        assert_eq!((sf.longest_on_samples, sf.longest_on_start, sf.longest_on_s), (3, Some(4), 3.0));
+        let kinds: Vec<_> = s.periods.iter().map(|p| (p.kind, p.start, p.end)).collect();
+        assert!(kinds.contains(&(PeriodKind::Gap, 7, 8)));
+        assert_eq!(kinds.iter().filter(|k| k.0 == PeriodKind::MpcOn).count(), 2);
+    }
+
+    #[test]
+    fn flatline_needs_a_measurement_like_tag() {
+        let mut v: Vec<f64> = (0..200).map(|k| (k as f64 * 0.37).sin()).collect();
+        for x in &mut v[50..130] {
+            *x = 0.25;
+        }
+        let f = frame(&[("noisy", v), ("setpoint", vec![1.0; 200])]);
+        let s = periods(&f, None, &SegmentOptions::default()).unwrap();
+        let fl: Vec<_> = s.periods.iter().filter(|p| p.kind == PeriodKind::Flatline).collect();
+        assert_eq!(fl.len(), 1);
+        assert_eq!((fl[0].tag.as_deref(), fl[0].start, fl[0].end), (Some("noisy"), 50, 130));
+    }
+
+    #[test]
+    fn sliding_windows_stay_inside_periods() {
+        let f = frame(&[("x", vec![0.0; 20])]);
+        let p = vec![
+            Period { kind: PeriodKind::MpcOn, app: Some("A".into()), tag: None, start: 2, end: 9 },
+            Period { kind: PeriodKind::MpcOn, app: Some("A".into()), tag: None, start: 12, end: 15 },
+        ];
+        let w = windows(&f, &WindowSpec::Sliding { length: 3, step: 2 }, Some((&p, PeriodKind::MpcOn, Some("A"))));
+        let r: Vec<_> = w.iter().map(|w| (w.start, w.end)).collect();
+        assert_eq!(r, [(2, 5), (4, 7), (6, 9), (12, 15)]);
+    }
+
+    #[test]
+    fn calendar_weeks_cut_at_monday() {
+        // 2024-01-06 (Sat) 00:00 UTC, hourly for 4 days.
+        let t0 = 1_704_499_200_000_000_000i64;
+        let series = vec![TagSeries {
+            tag: "x".into(),
+            t_ns: (0..96).map(|k| t0 + k * 3_600_000_000_000).collect(),
+            value: vec![0.0; 96],
+            quality: vec![Quality::Good; 96],
+        }];
+        let f = TagFrame::align(&RawLog { series, ..Default::default() }, &AlignOptions::default()).unwrap();
+        let w = windows(&f, &WindowSpec::Calendar(Calendar::Week), None);
+        assert_eq!(w.len(), 2);
+        assert_eq!((w[0].start, w[0].end, w[0].label.as_str()), (0, 48, "2024-W01"));
+        assert_eq!((w[1].start, w[1].end, w[1].label.as_str()), (48, 96, "2024-W02"));
+        let d = windows(&f, &WindowSpec::Calendar(Calendar::Day), None);
+        assert_eq!(d.len(), 4);
+        assert!(d.iter().all(|w| w.end - w.start == 24));
+    }
+
+    #[test]
+    fn durations_parse() {
+        assert_eq!(parse_duration_ns("--period", "1s").unwrap(), 1_000_000_000);
+        assert_eq!(parse_duration_ns("--period", "2.5min").unwrap(), 150_000_000_000);
+        assert!(parse_duration_ns("--period", "abc").is_err());
+        assert!(parse_duration_ns("--period", "-1s").is_err());
+        assert_eq!(parse_samples("--window", "1024", 1).unwrap(), 1024);
+        assert_eq!(parse_samples("--window", "1h", 60_000_000_000).unwrap(), 60);
+    }
+}

@@ -1,0 +1,1 @@
+//! Closed-loop plant simulator that makes the sample logs and test data.

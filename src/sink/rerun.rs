@@ -1,0 +1,1196 @@
+//! The Rerun sink: a [`TagFrame`], the plant's structure and the operating
+//! [`Period`]s as a Rerun recording (an `.rrd` file, a spawned viewer or a
+//! running one).
+//!
+//! Layout (all entity paths are built in [`paths`], nowhere else):
+//!
+//! | entity | what | archetype |
+//! | --- | --- | --- |
+//! | `plant/<unit>/<loop>/{pv,op,sp,mode}` | the loop's tags (`plant/<loop>/…` without a unit) | `Scalars` |
+//! | `plant/<unit>/<loop>/{pv,op}_{high,low}` | the tag's range from `[tags]` | `Scalars` (2 rows) |
+//! | `mpc/<app>/on` | the status tag (or, without one, 0/1 from the periods) | `Scalars`, stepped |
+//! | `mpc/<app>/mv/<mv>/{sp,lp_target,high,low}` | MV value, LP target, limits | `Scalars` |
+//! | `mpc/<app>/cv/<cv>/{pv,lp_target,high,low}` | CV value, LP target, limits | `Scalars` |
+//! | `mpc/<app>/ff/<ff>/pv` | feed-forward tag | `Scalars` |
+//! | `mpc/<app>/state` | `on` / `off` lanes from the periods | `StateChange` |
+//! | `mpc/<app>/events` | the app's period boundaries | `TextLog` |
+//! | `tags/<tag>` | every tag the plant does not place | `Scalars` |
+//! | `events/periods` | every period boundary | `TextLog` |
+//! | `events/quality/<tag>` | `gap` / `bad data` / `flatline` lanes | `StateChange` |
+//!
+//! A tag with several roles (an MV's `sp` that is also a loop's `sp`) is
+//! logged at each of its paths, so every view is complete on its own. Each
+//! path part is one unescaped [`EntityPathPart`], so `/`, `.`, spaces and
+//! unicode in tag, loop, unit or app names are escaped by Rerun itself
+//! (`tags/\/plant\/LC2.pv`) and never split the hierarchy.
+//!
+//! Timelines: [`TIME_TIMELINE`] (`time`, the log's own timestamps
+//! `start_ns + k·period_ns`) and [`SAMPLE_TIMELINE`] (`sample`, the grid
+//! index `k`). Every temporal row carries both.
+//!
+//! Tags are sent columnar (`send_columns`), at most
+//! [`RerunOptions::chunk_rows`] rows per chunk (default
+//! [`DEFAULT_CHUNK_ROWS`]). Invalid samples are not logged; the first
+//! invalid sample after a valid one gets an *empty* `Scalars` row, which the
+//! time-series view draws as a break in the line (it does not bridge gaps).
+//!
+//! The sink formats and places; it computes nothing (see [`crate::sink`]).
+//!
+//! ```no_run
+//! # fn main() -> forensics::Result<()> {
+//! use forensics::sink::rerun::{RerunTarget, replay_to_rerun};
+//! # let frame: forensics::frame::TagFrame = unimplemented!();
+//! let summary = replay_to_rerun(&frame, None, &[], &RerunTarget::Save("run.rrd".into()), "plant")?;
+//! print!("{summary}");
+//! # Ok(()) }
+//! ```
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt;
+use std::path::PathBuf;
+
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Grid, StateTimelineView, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
+};
+use rerun::components::{AggregationPolicy, InterpolationMode, TextLogLevel};
+use rerun::{
+    EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines,
+    SerializedComponentColumn, StateChange, StateConfiguration, TextLog, TimeColumn,
+};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::frame::TagFrame;
+use crate::plant::{Limit, Plant};
+use crate::segment::{Period, PeriodKind};
+use crate::sink::Sink;
+
+/// Name of the timeline holding the log's own time (timestamps, ns).
+pub const TIME_TIMELINE: &str = "time";
+/// Name of the timeline holding the grid index `k` (sequence).
+pub const SAMPLE_TIMELINE: &str = "sample";
+/// Default rows per chunk: 4096, the Rerun chunk store's own compaction
+/// ceiling (`ChunkStoreConfig::DEFAULT.chunk_max_rows`), so the viewer keeps
+/// our chunks as they are instead of re-splitting or re-merging them.
+pub const DEFAULT_CHUNK_ROWS: usize = 4096;
+
+/// Entity paths of the recording: the one place they are built.
+///
+/// Every argument is a raw (unescaped) name; each becomes one
+/// [`EntityPathPart`], so reserved characters are escaped by Rerun and a `/`
+/// in a name never creates a level. An empty name becomes `(empty)`.
+pub mod paths {
+    use rerun::{EntityPath, EntityPathPart};
+
+    fn part(s: &str) -> EntityPathPart {
+        if s.is_empty() { EntityPathPart::new("(empty)") } else { EntityPathPart::new(s) }
+    }
+
+    fn path(parts: &[&str]) -> EntityPath {
+        EntityPath::new(parts.iter().map(|p| part(p)).collect())
+    }
+
+    /// `plant/<unit>/<loop>`, or `plant/<loop>` without a unit.
+    pub fn loop_root(unit: Option<&str>, name: &str) -> EntityPath {
+        match unit {
+            Some(u) => path(&["plant", u, name]),
+            None => path(&["plant", name]),
+        }
+    }
+
+    /// `plant/<unit>/<loop>/<role>` (`pv`, `op`, `sp`, `mode`, `pv_high`, …).
+    pub fn loop_var(unit: Option<&str>, name: &str, role: &str) -> EntityPath {
+        loop_root(unit, name).join(&path(&[role]))
+    }
+
+    /// `mpc/<app>`.
+    pub fn mpc_root(app: &str) -> EntityPath {
+        path(&["mpc", app])
+    }
+
+    /// `mpc/<app>/on`: the status tag, or 0/1 from the periods.
+    pub fn mpc_on(app: &str) -> EntityPath {
+        path(&["mpc", app, "on"])
+    }
+
+    /// `mpc/<app>/state`: `on`/`off` state lanes.
+    pub fn mpc_state(app: &str) -> EntityPath {
+        path(&["mpc", app, "state"])
+    }
+
+    /// `mpc/<app>/events`: the app's period boundaries as text.
+    pub fn mpc_events(app: &str) -> EntityPath {
+        path(&["mpc", app, "events"])
+    }
+
+    /// `mpc/<app>/<kind>/<name>` with kind `mv`, `cv` or `ff`.
+    pub fn mpc_var_root(app: &str, kind: &str, name: &str) -> EntityPath {
+        path(&["mpc", app, kind, name])
+    }
+
+    /// `mpc/<app>/<kind>/<name>/<role>` (`sp`, `pv`, `lp_target`, `high`, `low`).
+    pub fn mpc_var(app: &str, kind: &str, name: &str, role: &str) -> EntityPath {
+        path(&["mpc", app, kind, name, role])
+    }
+
+    /// `tags`: root of the tags the plant does not place.
+    pub fn tags_root() -> EntityPath {
+        path(&["tags"])
+    }
+
+    /// `tags/<tag>`: one part, whatever the tag contains.
+    pub fn tag(tag: &str) -> EntityPath {
+        path(&["tags", tag])
+    }
+
+    /// `events/periods`: every period boundary as text.
+    pub fn periods() -> EntityPath {
+        path(&["events", "periods"])
+    }
+
+    /// `events/quality`: root of the data-quality state lanes.
+    pub fn quality_root() -> EntityPath {
+        path(&["events", "quality"])
+    }
+
+    /// `events/quality/<tag>` (or `events/quality/(all tags)` for periods
+    /// that concern the whole log).
+    pub fn quality(tag: Option<&str>) -> EntityPath {
+        path(&["events", "quality", tag.unwrap_or("(all tags)")])
+    }
+}
+
+/// Where a recording goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RerunTarget {
+    /// Write an `.rrd` file (`--rrd FILE`).
+    Save(PathBuf),
+    /// Spawn a viewer (the `rerun` executable on `PATH`, from
+    /// `pip install rerun-sdk==0.36.3`) and stream to it; an already running
+    /// viewer on the default port 9876 is reused.
+    Spawn,
+    /// Stream to a running viewer: `rerun+http://HOST:PORT/proxy`, or just
+    /// `HOST:PORT`.
+    Connect(String),
+}
+
+impl RerunTarget {
+    /// The gRPC URL for [`RerunTarget::Connect`] (`HOST:PORT` completed to
+    /// `rerun+http://HOST:PORT/proxy`); `None` for the other targets.
+    pub fn connect_url(&self) -> Option<String> {
+        match self {
+            RerunTarget::Connect(addr) if addr.contains("://") => Some(addr.clone()),
+            RerunTarget::Connect(addr) => Some(format!("rerun+http://{addr}/proxy")),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for RerunTarget {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RerunTarget::Save(p) => write!(f, "{}", p.display()),
+            RerunTarget::Spawn => f.write_str("spawned viewer"),
+            RerunTarget::Connect(_) => write!(f, "viewer at {}", self.connect_url().unwrap_or_default()),
+        }
+    }
+}
+
+/// How recordings are written.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct RerunOptions {
+    /// Rows per `send_columns` chunk. Default [`DEFAULT_CHUNK_ROWS`] (4096).
+    pub chunk_rows: usize,
+    /// Recording id; recordings with the same application and recording id
+    /// merge in the viewer. Default `None`: random.
+    pub recording_id: Option<String>,
+    /// Recording name shown in the viewer. Default `None`.
+    pub recording_name: Option<String>,
+    /// Send a default layout (one view pair per loop, one view per MV/CV,
+    /// state lanes, events). Default `true`.
+    pub blueprint: bool,
+}
+
+impl Default for RerunOptions {
+    fn default() -> Self {
+        RerunOptions { chunk_rows: DEFAULT_CHUNK_ROWS, recording_id: None, recording_name: None, blueprint: true }
+    }
+}
+
+impl RerunOptions {
+    /// Set [`RerunOptions::chunk_rows`].
+    pub fn with_chunk_rows(mut self, rows: usize) -> Self {
+        self.chunk_rows = rows;
+        self
+    }
+    /// Set [`RerunOptions::recording_id`].
+    pub fn with_recording_id(mut self, id: impl Into<String>) -> Self {
+        self.recording_id = Some(id.into());
+        self
+    }
+    /// Set [`RerunOptions::recording_name`].
+    pub fn with_recording_name(mut self, name: impl Into<String>) -> Self {
+        self.recording_name = Some(name.into());
+        self
+    }
+    /// Set [`RerunOptions::blueprint`].
+    pub fn with_blueprint(mut self, on: bool) -> Self {
+        self.blueprint = on;
+        self
+    }
+
+    /// Check the options.
+    ///
+    /// # Errors
+    /// [`Error::BadOption`] when `chunk_rows` is 0.
+    pub fn validate(&self) -> Result<()> {
+        if self.chunk_rows == 0 {
+            return Err(Error::BadOption { option: "chunk_rows", detail: "must be at least 1".into() });
+        }
+        Ok(())
+    }
+}
+
+/// What an entity holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EntityKind {
+    /// `Scalars` rows (a tag, a limit, a state series).
+    Scalars,
+    /// `TextLog` rows.
+    TextLog,
+    /// `StateChange` rows.
+    State,
+}
+
+/// One entity of a recording and what was sent to it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EntitySummary {
+    /// Entity path as Rerun prints it (escaped, leading `/`).
+    pub path: String,
+    /// What it holds.
+    pub kind: EntityKind,
+    /// The tag it shows, if it shows one.
+    pub tag: Option<String>,
+    /// Rows holding a value (a scalar, a text, a state).
+    pub values: usize,
+    /// Empty rows marking a gap (line breaks, state resets).
+    pub breaks: usize,
+    /// Chunks sent.
+    pub chunks: usize,
+}
+
+impl EntitySummary {
+    /// All temporal rows: values plus breaks.
+    pub fn rows(&self) -> usize {
+        self.values + self.breaks
+    }
+}
+
+/// What a recording holds, for the CLI to print (`Display`) or emit as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordingSummary {
+    /// Application id (the plant name).
+    pub app_id: String,
+    /// Recording id.
+    pub recording_id: String,
+    /// Where it went (file path or viewer).
+    pub target: String,
+    /// Rows per chunk used.
+    pub chunk_rows: usize,
+    /// Entities in logging order.
+    pub entities: Vec<EntitySummary>,
+    /// Tags the plant refers to that the frame does not have (not logged).
+    pub missing_tags: Vec<String>,
+}
+
+impl RecordingSummary {
+    /// The entity at `path` (escaped form, as in [`EntitySummary::path`]).
+    pub fn entity(&self, path: &str) -> Option<&EntitySummary> {
+        self.entities.iter().find(|e| e.path == path)
+    }
+}
+
+impl fmt::Display for RecordingSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let rows: usize = self.entities.iter().map(EntitySummary::rows).sum();
+        writeln!(
+            f,
+            "rerun: {} entities, {} rows -> {} (app '{}', recording {})",
+            self.entities.len(),
+            rows,
+            self.target,
+            self.app_id,
+            self.recording_id
+        )?;
+        let width = self.entities.iter().map(|e| e.path.chars().count()).max().unwrap_or(0);
+        for e in &self.entities {
+            write!(f, "  {:<width$}  {:>9} rows", e.path, e.rows())?;
+            if e.breaks > 0 {
+                write!(f, " ({} gaps)", e.breaks)?;
+            }
+            if let Some(t) = &e.tag {
+                write!(f, "  {t}")?;
+            }
+            writeln!(f)?;
+        }
+        if !self.missing_tags.is_empty() {
+            writeln!(f, "  not in the log, not logged: {}", self.missing_tags.join(", "))?;
+        }
+        Ok(())
+    }
+}
+
+fn rerun_err(e: impl fmt::Display) -> Error {
+    // Rerun messages can span lines (spawn errors list PATH); keep ours to one.
+    Error::Rerun(e.to_string().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; "))
+}
+
+/// Open a recording stream for application `app_id` (the plant name) to
+/// `target`, with `recording_id` (random when `None`).
+///
+/// Logging is enabled whatever the `RERUN` environment variable says: the
+/// user asked for this recording explicitly.
+///
+/// # Errors
+/// [`Error::Rerun`] when the file cannot be created (wrapped with its path),
+/// the viewer cannot be spawned (`rerun` not on `PATH`) or the URL is not a
+/// Rerun proxy URL.
+pub fn open_stream(target: &RerunTarget, app_id: &str, recording_id: Option<&str>) -> Result<RecordingStream> {
+    open_stream_with(target, app_id, &RerunOptions { recording_id: recording_id.map(str::to_string), ..Default::default() }, None)
+}
+
+fn open_stream_with(
+    target: &RerunTarget,
+    app_id: &str,
+    opts: &RerunOptions,
+    started_ns: Option<i64>,
+) -> Result<RecordingStream> {
+    let mut b = RecordingStreamBuilder::new(app_id).enabled(true);
+    if let Some(id) = &opts.recording_id {
+        // Setting an id turns the recording properties off; we want them.
+        b = b.recording_id(id.as_str()).send_properties(true);
+    }
+    if let Some(name) = &opts.recording_name {
+        b = b.recording_name(name.as_str());
+    }
+    if let Some(ns) = started_ns {
+        b = b.recording_started(rerun::components::Timestamp::from(ns));
+    }
+    match target {
+        RerunTarget::Save(path) => b.save(path).map_err(|e| rerun_err(e).at_path(path)),
+        RerunTarget::Spawn => b.spawn().map_err(|e| {
+            let mut err = rerun_err(e);
+            if let Error::Rerun(m) = &mut err {
+                m.push_str("; hint: install the viewer with `pip install rerun-sdk==0.36.3`, or write a file with --rrd");
+            }
+            err
+        }),
+        RerunTarget::Connect(_) => b.connect_grpc_opts(target.connect_url().unwrap_or_default()).map_err(rerun_err),
+    }
+}
+
+/// Write `frame` (placed by `plant`) and `periods` to `target` under
+/// application `app_id`, with default [`RerunOptions`].
+///
+/// # Errors
+/// See [`open_stream`]; also any failure to write or flush.
+pub fn replay_to_rerun(
+    frame: &TagFrame,
+    plant: Option<&Plant>,
+    periods: &[Period],
+    target: &RerunTarget,
+    app_id: &str,
+) -> Result<RecordingSummary> {
+    replay_to_rerun_with(frame, plant, periods, target, app_id, &RerunOptions::default())
+}
+
+/// [`replay_to_rerun`] with explicit options.
+///
+/// # Errors
+/// See [`replay_to_rerun`]; [`Error::BadOption`] for invalid options.
+pub fn replay_to_rerun_with(
+    frame: &TagFrame,
+    plant: Option<&Plant>,
+    periods: &[Period],
+    target: &RerunTarget,
+    app_id: &str,
+    opts: &RerunOptions,
+) -> Result<RecordingSummary> {
+    let mut sink = RerunSink::open(target, app_id, opts, Some(frame.start_ns))?;
+    sink.write_frame(frame, plant)?;
+    sink.write_periods(frame, periods)?;
+    sink.finish()
+}
+
+/// Line style of one series (static `SeriesLines`).
+#[derive(Debug, Clone)]
+struct Style {
+    name: String,
+    color: Option<[u8; 3]>,
+    width: f32,
+    step: bool,
+}
+
+/// Colours (Tableau 10), fixed per role so every view reads the same way.
+mod colour {
+    pub const PV: [u8; 3] = [31, 119, 180];
+    pub const SP: [u8; 3] = [44, 160, 44];
+    pub const OP: [u8; 3] = [255, 127, 14];
+    pub const MODE: [u8; 3] = [148, 103, 189];
+    pub const TARGET: [u8; 3] = [127, 127, 127];
+    pub const LIMIT: [u8; 3] = [214, 39, 40];
+    pub const RANGE: [u8; 3] = [150, 150, 150];
+    pub const ON: [u8; 3] = [23, 190, 207];
+    pub const OFF: [u8; 3] = [110, 110, 110];
+    pub const BAD: [u8; 3] = [214, 39, 40];
+    pub const FLAT: [u8; 3] = [255, 127, 14];
+}
+
+fn role_style(role: &str, tag: &str) -> Style {
+    let (color, width, step) = match role {
+        "pv" => (colour::PV, 1.5, false),
+        "sp" => (colour::SP, 1.5, true),
+        "op" => (colour::OP, 1.5, false),
+        "mode" => (colour::MODE, 1.5, true),
+        "lp_target" => (colour::TARGET, 1.0, true),
+        "high" | "low" => (colour::LIMIT, 1.0, true),
+        "on" => (colour::ON, 1.5, true),
+        _ => (colour::PV, 1.5, false),
+    };
+    Style { name: format!("{role} · {tag}"), color: Some(color), width, step }
+}
+
+fn const_style(name: String, color: [u8; 3]) -> Style {
+    Style { name, color: Some(color), width: 1.0, step: true }
+}
+
+enum Source {
+    Tag(usize),
+    Const(f64),
+}
+
+struct Series {
+    path: EntityPath,
+    tag: Option<String>,
+    style: Style,
+    source: Source,
+}
+
+/// One time-series view of the default layout.
+struct ViewSpec {
+    name: String,
+    origin: EntityPath,
+    /// Children of `origin` to show; empty = the whole subtree.
+    children: Vec<String>,
+}
+
+/// A group of views (one loop, one MPC app).
+struct Group {
+    views: Vec<ViewSpec>,
+}
+
+/// Where every series goes, from the frame and the plant; pure placement.
+struct Plan {
+    series: Vec<Series>,
+    groups: Vec<Group>,
+    missing: Vec<String>,
+    /// Apps whose `mpc/<app>/on` comes from the status tag.
+    on_from_tag: BTreeSet<String>,
+    other_tags: bool,
+}
+
+fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
+    let mut p =
+        Plan { series: Vec::new(), groups: Vec::new(), missing: Vec::new(), on_from_tag: BTreeSet::new(), other_tags: false };
+    let mut placed = vec![false; frame.tags.len()];
+    let mut missing = BTreeSet::new();
+    let mut add_tag = |p: &mut Plan, path: EntityPath, role: &str, tag: &str| -> bool {
+        match frame.column(tag) {
+            Some(j) => {
+                placed[j] = true;
+                p.series.push(Series { path, tag: Some(tag.to_string()), style: role_style(role, tag), source: Source::Tag(j) });
+                true
+            }
+            None => {
+                missing.insert(tag.to_string());
+                false
+            }
+        }
+    };
+    if let Some(plant) = plant {
+        let file = &plant.file;
+        let range = |tag: &str| file.tags.get(tag).and_then(|m| m.range);
+        for l in &file.loops {
+            let unit = l.unit.as_deref();
+            let mut pv_view = vec!["pv".to_string()];
+            let mut op_view = Vec::new();
+            add_tag(&mut p, paths::loop_var(unit, &l.name, "pv"), "pv", &l.pv);
+            if let Some([lo, hi]) = range(&l.pv) {
+                for (role, v) in [("pv_high", hi), ("pv_low", lo)] {
+                    let name = format!("pv range {} = {v}", &role[3..]);
+                    p.series.push(Series {
+                        path: paths::loop_var(unit, &l.name, role),
+                        tag: None,
+                        style: const_style(name, colour::RANGE),
+                        source: Source::Const(v),
+                    });
+                    pv_view.push(role.to_string());
+                }
+            }
+            if let Some(sp) = &l.sp {
+                add_tag(&mut p, paths::loop_var(unit, &l.name, "sp"), "sp", sp);
+                pv_view.push("sp".into());
+            }
+            if let Some(op) = &l.op {
+                add_tag(&mut p, paths::loop_var(unit, &l.name, "op"), "op", op);
+                op_view.push("op".to_string());
+                if let Some([lo, hi]) = range(op) {
+                    for (role, v) in [("op_high", hi), ("op_low", lo)] {
+                        let name = format!("op range {} = {v}", &role[3..]);
+                        p.series.push(Series {
+                            path: paths::loop_var(unit, &l.name, role),
+                            tag: None,
+                            style: const_style(name, colour::RANGE),
+                            source: Source::Const(v),
+                        });
+                        op_view.push(role.to_string());
+                    }
+                }
+            }
+            let mut views = vec![ViewSpec {
+                name: format!("{} · pv, sp", l.name),
+                origin: paths::loop_root(unit, &l.name),
+                children: pv_view,
+            }];
+            if !op_view.is_empty() {
+                views.push(ViewSpec { name: format!("{} · op", l.name), origin: paths::loop_root(unit, &l.name), children: op_view });
+            }
+            if let Some(mode) = &l.mode {
+                add_tag(&mut p, paths::loop_var(unit, &l.name, "mode"), "mode", mode);
+                views.push(ViewSpec {
+                    name: format!("{} · mode", l.name),
+                    origin: paths::loop_root(unit, &l.name),
+                    children: vec!["mode".into()],
+                });
+            }
+            p.groups.push(Group { views });
+        }
+        for app in &file.mpc {
+            let a = app.name.as_str();
+            let mut views = Vec::new();
+            if add_tag(&mut p, paths::mpc_on(a), "on", &app.status) {
+                p.on_from_tag.insert(a.to_string());
+            }
+            let mut var = |p: &mut Plan,
+                           kind: &str,
+                           name: &str,
+                           value: (&str, &str),
+                           lp: Option<&String>,
+                           high: Option<&Limit>,
+                           low: Option<&Limit>| {
+                add_tag(p, paths::mpc_var(a, kind, name, value.0), value.0, value.1);
+                if let Some(t) = lp {
+                    add_tag(p, paths::mpc_var(a, kind, name, "lp_target"), "lp_target", t);
+                }
+                for (role, lim) in [("high", high), ("low", low)] {
+                    match lim {
+                        Some(Limit::Tag(t)) => {
+                            add_tag(p, paths::mpc_var(a, kind, name, role), role, t);
+                        }
+                        Some(Limit::Const(v)) => p.series.push(Series {
+                            path: paths::mpc_var(a, kind, name, role),
+                            tag: None,
+                            style: const_style(format!("{role} = {v}"), colour::LIMIT),
+                            source: Source::Const(*v),
+                        }),
+                        None => {}
+                    }
+                }
+                views.push(ViewSpec {
+                    name: format!("{a} {} {name}", kind.to_uppercase()),
+                    origin: paths::mpc_var_root(a, kind, name),
+                    children: Vec::new(),
+                });
+            };
+            for mv in &app.mv {
+                var(&mut p, "mv", &mv.name, ("sp", &mv.sp), mv.lp_target.as_ref(), mv.high.as_ref(), mv.low.as_ref());
+            }
+            for cv in &app.cv {
+                var(&mut p, "cv", &cv.name, ("pv", &cv.pv), cv.lp_target.as_ref(), cv.high.as_ref(), cv.low.as_ref());
+            }
+            for ff in &app.ff {
+                var(&mut p, "ff", &ff.name, ("pv", &ff.tag), None, None, None);
+            }
+            views.insert(0, ViewSpec { name: format!("MPC {a} · on"), origin: paths::mpc_root(a), children: vec!["on".into()] });
+            p.groups.push(Group { views });
+        }
+    }
+    for (j, tag) in frame.tags.iter().enumerate() {
+        if !placed[j] {
+            p.other_tags = true;
+            p.series.push(Series {
+                path: paths::tag(tag),
+                tag: Some(tag.clone()),
+                style: Style { name: tag.clone(), color: None, width: 1.5, step: false },
+                source: Source::Tag(j),
+            });
+        }
+    }
+    p.missing = missing.into_iter().collect();
+    p
+}
+
+/// Human duration: `45 s`, `7 min 30 s`, `2 h 13 min`, `3 d 4 h`.
+pub fn format_duration(ns: i128) -> String {
+    let s = (ns.max(0) as f64 / 1e9).round() as i64;
+    if s < 60 {
+        format!("{s} s")
+    } else if s < 3600 {
+        let (m, s) = (s / 60, s % 60);
+        if s > 0 && m < 10 { format!("{m} min {s} s") } else { format!("{m} min") }
+    } else if s < 86_400 {
+        let m = (s + 30) / 60;
+        let (h, m) = (m / 60, m % 60);
+        if m > 0 { format!("{h} h {m} min") } else { format!("{h} h") }
+    } else {
+        let h = (s + 1800) / 3600;
+        let (d, h) = (h / 24, h % 24);
+        if h > 0 { format!("{d} d {h} h") } else { format!("{d} d") }
+    }
+}
+
+/// The text and level of a period's boundary entry.
+fn period_text(p: &Period, period_ns: i64) -> (String, &'static str) {
+    let dur = format_duration((p.end.saturating_sub(p.start)) as i128 * period_ns as i128);
+    let app = p.app.as_deref().unwrap_or("?");
+    let what = p.tag.as_deref().unwrap_or("all tags");
+    match p.kind {
+        PeriodKind::MpcOn => (format!("MPC {app} on ({dur})"), TextLogLevel::INFO),
+        PeriodKind::MpcOff => (format!("MPC {app} off ({dur})"), TextLogLevel::INFO),
+        PeriodKind::Gap => (format!("gap in {what} ({dur})"), TextLogLevel::WARN),
+        PeriodKind::BadData => (format!("bad data in {what} ({dur})"), TextLogLevel::WARN),
+        PeriodKind::Flatline => (format!("{what} flat-lined ({dur})"), TextLogLevel::WARN),
+    }
+}
+
+/// Rows of one entity being built: both timelines plus per-row batch length.
+#[derive(Default)]
+struct Rows {
+    time_ns: Vec<i64>,
+    sample: Vec<i64>,
+}
+
+impl Rows {
+    fn push(&mut self, frame: &TagFrame, k: usize) {
+        self.time_ns.push(frame.start_ns + k as i64 * frame.period_ns);
+        self.sample.push(k as i64);
+    }
+    fn len(&self) -> usize {
+        self.sample.len()
+    }
+    fn take_index(&mut self) -> [TimeColumn; 2] {
+        [
+            TimeColumn::new_timestamp_nanos_since_epoch(TIME_TIMELINE, std::mem::take(&mut self.time_ns)),
+            TimeColumn::new_sequence(SAMPLE_TIMELINE, std::mem::take(&mut self.sample)),
+        ]
+    }
+}
+
+/// Writes frames and periods into one Rerun recording.
+///
+/// Call [`RerunSink::finish`] at the end: it sends the default layout,
+/// flushes, and returns what was written. Dropping the sink without it still
+/// closes the recording, but errors are then lost.
+pub struct RerunSink {
+    rec: RecordingStream,
+    opts: RerunOptions,
+    summary: RecordingSummary,
+    groups: Vec<Group>,
+    on_from_tag: BTreeSet<String>,
+    other_tags: bool,
+    state_paths: Vec<EntityPath>,
+    quality_lanes: bool,
+    period_events: bool,
+}
+
+impl RerunSink {
+    /// Open `target` for application `app_id`. `started_ns` (the frame's
+    /// first time, usually) becomes the recording's start time.
+    ///
+    /// # Errors
+    /// See [`open_stream`]; [`Error::BadOption`] for invalid options.
+    pub fn open(target: &RerunTarget, app_id: &str, opts: &RerunOptions, started_ns: Option<i64>) -> Result<RerunSink> {
+        opts.validate()?;
+        let rec = open_stream_with(target, app_id, opts, started_ns)?;
+        let recording_id = rec
+            .store_info()
+            .map(|i| i.store_id.recording_id().as_str().to_string())
+            .or_else(|| opts.recording_id.clone())
+            .unwrap_or_default();
+        Ok(RerunSink {
+            rec,
+            opts: opts.clone(),
+            summary: RecordingSummary {
+                app_id: app_id.to_string(),
+                recording_id,
+                target: target.to_string(),
+                chunk_rows: opts.chunk_rows,
+                entities: Vec::new(),
+                missing_tags: Vec::new(),
+            },
+            groups: Vec::new(),
+            on_from_tag: BTreeSet::new(),
+            other_tags: false,
+            state_paths: Vec::new(),
+            quality_lanes: false,
+            period_events: false,
+        })
+    }
+
+    /// Wrap an already open stream (e.g. a memory sink in a test, or a
+    /// stream shared with other writers).
+    ///
+    /// # Errors
+    /// [`Error::BadOption`] for invalid options.
+    pub fn from_stream(rec: RecordingStream, app_id: &str, opts: &RerunOptions) -> Result<RerunSink> {
+        opts.validate()?;
+        let recording_id = rec.store_info().map(|i| i.store_id.recording_id().as_str().to_string()).unwrap_or_default();
+        Ok(RerunSink {
+            rec,
+            opts: opts.clone(),
+            summary: RecordingSummary {
+                app_id: app_id.to_string(),
+                recording_id,
+                target: "stream".into(),
+                chunk_rows: opts.chunk_rows,
+                entities: Vec::new(),
+                missing_tags: Vec::new(),
+            },
+            groups: Vec::new(),
+            on_from_tag: BTreeSet::new(),
+            other_tags: false,
+            state_paths: Vec::new(),
+            quality_lanes: false,
+            period_events: false,
+        })
+    }
+
+    /// The underlying stream, to log more (diagnostics) into the same
+    /// recording.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    fn entry(&mut self, path: &EntityPath, kind: EntityKind, tag: Option<&str>) -> &mut EntitySummary {
+        let p = path.to_string();
+        let i = match self.summary.entities.iter().position(|e| e.path == p) {
+            Some(i) => i,
+            None => {
+                self.summary.entities.push(EntitySummary {
+                    path: p,
+                    kind,
+                    tag: tag.map(str::to_string),
+                    values: 0,
+                    breaks: 0,
+                    chunks: 0,
+                });
+                self.summary.entities.len() - 1
+            }
+        };
+        &mut self.summary.entities[i]
+    }
+
+    fn style(&self, path: &EntityPath, s: &Style) -> Result<()> {
+        let mut lines = SeriesLines::new()
+            .with_names([s.name.as_str()])
+            .with_widths([s.width])
+            // Min/max keeps spikes and oscillation peaks visible when zoomed out.
+            .with_aggregation_policy(AggregationPolicy::MinMax);
+        if let Some(c) = s.color {
+            lines = lines.with_colors([c]);
+        }
+        if s.step {
+            lines = lines.with_interpolation_mode(InterpolationMode::StepAfter);
+        }
+        self.rec.log_static(path.clone(), &lines).map_err(rerun_err)
+    }
+
+    fn send_scalars(&self, paths: &[EntityPath], rows: &mut Rows, values: &mut Vec<f64>, lengths: &mut Vec<usize>) -> Result<()> {
+        let index = rows.take_index();
+        let cols: Vec<SerializedComponentColumn> = Scalars::new(std::mem::take(values))
+            .columns(std::mem::take(lengths))
+            .map_err(rerun_err)?
+            .collect();
+        for path in paths {
+            self.rec.send_columns(path.clone(), index.clone(), cols.clone()).map_err(rerun_err)?;
+        }
+        Ok(())
+    }
+
+    /// Column `j` of `frame` to every path in `paths`: valid samples as
+    /// values, an empty row at the start of each invalid run.
+    fn send_tag(&mut self, frame: &TagFrame, j: usize, paths: &[EntityPath], tag: &str) -> Result<()> {
+        let col = &frame.columns[j];
+        let ok = |k: usize| frame.valid[j][k] && col[k].is_finite();
+        let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
+        let (mut n_values, mut n_breaks, mut chunks) = (0, 0, 0);
+        for k in 0..frame.len.min(col.len()) {
+            if ok(k) {
+                rows.push(frame, k);
+                values.push(col[k]);
+                lengths.push(1);
+                n_values += 1;
+            } else if k > 0 && ok(k - 1) {
+                rows.push(frame, k);
+                lengths.push(0);
+                n_breaks += 1;
+            } else {
+                continue;
+            }
+            if rows.len() >= self.opts.chunk_rows {
+                self.send_scalars(paths, &mut rows, &mut values, &mut lengths)?;
+                chunks += 1;
+            }
+        }
+        if rows.len() > 0 {
+            self.send_scalars(paths, &mut rows, &mut values, &mut lengths)?;
+            chunks += 1;
+        }
+        for path in paths {
+            let e = self.entry(path, EntityKind::Scalars, Some(tag));
+            e.values += n_values;
+            e.breaks += n_breaks;
+            e.chunks += chunks;
+        }
+        Ok(())
+    }
+
+    /// A constant as a horizontal line over the whole frame (two rows).
+    fn send_const(&mut self, frame: &TagFrame, path: &EntityPath, v: f64) -> Result<()> {
+        if frame.len == 0 {
+            return Ok(());
+        }
+        let mut rows = Rows::default();
+        let ks: Vec<usize> = if frame.len == 1 { vec![0] } else { vec![0, frame.len - 1] };
+        for &k in &ks {
+            rows.push(frame, k);
+        }
+        let mut values = vec![v; ks.len()];
+        let mut lengths = vec![1; ks.len()];
+        self.send_scalars(std::slice::from_ref(path), &mut rows, &mut values, &mut lengths)?;
+        let e = self.entry(path, EntityKind::Scalars, None);
+        e.values += ks.len();
+        e.chunks += 1;
+        Ok(())
+    }
+
+    /// Text entries at grid indices `ks`.
+    fn send_text(&mut self, frame: &TagFrame, path: &EntityPath, entries: &[(usize, String, &'static str)]) -> Result<()> {
+        for batch in entries.chunks(self.opts.chunk_rows) {
+            let mut rows = Rows::default();
+            for (k, _, _) in batch {
+                rows.push(frame, *k);
+            }
+            let log = TextLog::update_fields()
+                .with_many_text(batch.iter().map(|(_, t, _)| t.as_str()))
+                .with_many_level(batch.iter().map(|(_, _, l)| *l));
+            let cols = log.columns_of_unit_batches().map_err(rerun_err)?;
+            self.rec.send_columns(path.clone(), rows.take_index(), cols).map_err(rerun_err)?;
+            let e = self.entry(path, EntityKind::TextLog, None);
+            e.values += batch.len();
+            e.chunks += 1;
+        }
+        Ok(())
+    }
+
+    /// State changes `(k, state)`; an empty state is a reset (a gap in the
+    /// lane).
+    fn send_states(&mut self, frame: &TagFrame, path: &EntityPath, changes: &[(usize, &str)]) -> Result<()> {
+        for batch in changes.chunks(self.opts.chunk_rows) {
+            let mut rows = Rows::default();
+            for (k, _) in batch {
+                rows.push(frame, *k);
+            }
+            let cols = StateChange::new()
+                .with_state(batch.iter().map(|(_, s)| *s))
+                .columns_of_unit_batches()
+                .map_err(rerun_err)?;
+            self.rec.send_columns(path.clone(), rows.take_index(), cols).map_err(rerun_err)?;
+            let resets = batch.iter().filter(|(_, s)| s.is_empty()).count();
+            let e = self.entry(path, EntityKind::State, None);
+            e.values += batch.len() - resets;
+            e.breaks += resets;
+            e.chunks += 1;
+        }
+        Ok(())
+    }
+
+    /// Send the default layout, flush, and report what was written.
+    ///
+    /// # Errors
+    /// [`Error::Rerun`] when the file or connection fails to take the data.
+    pub fn finish(mut self) -> Result<RecordingSummary> {
+        if self.opts.blueprint {
+            self.blueprint().send(&self.rec, BlueprintActivation { make_active: true, make_default: true }).map_err(rerun_err)?;
+        }
+        self.rec.flush_blocking().map_err(rerun_err)?;
+        // Dropping the last handle closes the sink (writes the .rrd footer).
+        Ok(std::mem::replace(
+            &mut self.summary,
+            RecordingSummary {
+                app_id: String::new(),
+                recording_id: String::new(),
+                target: String::new(),
+                chunk_rows: 0,
+                entities: Vec::new(),
+                missing_tags: Vec::new(),
+            },
+        ))
+    }
+
+    fn blueprint(&self) -> Blueprint {
+        let mut rows: Vec<ContainerLike> = Vec::new();
+        let mut shares: Vec<f32> = Vec::new();
+        if !self.state_paths.is_empty() || self.quality_lanes {
+            let mut contents: Vec<String> = self.state_paths.iter().map(|p| format!("+ {p}")).collect();
+            if self.quality_lanes {
+                contents.push(format!("+ {}/**", paths::quality_root()));
+            }
+            rows.push(StateTimelineView::new("Operating periods").with_contents(contents).into());
+            shares.push(1.0);
+        }
+        let mut cells: Vec<ContainerLike> = Vec::new();
+        for g in &self.groups {
+            let views: Vec<ContainerLike> = g
+                .views
+                .iter()
+                .filter(|v| {
+                    // The state lanes show on/off better than the status line.
+                    !(v.children == ["on"] && !self.state_paths.is_empty())
+                })
+                .map(|v| {
+                    let contents: Vec<String> = if v.children.is_empty() {
+                        vec!["$origin/**".to_string()]
+                    } else {
+                        v.children.iter().map(|c| format!("+ $origin/{}", EntityPathPart::new(c.as_str()).escaped_string())).collect()
+                    };
+                    TimeSeriesView::new(v.name.clone()).with_origin(v.origin.clone()).with_contents(contents).into()
+                })
+                .collect();
+            match views.len() {
+                0 => {}
+                1 => cells.extend(views),
+                _ => cells.push(Vertical::new(views).into()),
+            }
+        }
+        if self.other_tags {
+            cells.push(TimeSeriesView::new("Other tags").with_origin(paths::tags_root()).into());
+        }
+        if !cells.is_empty() {
+            rows.push(Grid::new(cells).into());
+            shares.push(6.0);
+        }
+        if self.period_events {
+            rows.push(TextLogView::new("Events").with_origin(paths::periods()).into());
+            shares.push(1.5);
+        }
+        Blueprint::new(Vertical::new(rows).with_row_shares(shares))
+            .with_time_panel(TimePanel::new().with_timeline(TIME_TIMELINE))
+    }
+}
+
+impl Sink for RerunSink {
+    fn write_frame(&mut self, frame: &TagFrame, plant: Option<&Plant>) -> Result<()> {
+        let plan = plan(frame, plant);
+        // One pass per column, to every path that shows it.
+        let mut by_column: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (i, s) in plan.series.iter().enumerate() {
+            self.style(&s.path, &s.style)?;
+            if let Source::Tag(j) = s.source {
+                by_column.entry(j).or_default().push(i);
+            }
+        }
+        for (i, s) in plan.series.iter().enumerate() {
+            match s.source {
+                Source::Tag(j) => {
+                    // Send when meeting the column's first series.
+                    if by_column.get(&j).and_then(|v| v.first()) == Some(&i) {
+                        let paths: Vec<EntityPath> = by_column[&j].iter().map(|&i| plan.series[i].path.clone()).collect();
+                        self.send_tag(frame, j, &paths, s.tag.as_deref().unwrap_or_default())?;
+                    }
+                }
+                Source::Const(v) => self.send_const(frame, &s.path, v)?,
+            }
+        }
+        // Keep the summary in plan order (send_tag registered all paths of a
+        // column at once).
+        let order: Vec<String> = plan.series.iter().map(|s| s.path.to_string()).collect();
+        self.summary.entities.sort_by_key(|e| order.iter().position(|p| *p == e.path).unwrap_or(usize::MAX));
+        self.summary.missing_tags.extend(plan.missing);
+        self.groups.extend(plan.groups);
+        self.on_from_tag.extend(plan.on_from_tag);
+        self.other_tags |= plan.other_tags;
+        Ok(())
+    }
+
+    fn write_periods(&mut self, frame: &TagFrame, periods: &[Period]) -> Result<()> {
+        if periods.is_empty() {
+            return Ok(());
+        }
+        let mut sorted: Vec<&Period> = periods.iter().collect();
+        sorted.sort_by_key(|p| (p.start, p.end));
+        let last = frame.len.saturating_sub(1);
+        let at = |k: usize| k.min(last);
+
+        // Text entries: all at events/periods, app ones also at mpc/<app>/events.
+        let mut all = Vec::new();
+        let mut per_app: BTreeMap<&str, Vec<(usize, String, &'static str)>> = BTreeMap::new();
+        for p in &sorted {
+            let (text, level) = period_text(p, frame.period_ns);
+            if let Some(a) = &p.app {
+                per_app.entry(a.as_str()).or_default().push((at(p.start), text.clone(), level));
+            }
+            all.push((at(p.start), text, level));
+        }
+        self.send_text(frame, &paths::periods(), &all)?;
+        self.period_events = true;
+        for (a, entries) in &per_app {
+            self.send_text(frame, &paths::mpc_events(a), entries)?;
+        }
+
+        // State lanes: mpc/<app>/state and events/quality/<tag>.
+        let mut lanes: BTreeMap<EntityPath, Vec<(usize, usize, &'static str)>> = BTreeMap::new();
+        for p in &sorted {
+            let (path, state) = match (p.kind, &p.app) {
+                (PeriodKind::MpcOn, Some(a)) => (paths::mpc_state(a), "on"),
+                (PeriodKind::MpcOff, Some(a)) => (paths::mpc_state(a), "off"),
+                (PeriodKind::MpcOn | PeriodKind::MpcOff, None) => continue,
+                (PeriodKind::Gap, _) => (paths::quality(p.tag.as_deref()), "gap"),
+                (PeriodKind::BadData, _) => (paths::quality(p.tag.as_deref()), "bad data"),
+                (PeriodKind::Flatline, _) => (paths::quality(p.tag.as_deref()), "flatline"),
+            };
+            lanes.entry(path).or_default().push((p.start, p.end, state));
+        }
+        for (path, spans) in &lanes {
+            let is_mpc = spans.iter().any(|s| s.2 == "on" || s.2 == "off");
+            let config = if is_mpc {
+                StateConfiguration::new().with_values(["on", "off"]).with_colors([colour::ON, colour::OFF])
+            } else {
+                self.quality_lanes = true;
+                StateConfiguration::new()
+                    .with_values(["gap", "bad data", "flatline"])
+                    .with_colors([colour::OFF, colour::BAD, colour::FLAT])
+            };
+            self.rec.log_static(path.clone(), &config).map_err(rerun_err)?;
+            let mut changes: Vec<(usize, &str)> = Vec::new();
+            for (i, &(start, end, state)) in spans.iter().enumerate() {
+                changes.push((start, state));
+                let next_start = spans.get(i + 1).map(|s| s.0);
+                if end < frame.len && next_start != Some(end) {
+                    changes.push((end, ""));
+                }
+            }
+            self.send_states(frame, path, &changes)?;
+            if is_mpc && !self.state_paths.contains(path) {
+                self.state_paths.push(path.clone());
+            }
+        }
+
+        // mpc/<app>/on as a 0/1 step from the periods when no status tag was logged.
+        let mut on_spans: BTreeMap<&str, Vec<(usize, usize, f64)>> = BTreeMap::new();
+        for p in &sorted {
+            let v = match p.kind {
+                PeriodKind::MpcOn => 1.0,
+                PeriodKind::MpcOff => 0.0,
+                _ => continue,
+            };
+            if let Some(a) = p.app.as_deref().filter(|a| !self.on_from_tag.contains(*a)) {
+                on_spans.entry(a).or_default().push((p.start, p.end, v));
+            }
+        }
+        for (a, spans) in on_spans {
+            let path = paths::mpc_on(a);
+            self.style(&path, &Style { name: format!("MPC {a} on (from periods)"), color: Some(colour::ON), width: 1.5, step: true })?;
+            let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
+            let mut n = (0, 0);
+            for (i, &(start, end, v)) in spans.iter().enumerate() {
+                if start >= frame.len || end <= start {
+                    continue;
+                }
+                for k in [start, end.min(frame.len) - 1] {
+                    if rows.sample.last() != Some(&(k as i64)) {
+                        rows.push(frame, k);
+                        values.push(v);
+                        lengths.push(1);
+                        n.0 += 1;
+                    }
+                }
+                let next_start = spans.get(i + 1).map(|s| s.0);
+                if end < frame.len && next_start != Some(end) {
+                    rows.push(frame, end);
+                    lengths.push(0);
+                    n.1 += 1;
+                }
+            }
+            let chunks = rows.len().div_ceil(self.opts.chunk_rows);
+            // Few rows (two per period): one chunk unless chunk_rows is tiny.
+            while rows.len() > 0 {
+                let take = rows.len().min(self.opts.chunk_rows);
+                let mut part = Rows { time_ns: rows.time_ns.drain(..take).collect(), sample: rows.sample.drain(..take).collect() };
+                let mut part_len: Vec<usize> = lengths.drain(..take).collect();
+                let nv = part_len.iter().sum::<usize>();
+                let mut part_val: Vec<f64> = values.drain(..nv).collect();
+                self.send_scalars(std::slice::from_ref(&path), &mut part, &mut part_val, &mut part_len)?;
+            }
+            let e = self.entry(&path, EntityKind::Scalars, None);
+            e.values += n.0;
+            e.breaks += n.1;
+            e.chunks += chunks;
+            if !self.groups.iter().any(|g| g.views.iter().any(|v| v.origin == paths::mpc_root(a))) {
+                self.groups.push(Group {
+                    views: vec![ViewSpec { name: format!("MPC {a} · on"), origin: paths::mpc_root(a), children: vec!["on".into()] }],
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_like_a_person_wrote_them() {
+        let s = 1_000_000_000i128;
+        assert_eq!(format_duration(45 * s), "45 s");
+        assert_eq!(format_duration(450 * s), "7 min 30 s");
+        assert_eq!(format_duration(25 * 60 * s), "25 min");
+        assert_eq!(format_duration((2 * 3600 + 13 * 60) * s), "2 h 13 min");
+        assert_eq!(format_duration(3 * 3600 * s), "3 h");
+        assert_eq!(format_duration((3 * 86_400 + 4 * 3600) * s), "3 d 4 h");
+    }
+
+    #[test]
+    fn paths_escape_reserved_characters_in_one_part() {
+        let p = paths::tag("/plant/LC2.pv");
+        assert_eq!(p.len(), 2);
+        assert_eq!(p.to_string(), r"/tags/\/plant\/LC2.pv");
+        let p = paths::tag("FIC 101 Δp");
+        assert_eq!(p.to_string(), r"/tags/FIC\ 101\ Δp");
+        assert_eq!(EntityPath::from(p.to_string()), p, "the printed path parses back");
+        assert_eq!(paths::loop_var(Some("Unit 1"), "LC1", "pv").to_string(), r"/plant/Unit\ 1/LC1/pv");
+        assert_eq!(paths::loop_var(None, "LC1", "pv").to_string(), "/plant/LC1/pv");
+        assert_eq!(paths::mpc_var("KHU", "mv", "MV1", "high").to_string(), "/mpc/KHU/mv/MV1/high");
+        assert_eq!(paths::tag("").to_string(), r"/tags/\(empty\)");
+    }
+
+    #[test]
+    fn connect_urls_are_completed() {
+        assert_eq!(RerunTarget::Connect("127.0.0.1:9876".into()).connect_url().unwrap(), "rerun+http://127.0.0.1:9876/proxy");
+        assert_eq!(RerunTarget::Connect("rerun+http://h:1/proxy".into()).connect_url().unwrap(), "rerun+http://h:1/proxy");
+    }
+}

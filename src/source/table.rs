@@ -1,0 +1,350 @@
+//! Parquet and CSV logs, via polars.
+//!
+//! Two layouts, detected from the columns:
+//! - **long** (the usual historian export): `timestamp`, `tag`, `value`
+//!   and optionally `quality` (label or OPC code);
+//! - **wide**: `timestamp` plus one numeric column per tag; null = missing.
+//!
+//! `timestamp` is an Arrow timestamp of any unit (time zone ignored: the
+//! physical value is UTC), int64 nanoseconds since the epoch, or (CSV) an
+//! RFC 3339 string.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use polars::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::frame::{Quality, RawLog, SourceInfo, TagSeries, parse_rfc3339, rfc3339};
+use crate::source::{ReadOptions, TagFilter};
+
+/// Table layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// `timestamp` + one column per tag.
+    Wide,
+    /// `timestamp`, `tag`, `value`, `quality`.
+    Long,
+}
+
+const TIME_COLUMNS: [&str; 2] = ["timestamp", "time"];
+const ROW: &str = "__forensics_row";
+
+/// Read a Parquet log; only the selected columns (wide) and the requested
+/// time range are materialised.
+pub fn read_parquet(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
+    let p = PlRefPath::try_from_path(path)?;
+    let lf = LazyFrame::scan_parquet(p, ScanArgsParquet::default())?;
+    read_lazy(lf, opts, "parquet")
+}
+
+/// Read a CSV log.
+pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
+    let df = CsvReadOptions::default()
+        .with_has_header(true)
+        .with_infer_schema_length(Some(10_000))
+        .try_into_reader_with_file_path(Some(path.to_path_buf()))?
+        .finish()?;
+    read_lazy(df.lazy(), opts, "csv")
+}
+
+fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawLog> {
+    let schema = lf.collect_schema()?;
+    let names: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
+    let tcol = TIME_COLUMNS.iter().find(|c| names.iter().any(|n| n == *c)).ok_or_else(|| Error::BadLayout {
+        detail: format!("no 'timestamp' column (columns: {})", preview(&names)),
+        hint: "a log table needs a 'timestamp' column (Arrow timestamp, int64 ns since the epoch, or RFC 3339 text)",
+    })?;
+    let tdtype = schema.get(tcol).cloned().unwrap();
+    let layout = if names.iter().any(|n| n == "tag") && names.iter().any(|n| n == "value") {
+        Layout::Long
+    } else {
+        Layout::Wide
+    };
+    let filter = TagFilter::new(&opts.tags)?;
+    let mut lf = lf.with_row_index(ROW, None);
+    // Time range pushed into the scan (row groups outside it are skipped),
+    // in the column's own unit.
+    if let Some(bound) = time_bound_expr(tcol, &tdtype, opts)? {
+        lf = lf.filter(bound);
+    }
+    let all_tags: Vec<String>;
+    let series = match layout {
+        Layout::Wide => {
+            all_tags = names.iter().filter(|n| *n != tcol).cloned().collect();
+            let selected: Vec<&String> = all_tags.iter().filter(|n| filter.matches(n)).collect();
+            let mut cols = vec![col(ROW), col(*tcol)];
+            cols.extend(selected.iter().map(|n| col(n.as_str())));
+            let df = lf.select(cols).collect()?;
+            let rows = row_numbers(&df)?;
+            let t = timestamps(df.column(tcol)?, &rows)?;
+            let mut out = Vec::with_capacity(selected.len());
+            for name in selected {
+                let values = numeric(df.column(name)?, name, &rows)?;
+                let mut s = TagSeries::new(name.as_str());
+                s.t_ns = t.clone();
+                s.quality = vec![Quality::Good; values.len()];
+                s.value = values;
+                out.push(s);
+            }
+            out
+        }
+        Layout::Long => {
+            let mut cols = vec![col(ROW), col(*tcol), col("tag").cast(DataType::String), col("value")];
+            let has_quality = names.iter().any(|n| n == "quality");
+            if has_quality {
+                cols.push(col("quality"));
+            }
+            let df = lf.select(cols).collect()?;
+            let rows = row_numbers(&df)?;
+            let t = timestamps(df.column(tcol)?, &rows)?;
+            let tags = df.column("tag")?.str()?.clone();
+            let values = numeric(df.column("value")?, "value", &rows)?;
+            let quality = if has_quality { qualities(df.column("quality")?)? } else { vec![Quality::Good; t.len()] };
+            let mut by_tag: BTreeMap<String, TagSeries> = BTreeMap::new();
+            let mut seen: std::collections::BTreeSet<String> = Default::default();
+            for (i, tag) in tags.iter().enumerate() {
+                let tag = tag.ok_or_else(|| Error::BadLayout {
+                    detail: format!("row {}: tag is null", rows[i]),
+                    hint: "every row of a long table needs a tag name",
+                })?;
+                if !seen.contains(tag) {
+                    seen.insert(tag.to_string());
+                }
+                if !filter.matches(tag) {
+                    continue;
+                }
+                by_tag.entry(tag.to_string()).or_insert_with(|| TagSeries::new(tag)).push(t[i], values[i], quality[i]);
+            }
+            all_tags = seen.into_iter().collect();
+            by_tag.into_values().collect()
+        }
+    };
+    let mut log = RawLog {
+        series,
+        source: SourceInfo {
+            format: format.into(),
+            layout: if layout == Layout::Wide { "wide" } else { "long" }.into(),
+            ..Default::default()
+        },
+    };
+    for s in &mut log.series {
+        s.check_order(opts.sort)?;
+    }
+    filter.check(&log, &all_tags)?;
+    log.normalise();
+    Ok(log)
+}
+
+fn preview(names: &[String]) -> String {
+    let mut s = names.iter().take(8).map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ");
+    if names.len() > 8 {
+        s.push_str(&format!(", … ({} in all)", names.len()));
+    }
+    s
+}
+
+fn unit_ns(tu: TimeUnit) -> i64 {
+    match tu {
+        TimeUnit::Nanoseconds => 1,
+        TimeUnit::Microseconds => 1_000,
+        TimeUnit::Milliseconds => 1_000_000,
+    }
+}
+
+fn time_bound_expr(tcol: &str, dtype: &DataType, opts: &ReadOptions) -> Result<Option<Expr>> {
+    let to_unit = |ns: i64, ceil: bool| -> Option<(Expr, DataType)> {
+        match dtype {
+            DataType::Datetime(tu, _) => {
+                let f = unit_ns(*tu);
+                let v = if ceil { ns.div_euclid(f) + i64::from(ns.rem_euclid(f) != 0) } else { ns.div_euclid(f) };
+                Some((lit(v), DataType::Int64))
+            }
+            DataType::Int64 => Some((lit(ns), DataType::Int64)),
+            _ => None,
+        }
+    };
+    let c = || col(tcol).cast(DataType::Int64);
+    let mut e: Option<Expr> = None;
+    if let Some(f) = opts.from_ns {
+        if let Some((v, _)) = to_unit(f, true) {
+            e = Some(c().gt_eq(v));
+        }
+    }
+    if let Some(t) = opts.to_ns {
+        if let Some((v, _)) = to_unit(t, true) {
+            let x = c().lt(v);
+            e = Some(match e {
+                Some(e) => e.and(x),
+                None => x,
+            });
+        }
+    }
+    Ok(e)
+}
+
+fn row_numbers(df: &DataFrame) -> Result<Vec<usize>> {
+    let c = df.column(ROW)?.cast(&DataType::UInt64)?;
+    Ok(c.u64()?.into_no_null_iter().map(|r| r as usize).collect())
+}
+
+/// Timestamps of a column as ns since the epoch; `rows` gives file rows for
+/// messages. Text timestamps (CSV) must be RFC 3339.
+fn timestamps(c: &Column, rows: &[usize]) -> Result<Vec<i64>> {
+    let null = |i: usize| Error::BadLayout {
+        detail: format!("row {}: timestamp is null", rows[i]),
+        hint: "every sample needs a time; drop such rows from the export",
+    };
+    let s = c.as_materialized_series();
+    match s.dtype() {
+        DataType::Datetime(tu, _) => {
+            let f = unit_ns(*tu);
+            s.datetime()?
+                .physical()
+                .iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    let v = v.ok_or_else(|| null(i))?;
+                    v.checked_mul(f).ok_or_else(|| Error::BadLayout {
+                        detail: format!("row {}: timestamp {v} overflows 64-bit nanoseconds", rows[i]),
+                        hint: "times must lie between 1677 and 2262",
+                    })
+                })
+                .collect()
+        }
+        DataType::Int64 | DataType::Int32 | DataType::UInt32 | DataType::UInt64 => {
+            let s = s.cast(&DataType::Int64)?;
+            s.i64()?.iter().enumerate().map(|(i, v)| v.ok_or_else(|| null(i))).collect()
+        }
+        DataType::String => s
+            .str()?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let v = v.ok_or_else(|| null(i))?;
+                parse_rfc3339(v).or_else(|| v.trim().parse::<i64>().ok()).ok_or_else(|| Error::BadLayout {
+                    detail: format!("row {}: timestamp '{v}' is neither RFC 3339 nor integer ns", rows[i]),
+                    hint: "write times as 2024-01-01T00:00:00Z or as int64 ns since the epoch",
+                })
+            })
+            .collect(),
+        other => Err(Error::BadLayout {
+            detail: format!("timestamp column has type {other}"),
+            hint: "use an Arrow timestamp (any unit) or int64 ns since the epoch",
+        }),
+    }
+}
+
+/// A value column as f64 (null → NaN). Text is parsed; the first value that
+/// is not a number is an error naming the tag and row.
+fn numeric(c: &Column, tag: &str, rows: &[usize]) -> Result<Vec<f64>> {
+    let s = c.as_materialized_series();
+    let dt = s.dtype().clone();
+    if dt.is_primitive_numeric() || dt == DataType::Boolean {
+        let s = s.cast(&DataType::Float64)?;
+        return Ok(s.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect());
+    }
+    if dt == DataType::Null {
+        return Ok(vec![f64::NAN; s.len()]);
+    }
+    if dt == DataType::String {
+        return s
+            .str()?
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v.map(str::trim) {
+                None | Some("") => Ok(f64::NAN),
+                Some(t) => t.parse::<f64>().map_err(|_| Error::NotNumeric {
+                    tag: tag.to_string(),
+                    row: rows[i],
+                    value: t.chars().take(40).collect(),
+                }),
+            })
+            .collect();
+    }
+    Err(Error::BadLayout {
+        detail: format!("column '{tag}' has type {dt}, not a number"),
+        hint: "tag columns must be numeric (int, float or bool)",
+    })
+}
+
+fn qualities(c: &Column) -> Result<Vec<Quality>> {
+    let s = c.as_materialized_series();
+    if s.dtype().is_integer() {
+        let s = s.cast(&DataType::Int64)?;
+        return Ok(s.i64()?.iter().map(|q| q.map_or(Quality::Good, Quality::from_opc)).collect());
+    }
+    let s = s.cast(&DataType::String)?;
+    Ok(s.str()?.iter().map(|q| q.map_or(Quality::Good, Quality::from_label)).collect())
+}
+
+/// Build the DataFrame for `log` in `layout`. Wide tables have no quality:
+/// samples of non-good quality are written as null there (use long to keep
+/// them).
+fn to_frame(log: &RawLog, layout: Layout, text_time: bool) -> Result<DataFrame> {
+    let time_column = |t: Vec<i64>| -> Result<Column> {
+        if text_time {
+            let s: Vec<String> = t.iter().map(|&x| rfc3339(x)).collect();
+            Ok(Column::new("timestamp".into(), s))
+        } else {
+            let s = Series::new("timestamp".into(), t)
+                .cast(&DataType::Datetime(TimeUnit::Nanoseconds, Some(TimeZone::UTC)))?;
+            Ok(s.into_column())
+        }
+    };
+    match layout {
+        Layout::Long => {
+            let n: usize = log.series.iter().map(TagSeries::len).sum();
+            let (mut t, mut tag, mut v, mut q) =
+                (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+            for s in &log.series {
+                for i in 0..s.len() {
+                    t.push(s.t_ns[i]);
+                    tag.push(s.tag.as_str());
+                    v.push(s.value[i].is_finite().then_some(s.value[i]));
+                    q.push(s.quality[i].label());
+                }
+            }
+            let cols = vec![
+                time_column(t)?,
+                Column::new("tag".into(), tag),
+                Column::new("value".into(), v),
+                Column::new("quality".into(), q),
+            ];
+            Ok(DataFrame::new_infer_height(cols)?)
+        }
+        Layout::Wide => {
+            let mut times: Vec<i64> = log.series.iter().flat_map(|s| s.t_ns.iter().copied()).collect();
+            times.sort_unstable();
+            times.dedup();
+            let mut cols = Vec::with_capacity(log.series.len() + 1);
+            for s in &log.series {
+                let mut v: Vec<Option<f64>> = vec![None; times.len()];
+                for i in 0..s.len() {
+                    let k = times.binary_search(&s.t_ns[i]).expect("time is in the union");
+                    v[k] = s.is_valid(i).then_some(s.value[i]);
+                }
+                cols.push(Column::new(s.tag.as_str().into(), v));
+            }
+            cols.insert(0, time_column(times)?);
+            Ok(DataFrame::new_infer_height(cols)?)
+        }
+    }
+}
+
+/// Write a Parquet log (zstd-compressed).
+pub fn write_parquet(path: &Path, log: &RawLog, layout: Layout) -> Result<()> {
+    let mut df = to_frame(log, layout, false)?;
+    let f = std::fs::File::create(path)?;
+    ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(&mut df)?;
+    Ok(())
+}
+
+/// Write a CSV log; timestamps as RFC 3339 UTC text with as many fractional
+/// digits as needed to be exact.
+pub fn write_csv(path: &Path, log: &RawLog, layout: Layout) -> Result<()> {
+    let mut df = to_frame(log, layout, true)?;
+    let f = std::fs::File::create(path)?;
+    CsvWriter::new(f).include_header(true).finish(&mut df)?;
+    Ok(())
+}
