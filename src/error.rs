@@ -13,16 +13,17 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[non_exhaustive]
 pub enum Error {
     /// Wraps another error with the file it came from.
-    #[error("{}: {source}", path.display())]
+    // Not a `#[source]`: the message already includes the cause, and
+    // chain printers (anyhow's `{:#}`) would repeat it.
+    #[error("{}: {err}", path.display())]
     WithPath {
         /// The file being read or written.
         path: PathBuf,
         /// What went wrong in it.
-        #[source]
-        source: Box<Error>,
+        err: Box<Error>,
     },
     /// Operating-system I/O failure.
-    #[error("{0}")]
+    #[error(transparent)]
     Io(#[from] std::io::Error),
     /// The file is not in a format we read.
     #[error("not an MCAP, Parquet or CSV file (first bytes {magic:02x?}); hint: pass a .mcap, .parquet or .csv log")]
@@ -175,14 +176,14 @@ impl Error {
     pub fn at_path(self, path: impl Into<PathBuf>) -> Error {
         match self {
             e @ Error::WithPath { .. } => e,
-            e => Error::WithPath { path: path.into(), source: Box::new(e) },
+            e => Error::WithPath { path: path.into(), err: Box::new(e) },
         }
     }
 
     /// The innermost error, without file context.
     pub fn kind(&self) -> &Error {
         match self {
-            Error::WithPath { source, .. } => source.kind(),
+            Error::WithPath { err, .. } => err.kind(),
             e => e,
         }
     }

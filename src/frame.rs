@@ -335,7 +335,7 @@ impl TagFrame {
 
     /// Grid period in seconds.
     pub fn period_secs(&self) -> f64 {
-        self.period_ns as f64 * 1e-9
+        self.period_ns as f64 / 1e9
     }
 
     /// Time of grid point `k`, ns since the epoch.

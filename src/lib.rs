@@ -11,6 +11,7 @@
 pub mod cli;
 pub mod error;
 pub mod frame;
+pub mod model;
 pub mod plant;
 pub mod segment;
 pub mod sink;

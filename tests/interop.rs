@@ -44,8 +44,9 @@ fn mcap_from_python_writer() {
     assert_eq!(tags, ["/plant/FC1.op.out", "/plant/FC1.pv", "APP.on", "LC2.pv"]);
     let lc2 = &j["tags"][3];
     assert_eq!((lc2["samples"].as_u64(), lc2["valid"].as_u64(), lc2["bad_quality"].as_u64()), (Some(600), Some(590), Some(10)));
-    // Every other second on the JSON channel: 300 gaps of one point.
-    assert_eq!(j["tags"][1]["gaps"], 299);
+    // Every other second on the JSON channel (k = 0, 2, …, 598) while the
+    // grid runs to k = 599: 300 gaps of one point.
+    assert_eq!(j["tags"][1]["gaps"], 300);
 
     let plant = d.path().join("py.plant.toml");
     std::fs::write(&plant, "[[mpc]]\nname = \"APP\"\nstatus = \"APP.on\"\ncontrol_interval_s = 1\nprediction_horizon = 5\n").unwrap();

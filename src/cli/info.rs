@@ -89,7 +89,7 @@ pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
         layout: log.source.layout.clone(),
         start: rfc3339(frame.start_ns),
         end: rfc3339(frame.end_ns()),
-        span_s: (frame.end_ns() - frame.start_ns) as f64 * 1e-9,
+        span_s: (frame.end_ns() - frame.start_ns) as f64 / 1e9,
         period_s: frame.period_secs(),
         grid_points: frame.len,
         tags,

@@ -329,7 +329,7 @@ impl fmt::Display for RecordingSummary {
         for e in &self.entities {
             write!(f, "  {:<width$}  {:>9} rows", e.path, e.rows())?;
             if e.breaks > 0 {
-                write!(f, " ({} gaps)", e.breaks)?;
+                write!(f, " ({} values, {} gaps)", e.values, e.breaks)?;
             }
             if let Some(t) = &e.tag {
                 write!(f, "  {t}")?;
@@ -362,13 +362,24 @@ pub fn open_stream(target: &RerunTarget, app_id: &str, recording_id: Option<&str
     open_stream_with(target, app_id, &RerunOptions { recording_id: recording_id.map(str::to_string), ..Default::default() }, None)
 }
 
+/// Rerun's application id for `app_id`. Rerun takes ASCII letters and
+/// digits, space and `_ - [ ] :`; any other character (a dot, `/`, non-ASCII)
+/// becomes `-` and a 4-hex-digit hash of the original is appended
+/// (`plant.v2` → `plant-v2` + hash), as are names over 180 bytes.
+///
+/// # Errors
+/// [`Error::Rerun`] when `app_id` is empty.
+pub fn application_id(app_id: &str) -> Result<rerun::ApplicationId> {
+    rerun::ApplicationId::try_new(app_id).map_err(|_| Error::Rerun("the application id (plant name) must not be empty".into()))
+}
+
 fn open_stream_with(
     target: &RerunTarget,
     app_id: &str,
     opts: &RerunOptions,
     started_ns: Option<i64>,
 ) -> Result<RecordingStream> {
-    let mut b = RecordingStreamBuilder::new(app_id).enabled(true);
+    let mut b = RecordingStreamBuilder::new(application_id(app_id)?).enabled(true);
     if let Some(id) = &opts.recording_id {
         // Setting an id turns the recording properties off; we want them.
         b = b.recording_id(id.as_str()).send_properties(true);
@@ -725,29 +736,7 @@ impl RerunSink {
     pub fn open(target: &RerunTarget, app_id: &str, opts: &RerunOptions, started_ns: Option<i64>) -> Result<RerunSink> {
         opts.validate()?;
         let rec = open_stream_with(target, app_id, opts, started_ns)?;
-        let recording_id = rec
-            .store_info()
-            .map(|i| i.store_id.recording_id().as_str().to_string())
-            .or_else(|| opts.recording_id.clone())
-            .unwrap_or_default();
-        Ok(RerunSink {
-            rec,
-            opts: opts.clone(),
-            summary: RecordingSummary {
-                app_id: app_id.to_string(),
-                recording_id,
-                target: target.to_string(),
-                chunk_rows: opts.chunk_rows,
-                entities: Vec::new(),
-                missing_tags: Vec::new(),
-            },
-            groups: Vec::new(),
-            on_from_tag: BTreeSet::new(),
-            other_tags: false,
-            state_paths: Vec::new(),
-            quality_lanes: false,
-            period_events: false,
-        })
+        Ok(RerunSink::new(rec, app_id, opts, target.to_string()))
     }
 
     /// Wrap an already open stream (e.g. a memory sink in a test, or a
@@ -757,14 +746,24 @@ impl RerunSink {
     /// [`Error::BadOption`] for invalid options.
     pub fn from_stream(rec: RecordingStream, app_id: &str, opts: &RerunOptions) -> Result<RerunSink> {
         opts.validate()?;
-        let recording_id = rec.store_info().map(|i| i.store_id.recording_id().as_str().to_string()).unwrap_or_default();
-        Ok(RerunSink {
+        Ok(RerunSink::new(rec, app_id, opts, "stream".into()))
+    }
+
+    fn new(rec: RecordingStream, app_id: &str, opts: &RerunOptions, target: String) -> RerunSink {
+        let info = rec.store_info();
+        let app_id = info.as_ref().map_or_else(|| app_id.to_string(), |i| i.application_id().as_str().to_string());
+        let recording_id = info
+            .as_ref()
+            .map(|i| i.store_id.recording_id().as_str().to_string())
+            .or_else(|| opts.recording_id.clone())
+            .unwrap_or_default();
+        RerunSink {
             rec,
             opts: opts.clone(),
             summary: RecordingSummary {
-                app_id: app_id.to_string(),
+                app_id,
                 recording_id,
-                target: "stream".into(),
+                target,
                 chunk_rows: opts.chunk_rows,
                 entities: Vec::new(),
                 missing_tags: Vec::new(),
@@ -775,7 +774,7 @@ impl RerunSink {
             state_paths: Vec::new(),
             quality_lanes: false,
             period_events: false,
-        })
+        }
     }
 
     /// The underlying stream, to log more (diagnostics) into the same

@@ -307,8 +307,10 @@ fn read_indexed(
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
-    // TagSample topics are tags even when not selected (for hints).
+    // Every channel is listed by `info`, and TagSample topics are tags even
+    // when not selected (for hints).
     for c in summary.channels.values() {
+        col.info(c);
         if col.kind(c) == ChannelKind::TagSample {
             col.all_tags.insert(c.topic.clone());
         }

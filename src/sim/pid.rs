@@ -1,0 +1,235 @@
+//! The regulatory controller: an ideal-form (ISA) PID
+//! C(s) = Kc (1 + 1/(Ti s) + Td s), the form of the plant file's
+//! `controllers.*.type = "pid"` and of the thesis's closed-loop examples
+//! (§5.6, §6.4), discretised in velocity form.
+//!
+//! With e(k) = sp(k) − pv(k) and step T, the increment is
+//!
+//! ```text
+//! Δu(k) = Kc [e(k) − e(k−1)] + Kc (T/Ti) e(k) + [D(k) − D(k−1)]
+//! D(k)  = Tf/(Tf + T) · D(k−1) + Kc Td/(Tf + T) · [e(k) − e(k−1)],   Tf = Td/N
+//! u(k)  = clamp(u(k−1) + Δu(k), op_lo, op_hi)
+//! ```
+//!
+//! (backward-Euler integral, derivative filtered with N = 10 by default).
+//! Because the state is the op itself, clamping u(k) at the op limits is the
+//! anti-windup: the integral cannot wind up beyond them, and the op leaves a
+//! limit as soon as the error changes sign. A positive Kc is reverse acting
+//! (op rises when pv falls below sp), as in the plant file.
+//!
+//! **Modes.** In manual the op is held (or set by the operator) while the
+//! error history keeps being tracked, so the return to auto is bumpless: the
+//! first automatic move is only the integral term Kc (T/Ti) e(k).
+//! Cascade (remote set point, e.g. written by the MPC) computes like auto.
+//!
+//! ```
+//! use forensics::sim::pid::{Pid, PidParams};
+//! let mut c = Pid::new(PidParams { kc: 2.0, ti_s: Some(10.0), ..Default::default() }, 1.0, 50.0);
+//! let op = c.step(1.0, 0.0); // e = 1: Δu = Kc·1 + Kc·T/Ti·1 = 2.2
+//! assert!((op - 52.2).abs() < 1e-12);
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// Tuning and limits of one PID.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidParams {
+    /// Proportional gain Kc, % of op per engineering unit of pv; positive is
+    /// reverse acting.
+    pub kc: f64,
+    /// Integral time Ti, seconds; `None` = no integral action.
+    #[serde(default)]
+    pub ti_s: Option<f64>,
+    /// Derivative time Td, seconds. Default 0.
+    #[serde(default)]
+    pub td_s: f64,
+    /// Derivative filter N (Tf = Td/N). Default 10.
+    #[serde(default = "default_n")]
+    pub deriv_filter_n: f64,
+    /// Low op limit, %. Default 0.
+    #[serde(default)]
+    pub op_lo: f64,
+    /// High op limit, %. Default 100.
+    #[serde(default = "default_op_hi")]
+    pub op_hi: f64,
+}
+
+fn default_n() -> f64 {
+    10.0
+}
+fn default_op_hi() -> f64 {
+    100.0
+}
+
+impl Default for PidParams {
+    fn default() -> Self {
+        PidParams { kc: 1.0, ti_s: None, td_s: 0.0, deriv_filter_n: 10.0, op_lo: 0.0, op_hi: 100.0 }
+    }
+}
+
+/// Operating mode of a regulatory loop; the numbers are the plant file's
+/// default mode codes (`ModeCodes`: 0 manual, 1 auto, 2 cascade).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Op set by the operator.
+    Manual,
+    /// Local set point.
+    #[default]
+    Auto,
+    /// Remote set point (cascade or MPC).
+    Cascade,
+}
+
+impl Mode {
+    /// Value written to the loop's mode tag.
+    pub fn code(self) -> f64 {
+        match self {
+            Mode::Manual => 0.0,
+            Mode::Auto => 1.0,
+            Mode::Cascade => 2.0,
+        }
+    }
+}
+
+/// A running PID (velocity form, see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pid {
+    p: PidParams,
+    step_s: f64,
+    op: f64,
+    e1: Option<f64>,
+    d: f64,
+    mode: Mode,
+}
+
+impl Pid {
+    /// A controller in auto at op `op0` (clamped to the op limits), with
+    /// simulation step `step_s`.
+    ///
+    /// # Panics
+    /// If `step_s ≤ 0`, `ti_s ≤ 0`, `td_s < 0` or `op_lo > op_hi`.
+    #[track_caller]
+    pub fn new(params: PidParams, step_s: f64, op0: f64) -> Pid {
+        assert!(step_s > 0.0, "step must be positive");
+        assert!(params.ti_s.is_none_or(|ti| ti > 0.0), "Ti must be positive");
+        assert!(params.td_s >= 0.0 && params.op_lo <= params.op_hi, "bad PID parameters");
+        let op = op0.clamp(params.op_lo, params.op_hi);
+        Pid { p: params, step_s, op, e1: None, d: 0.0, mode: Mode::Auto }
+    }
+
+    /// The tuning.
+    pub fn params(&self) -> &PidParams {
+        &self.p
+    }
+
+    /// Current op, %.
+    pub fn op(&self) -> f64 {
+        self.op
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Change mode. Switching is bumpless in every direction (velocity form).
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    /// Operator sets the op (takes effect in manual; in auto the next
+    /// increment starts from it).
+    pub fn set_op(&mut self, op: f64) {
+        self.op = op.clamp(self.p.op_lo, self.p.op_hi);
+    }
+
+    /// One controller execution: returns the new op.
+    pub fn step(&mut self, sp: f64, pv: f64) -> f64 {
+        let e = sp - pv;
+        let e1 = self.e1.unwrap_or(e);
+        let de = e - e1;
+        let mut du = self.p.kc * de;
+        if let Some(ti) = self.p.ti_s {
+            du += self.p.kc * self.step_s / ti * e;
+        }
+        if self.p.td_s > 0.0 {
+            let tf = self.p.td_s / self.p.deriv_filter_n;
+            let d = tf / (tf + self.step_s) * self.d + self.p.kc * self.p.td_s / (tf + self.step_s) * de;
+            du += d - self.d;
+            self.d = d;
+        }
+        self.e1 = Some(e);
+        if self.mode != Mode::Manual {
+            self.op = (self.op + du).clamp(self.p.op_lo, self.p.op_hi);
+        }
+        self.op
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::tf::DiscreteTf;
+
+    /// Closed loop of `pid` on `g` for `n` steps, set point `sp`.
+    fn close(pid: &mut Pid, g: &mut DiscreteTf, sp: impl Fn(usize) -> f64, n: usize) -> (Vec<f64>, Vec<f64>) {
+        let g1 = g.without_one_delay();
+        *g = g1;
+        let (mut pv, mut ops) = (Vec::new(), Vec::new());
+        let mut u_prev = pid.op();
+        for k in 0..n {
+            let y = g.step(u_prev);
+            let u = pid.step(sp(k), y);
+            pv.push(y);
+            ops.push(u);
+            u_prev = u;
+        }
+        (pv, ops)
+    }
+
+    #[test]
+    fn pi_step_response_of_first_order_loop_settles_at_set_point() {
+        // K = 0.5, τ = 20 s, θ = 2 s; PI with Ti = τ (pole cancellation).
+        let mut g = DiscreteTf::fopdt(0.5, 20.0, 2.0, 1.0);
+        let mut pid = Pid::new(PidParams { kc: 2.0, ti_s: Some(20.0), ..Default::default() }, 1.0, 0.0);
+        let (pv, _) = close(&mut pid, &mut g, |k| if k >= 10 { 10.0 } else { 0.0 }, 400);
+        assert!(pv[..10].iter().all(|&y| y == 0.0));
+        // Settled within 0.5 % of the step by 5 closed-loop time constants.
+        assert!(pv[200..].iter().all(|&y| (y - 10.0).abs() < 0.05), "pv ends at {}", pv[399]);
+        let overshoot = pv.iter().cloned().fold(f64::MIN, f64::max) - 10.0;
+        assert!(overshoot < 1.0, "overshoot {overshoot}");
+    }
+
+    #[test]
+    fn anti_windup_holds_op_at_limit_and_leaves_at_once() {
+        let mut g = DiscreteTf::fopdt(1.0, 5.0, 0.0, 1.0);
+        let mut pid = Pid::new(PidParams { kc: 1.0, ti_s: Some(5.0), ..Default::default() }, 1.0, 50.0);
+        // Unreachable set point for 200 s, then reachable.
+        let (pv, ops) = close(&mut pid, &mut g, |k| if k < 200 { 150.0 } else { 40.0 }, 400);
+        assert!(ops[150..200].iter().all(|&u| u == 100.0));
+        // Velocity form: the op leaves the limit on the first sample after the sign change.
+        assert!(ops[200] < 100.0);
+        assert!((pv[399] - 40.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn manual_to_auto_is_bumpless() {
+        let mut pid = Pid::new(PidParams { kc: 3.0, ti_s: Some(10.0), ..Default::default() }, 1.0, 30.0);
+        pid.set_mode(Mode::Manual);
+        for _ in 0..10 {
+            assert_eq!(pid.step(60.0, 50.0), 30.0);
+        }
+        pid.set_mode(Mode::Auto);
+        // Error unchanged: only the integral increment Kc·T/Ti·e = 3.
+        assert!((pid.step(60.0, 50.0) - 33.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn negative_gain_is_direct_acting() {
+        let mut pid = Pid::new(PidParams { kc: -1.0, ti_s: None, ..Default::default() }, 1.0, 50.0);
+        pid.step(10.0, 10.0);
+        assert!(pid.step(10.0, 12.0) > 50.0);
+    }
+}
