@@ -9,6 +9,8 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod diag;
+pub mod dsp;
 pub mod error;
 pub mod frame;
 pub mod model;

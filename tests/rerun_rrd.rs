@@ -233,6 +233,10 @@ fn rrd_holds_every_entity_with_the_right_rows_and_both_timelines() {
     let dir = tempfile::tempdir().unwrap();
     let (path, summary) = write(dir.path(), &RerunOptions::default().with_recording_id("rec-1"));
     let rec = decode(&path);
+    // `scripts/screenshot.sh` uses this recording until a real sample log exists.
+    if let Some(keep) = std::env::var_os("FORENSICS_KEEP_RRD") {
+        std::fs::copy(&path, &keep).expect("copy to FORENSICS_KEEP_RRD");
+    }
 
     // Application id is the plant name; recording id as given.
     assert_eq!(rec.app_id, "test plant");

@@ -144,3 +144,25 @@ fn json_field_channels_become_tags() {
     assert_eq!(log.series[2].value[3], 1.5);
     assert_eq!(log.source.layout, "json_fields");
 }
+
+#[test]
+fn time_range_applies_to_every_format() {
+    let d = tmp();
+    let orig = small_log(100);
+    let mut ro = ReadOptions::default();
+    ro.from_ns = Some(T0 + 10 * SEC);
+    ro.to_ns = Some(T0 + 20 * SEC);
+    for (name, f) in [
+        ("r.mcap", Format::Mcap),
+        ("r.parquet", Format::ParquetLong),
+        ("w.parquet", Format::ParquetWide),
+        ("r.csv", Format::CsvLong),
+        ("w.csv", Format::CsvWide),
+    ] {
+        let p = write(d.path(), name, &orig, f);
+        let log = source::read(&p, &ro).unwrap();
+        let op = log.series.iter().find(|s| s.tag == "LC1.op").unwrap();
+        assert_eq!(op.len(), 10, "{name}");
+        assert_eq!((op.t_ns[0], op.t_ns[9]), (T0 + 10 * SEC, T0 + 19 * SEC), "{name}");
+    }
+}

@@ -8,6 +8,7 @@ mod args;
 mod convert;
 mod info;
 mod output;
+mod replay;
 mod segment;
 
 pub use args::{Cli, Command};
@@ -43,7 +44,8 @@ pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
         Command::Info(a) => info::run(a, &cli.global),
         Command::Convert(a) => convert::run(a, &cli.global),
         Command::Segment(a) => segment::run(a, &cli.global),
-        Command::Replay(_) | Command::Simulate(_) => anyhow::bail!("not wired yet"),
+        Command::Replay(a) => replay::run(a, &cli.global),
+        Command::Simulate(_) => anyhow::bail!("not wired yet"),
     }
 }
 

@@ -779,7 +779,7 @@ pub(super) fn referenced_tags(file: &PlantFile) -> Vec<(String, String)> {
 pub(super) fn check_tags<S: AsRef<str>>(file: &PlantFile, log_tags: &[S]) -> Result<()> {
     let all: Vec<String> = log_tags.iter().map(|s| s.as_ref().to_string()).collect();
     for (key, tag) in referenced_tags(file) {
-        if !all.iter().any(|t| *t == tag) {
+        if !all.contains(&tag) {
             let near = near_names(&tag, &all);
             let hint = if near.is_empty() {
                 String::new()

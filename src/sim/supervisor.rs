@@ -372,10 +372,12 @@ mod tests {
         let mut s = Supervisor::new(cfg, &sp, &[], &[5.0]);
         let mut cv = 5.0;
         for _ in 0..steps {
-            if let Some(new) = s.step(true, &sp, &[], &[cv]) {
-                sp = new.to_vec();
-            }
+            let new = s.step(true, &sp, &[], &[cv]).map(<[f64]>::to_vec);
+            // The plant sees this step's set points one step later, as the model.
             cv = 2.0 * sp[0] - sp[1];
+            if let Some(new) = new {
+                sp = new;
+            }
         }
         (s, sp)
     }

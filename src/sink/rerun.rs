@@ -16,7 +16,7 @@
 //! | `mpc/<app>/events` | the app's period boundaries | `TextLog` |
 //! | `tags/<tag>` | every tag the plant does not place | `Scalars` |
 //! | `events/periods` | every period boundary | `TextLog` |
-//! | `events/quality/<tag>` | `gap` / `bad data` / `flatline` lanes | `StateChange` |
+//! | `events/quality/<tag>` | `gap` / `bad data` / `flatline` lanes (`all-tags` for the whole log) | `StateChange` |
 //!
 //! A tag with several roles (an MV's `sp` that is also a loop's `sp`) is
 //! logged at each of its paths, so every view is complete on its own. Each
@@ -50,9 +50,10 @@ use std::fmt;
 use std::path::PathBuf;
 
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Grid, StateTimelineView, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, ContainerLike, Grid, SelectionPanel, StateTimelineView, TextLogView,
+    TimePanel, TimeSeriesView, Vertical,
 };
+use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::components::{AggregationPolicy, InterpolationMode, TextLogLevel};
 use rerun::{
     EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines,
@@ -154,10 +155,10 @@ pub mod paths {
         path(&["events", "quality"])
     }
 
-    /// `events/quality/<tag>` (or `events/quality/(all tags)` for periods
+    /// `events/quality/<tag>` (or `events/quality/all-tags` for periods
     /// that concern the whole log).
     pub fn quality(tag: Option<&str>) -> EntityPath {
-        path(&["events", "quality", tag.unwrap_or("(all tags)")])
+        path(&["events", "quality", tag.unwrap_or("all-tags")])
     }
 }
 
@@ -724,6 +725,7 @@ pub struct RerunSink {
     other_tags: bool,
     state_paths: Vec<EntityPath>,
     quality_lanes: bool,
+    quality_lanes_n: usize,
     period_events: bool,
 }
 
@@ -773,6 +775,7 @@ impl RerunSink {
             other_tags: false,
             state_paths: Vec::new(),
             quality_lanes: false,
+            quality_lanes_n: 0,
             period_events: false,
         }
     }
@@ -958,8 +961,9 @@ impl RerunSink {
             if self.quality_lanes {
                 contents.push(format!("+ {}/**", paths::quality_root()));
             }
+            let lanes = self.state_paths.len() + self.quality_lanes_n;
             rows.push(StateTimelineView::new("Operating periods").with_contents(contents).into());
-            shares.push(1.0);
+            shares.push(0.5 + 0.3 * lanes as f32);
         }
         let mut cells: Vec<ContainerLike> = Vec::new();
         for g in &self.groups {
@@ -997,7 +1001,8 @@ impl RerunSink {
             shares.push(1.5);
         }
         Blueprint::new(Vertical::new(rows).with_row_shares(shares))
-            .with_time_panel(TimePanel::new().with_timeline(TIME_TIMELINE))
+            .with_time_panel(TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused))
+            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
     }
 }
 
@@ -1079,6 +1084,7 @@ impl Sink for RerunSink {
                 StateConfiguration::new().with_values(["on", "off"]).with_colors([colour::ON, colour::OFF])
             } else {
                 self.quality_lanes = true;
+                self.quality_lanes_n += 1;
                 StateConfiguration::new()
                     .with_values(["gap", "bad data", "flatline"])
                     .with_colors([colour::OFF, colour::BAD, colour::FLAT])

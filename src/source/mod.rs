@@ -163,6 +163,12 @@ impl TagFilter {
     pub fn check(&self, log: &RawLog, all_tags: &[String]) -> Result<()> {
         for name in self.exact_names() {
             if !log.series.iter().any(|s| s.tag == name) {
+                if all_tags.iter().any(|t| t == name) {
+                    return Err(Error::EmptySelection {
+                        what: format!("tag '{name}' within the time range"),
+                        hint: "the tag has samples, but none between --from and --to".into(),
+                    });
+                }
                 return Err(Error::UnknownTag { tag: name.to_string(), near: crate::frame::near_names(name, all_tags) });
             }
         }

@@ -3,7 +3,8 @@
 //! Two layouts, detected from the columns:
 //! - **long** (the usual historian export): `timestamp`, `tag`, `value`
 //!   and optionally `quality` (label or OPC code);
-//! - **wide**: `timestamp` plus one numeric column per tag; null = missing.
+//! - **wide**: `timestamp` plus one numeric column per tag; a null cell is
+//!   no sample of that tag at that time.
 //!
 //! `timestamp` is an Arrow timestamp of any unit (time zone ignored: the
 //! physical value is UTC), int64 nanoseconds since the epoch, or (CSV) an
@@ -78,13 +79,19 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             let df = lf.select(cols).collect()?;
             let rows = row_numbers(&df)?;
             let t = timestamps(df.column(tcol)?, &rows)?;
+            let keep: Vec<bool> = t.iter().map(|&x| in_range(opts, x)).collect();
+            let t: Vec<i64> = t.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(x, _)| x).collect();
             let mut out = Vec::with_capacity(selected.len());
             for name in selected {
                 let values = numeric(df.column(name)?, name, &rows)?;
+                // A null cell means "this tag has no sample at this row's
+                // time" (rows are the union of all tags' times), not a sample.
                 let mut s = TagSeries::new(name.as_str());
-                s.t_ns = t.clone();
-                s.quality = vec![Quality::Good; values.len()];
-                s.value = values;
+                for (&ti, (v, _)) in t.iter().zip(values.into_iter().zip(&keep).filter(|(_, k)| **k)) {
+                    if !v.is_nan() {
+                        s.push(ti, v, Quality::Good);
+                    }
+                }
                 out.push(s);
             }
             out
@@ -111,7 +118,7 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
                 if !seen.contains(tag) {
                     seen.insert(tag.to_string());
                 }
-                if !filter.matches(tag) {
+                if !filter.matches(tag) || !in_range(opts, t[i]) {
                     continue;
                 }
                 by_tag.entry(tag.to_string()).or_insert_with(|| TagSeries::new(tag)).push(t[i], values[i], quality[i]);
@@ -134,6 +141,11 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
     filter.check(&log, &all_tags)?;
     log.normalise();
     Ok(log)
+}
+
+/// The time range again, for timestamps the scan could not filter (text).
+fn in_range(opts: &ReadOptions, t: i64) -> bool {
+    opts.from_ns.is_none_or(|f| t >= f) && opts.to_ns.is_none_or(|e| t < e)
 }
 
 fn preview(names: &[String]) -> String {

@@ -1,0 +1,1 @@
+//! Diagnostics: pure functions from windows (and the plant) to findings.

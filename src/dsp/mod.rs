@@ -1,0 +1,1 @@
+//! Shared spectral math: FFT periodograms, smoothing kernels, cross-spectra. Pure functions, no I/O.
