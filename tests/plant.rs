@@ -325,7 +325,8 @@ fn cv_rank_zero() {
 
 #[test]
 fn mpc_without_cvs_warns() {
-    let text = "[[mpc]]\nname = \"A\"\nstatus = \"s\"\ncontrol_interval_s = 60\nprediction_horizon = 10\nmv = [{ name = \"M\", sp = \"m\" }]\n";
+    let text =
+        "[[mpc]]\nname = \"A\"\nstatus = \"s\"\ncontrol_interval_s = 60\nprediction_horizon = 10\nmv = [{ name = \"M\", sp = \"m\" }]\n";
     let p = Plant::parse(text).unwrap();
     assert_eq!(p.warnings.len(), 1);
     assert_eq!(p.warnings[0].key, "mpc[0].cv");
@@ -339,7 +340,11 @@ fn state_space_dims_mismatch() {
     assert_err(&ss("[[0.5, 0.0]]", "[[1.0]]", "[[1.0]]", ""), "models.S.a", &["A is 1×2 but must be square"]);
     assert_err(&ss(a, "[[1.0], [0.0]]", "[[1.0, 0.0, 0.0]]", ""), "models.S.c", &["C has 3 columns but A is 2×2"]);
     assert_err(&ss(a, "[[1.0], [0.0]]", "[[1.0, 0.0]]", "d = [[0.0, 0.0]]"), "models.S.d", &["D is 1×2 but must be p×m = 1×1"]);
-    assert_err(&ss("[[0.5, 0.0], [0.0]]", "[[1.0], [0.0]]", "[[1.0, 0.0]]", ""), "models.S.a", &["row 1 of A has 1 entries but row 0 has 2"]);
+    assert_err(
+        &ss("[[0.5, 0.0], [0.0]]", "[[1.0], [0.0]]", "[[1.0, 0.0]]", ""),
+        "models.S.a",
+        &["row 1 of A has 1 entries but row 0 has 2"],
+    );
     assert_err(&ss("[]", "[]", "[]", ""), "models.S.a", &["at least one state"]);
     assert!(Plant::parse(&ss(a, "[[1.0], [0.0]]", "[[1.0, 0.0]]", "d = [[0.0]]")).is_ok());
 }
@@ -352,11 +357,7 @@ fn unstable_discrete_model_names_pole_modulus() {
         &["unstable", "largest pole modulus 1.2500", "z = -1.25", "den is 1 + a1 q⁻¹"],
     );
     // State space likewise: eigenvalue 1.1.
-    assert_err(
-        "[models.S]\ntype = \"state_space\"\na = [[1.1]]\nb = [[1.0]]\nc = [[1.0]]\n",
-        "models.S",
-        &["largest pole modulus 1.1000"],
-    );
+    assert_err("[models.S]\ntype = \"state_space\"\na = [[1.1]]\nb = [[1.0]]\nc = [[1.0]]\n", "models.S", &["largest pole modulus 1.1000"]);
 }
 
 #[test]
@@ -381,7 +382,11 @@ fn unstable_continuous_model() {
 
 #[test]
 fn continuous_model_shape() {
-    assert_err("[models.G]\ntype = \"continuous_tf\"\nnum = [1.0, 0.0, 1.0]\nden = [1.0, 1.0]\n", "models.G.num", &["improper", "degree 2 exceeds denominator degree 1"]);
+    assert_err(
+        "[models.G]\ntype = \"continuous_tf\"\nnum = [1.0, 0.0, 1.0]\nden = [1.0, 1.0]\n",
+        "models.G.num",
+        &["improper", "degree 2 exceeds denominator degree 1"],
+    );
     assert_err("[models.G]\ntype = \"continuous_tf\"\nnum = [1.0]\nden = [0.0, 1.0]\n", "models.G.den", &["den[0] is 0"]);
     assert_err("[models.G]\ntype = \"continuous_tf\"\nnum = [1.0]\nden = []\n", "models.G.den", &["is empty"]);
     // A leading zero in num is harmless: [0, 0, 1]/(s + 1) is proper.
@@ -400,9 +405,7 @@ fn fopdt_sopdt_numbers() {
 
 #[test]
 fn noise_model_must_be_minimum_phase() {
-    let text = |num: &str| {
-        format!("{LOOP}noise_model = \"N\"\n[models.N]\ntype = \"discrete_tf\"\nnum = {num}\nden = [1.0, -0.9]\n")
-    };
+    let text = |num: &str| format!("{LOOP}noise_model = \"N\"\n[models.N]\ntype = \"discrete_tf\"\nnum = {num}\nden = [1.0, -0.9]\n");
     assert_err(&text("[1.0, -1.5]"), "models.N", &["not minimum phase", "z = 1.5", "Eqs. 7.3/7.6 needs N⁻¹"]);
     assert_err(&text("[1.0, -1.0]"), "models.N", &["not minimum phase", "z = 1"]);
     assert_err(&text("[0.0, 1.0]"), "models.N.num", &["num[0] = 0", "not causal"]);

@@ -10,6 +10,7 @@ mod info;
 mod output;
 mod replay;
 mod segment;
+mod simulate;
 
 pub use args::{Cli, Command};
 
@@ -45,7 +46,7 @@ pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
         Command::Convert(a) => convert::run(a, &cli.global),
         Command::Segment(a) => segment::run(a, &cli.global),
         Command::Replay(a) => replay::run(a, &cli.global),
-        Command::Simulate(_) => anyhow::bail!("not wired yet"),
+        Command::Simulate(a) => simulate::run(a, &cli.global),
     }
 }
 

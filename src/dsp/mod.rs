@@ -1,1 +1,33 @@
-//! Shared spectral math: FFT periodograms, smoothing kernels, cross-spectra. Pure functions, no I/O.
+//! Shared spectral math: FFT periodograms, smoothing kernels, cross-spectra,
+//! segment-averaged spectra. Pure functions on slices, no I/O.
+//!
+//! * [`MultiDft`]: the DFTs of m equally long series (one rustfft plan),
+//!   the periodogram matrix I(ω_k) = d d^*/n (Eq. 2.7) at the Fourier
+//!   frequencies k/N, the kernel-smoothed P̂(ω_k) (Eq. 2.8) with periodic
+//!   extension at the spectrum's ends, cross- and auto-spectra.
+//! * [`Kernel`]: the thesis's triangular weights (Remark 2.2.1), Daniell,
+//!   modified Daniell (R's `kernel("modified.daniell", m)`), convolutions,
+//!   Σh².
+//! * [`Detrend`]: what is removed before the DFT; always explicit.
+//! * [`welch_auto`], [`welch_cross`]: segment-averaged spectra with a window.
+//!
+//! ```
+//! use forensics::dsp::{Detrend, Kernel, MultiDft, Padding};
+//! let n = 256;
+//! let x: Vec<f64> = (0..n).map(|t| (2.0 * std::f64::consts::PI * 0.25 * t as f64).cos()).collect();
+//! let y: Vec<f64> = (0..n).map(|t| (2.0 * std::f64::consts::PI * 0.25 * t as f64).sin()).collect();
+//! let dft = MultiDft::new(&[x, y], Detrend::Mean, Padding::None).unwrap();
+//! let p = dft.smoothed_periodogram(64, &Kernel::triangular(1)); // ω = 64/256
+//! assert!((p[(0, 0)].re - 32.0).abs() < 1e-9);                 // h₀ · n/4 = ½ · 64: neighbours are empty
+//! ```
+
+mod detrend;
+mod fourier;
+mod kernel;
+mod welch;
+
+pub use detrend::{Detrend, detrend, detrend_in_place};
+pub use fourier::{MultiDft, Padding, fourier_frequencies, next_fast_len};
+pub(crate) use fourier::{check_columns, smoothing_terms};
+pub use kernel::{Kernel, KernelSpec};
+pub use welch::{Window, WelchOptions, WelchSpectrum, welch_auto, welch_cross};

@@ -242,12 +242,7 @@ pub fn continuous_stability(poles: &[c64]) -> Stability {
 }
 
 fn sort_by_modulus(z: &mut [c64]) {
-    z.sort_by(|a, b| {
-        b.norm()
-            .total_cmp(&a.norm())
-            .then(b.re.total_cmp(&a.re))
-            .then(b.im.total_cmp(&a.im))
-    });
+    z.sort_by(|a, b| b.norm().total_cmp(&a.norm()).then(b.re.total_cmp(&a.re)).then(b.im.total_cmp(&a.im)));
 }
 
 /// Diagonal similarity D⁻¹ M D with D a power of two per index, making row

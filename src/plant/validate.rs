@@ -78,31 +78,19 @@ fn did_you_mean<'a>(name: &str, all: impl IntoIterator<Item = &'a String>) -> St
 }
 
 fn finite(key: &str, x: f64) -> Result<()> {
-    if x.is_finite() {
-        Ok(())
-    } else {
-        Err(err(key, format!("{x} is not a finite number; give a real value")))
-    }
+    if x.is_finite() { Ok(()) } else { Err(err(key, format!("{x} is not a finite number; give a real value"))) }
 }
 
 /// `x` finite and > 0.
 fn positive(key: &str, x: f64, unit: &str) -> Result<()> {
     finite(key, x)?;
-    if x > 0.0 {
-        Ok(())
-    } else {
-        Err(err(key, format!("must be > 0{unit}, found {x}")))
-    }
+    if x > 0.0 { Ok(()) } else { Err(err(key, format!("must be > 0{unit}, found {x}"))) }
 }
 
 /// `x` finite and ≥ 0.
 fn non_negative(key: &str, x: f64, unit: &str) -> Result<()> {
     finite(key, x)?;
-    if x >= 0.0 {
-        Ok(())
-    } else {
-        Err(err(key, format!("must be ≥ 0{unit}, found {x}")))
-    }
+    if x >= 0.0 { Ok(()) } else { Err(err(key, format!("must be ≥ 0{unit}, found {x}"))) }
 }
 
 /// Non-empty, all finite.
@@ -117,14 +105,20 @@ fn coeffs(key: &str, v: &[f64], what: &str) -> Result<()> {
 }
 
 fn fmt_c(z: c64) -> String {
-    let (re, im) = (clean(z.re), clean(z.im));
+    // Rounding residue (a real part of 1e-17 beside ±1i) is shown as 0.
+    let tiny = 1e-12 * z.norm();
+    let zero_if_tiny = |x: f64| if x.abs() <= tiny { 0.0 } else { x };
+    let (re, im) = (clean(zero_if_tiny(z.re)), clean(zero_if_tiny(z.im)));
     if im == 0.0 { format!("{re}") } else { format!("{re}±{}i", im.abs()) }
 }
 
 /// Round to 6 significant digits for messages.
 fn clean(x: f64) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return if x == 0.0 { 0.0 } else { x };
+    if x == 0.0 {
+        return 0.0; // also −0 → 0
+    }
+    if !x.is_finite() {
+        return x;
     }
     let p = 10f64.powi(5 - x.abs().log10().floor() as i32);
     (x * p).round() / p
@@ -183,7 +177,10 @@ fn check_declared_tags(file: &PlantFile) -> Result<()> {
             let hint = did_you_mean(&tag, file.tags.keys());
             return Err(err(
                 key,
-                format!("tag '{tag}' is not declared in [tags]{hint}; add a [tags.{}] entry or fix the name (once [tags] is given, every tag used must be in it)", seg(&tag)),
+                format!(
+                    "tag '{tag}' is not declared in [tags]{hint}; add a [tags.{}] entry or fix the name (once [tags] is given, every tag used must be in it)",
+                    seg(&tag)
+                ),
             ));
         }
     }
@@ -336,7 +333,10 @@ fn check_mpc(file: &PlantFile, w: &mut Warnings) -> Result<()> {
             let k = format!("{key}.models[{i}]");
             if !cvs.contains(&e.cv) {
                 let hint = did_you_mean(&e.cv, &cvs);
-                return Err(err(format!("{k}.cv"), format!("'{}' is not a CV of '{}'{hint}; use a name from its [[mpc.cv]]", e.cv, app.name)));
+                return Err(err(
+                    format!("{k}.cv"),
+                    format!("'{}' is not a CV of '{}'{hint}; use a name from its [[mpc.cv]]", e.cv, app.name),
+                ));
             }
             if !inputs.contains(&e.input) {
                 let hint = did_you_mean(&e.input, &inputs);
@@ -361,7 +361,10 @@ fn check_mpc(file: &PlantFile, w: &mut Warnings) -> Result<()> {
         }
 
         if app.cv.is_empty() {
-            w.push(format!("{key}.cv"), format!("MPC application '{}' has no CVs: nothing to assess (ch. 7); add [[mpc.cv]] entries", app.name));
+            w.push(
+                format!("{key}.cv"),
+                format!("MPC application '{}' has no CVs: nothing to assess (ch. 7); add [[mpc.cv]] entries", app.name),
+            );
         }
         if app.mv.is_empty() {
             w.push(format!("{key}.mv"), format!("MPC application '{}' has no MVs; add [[mpc.mv]] entries", app.name));
@@ -417,7 +420,9 @@ fn check_model(key: &str, model: &mut Model, w: &mut Warnings) -> Result<()> {
             if deg_num > deg_den {
                 return Err(err(
                     format!("{key}.num"),
-                    format!("improper: numerator degree {deg_num} exceeds denominator degree {deg_den}; a physical G(s) has deg num ≤ deg den"),
+                    format!(
+                        "improper: numerator degree {deg_num} exceeds denominator degree {deg_den}; a physical G(s) has deg num ≤ deg den"
+                    ),
                 ));
             }
             if num.iter().all(|&b| b == 0.0) {
@@ -586,10 +591,7 @@ fn check_state_space_dims(key: &str, a: &[Vec<f64>], b: &[Vec<f64>], c: &[Vec<f6
     if let Some(d) = d {
         let (pd, md) = matrix_shape(&kd, "D", d)?;
         if (pd, md) != (p, m) {
-            return Err(err(
-                kd,
-                format!("D is {pd}×{md} but must be p×m = {p}×{m} (C has {p} rows, B has {m} columns); omit D for zeros"),
-            ));
+            return Err(err(kd, format!("D is {pd}×{md} but must be p×m = {p}×{m} (C has {p} rows, B has {m} columns); omit D for zeros")));
         }
     }
     Ok(())
@@ -605,7 +607,10 @@ fn check_controller(key: &str, ctl: &mut Controller) -> Result<()> {
         Controller::Pid { kc, ti_s, td_s } => {
             finite(&format!("{key}.kc"), *kc)?;
             if *kc == 0.0 {
-                return Err(err(format!("{key}.kc"), "kc is 0; a PID needs a non-zero gain (its sign gives the action: positive = reverse acting)"));
+                return Err(err(
+                    format!("{key}.kc"),
+                    "kc is 0; a PID needs a non-zero gain (its sign gives the action: positive = reverse acting)",
+                ));
             }
             if let Some(ti) = *ti_s {
                 let k = format!("{key}.ti_s");
@@ -673,7 +678,9 @@ fn siso(key: &str, name: &str, model: &Model) -> Result<()> {
         if (p, m) != (1, 1) {
             return Err(err(
                 key,
-                format!("model '{name}' has {m} inputs and {p} outputs, but this reference maps one input to one output; use a single-input single-output model"),
+                format!(
+                    "model '{name}' has {m} inputs and {p} outputs, but this reference maps one input to one output; use a single-input single-output model"
+                ),
             ));
         }
     }
@@ -690,7 +697,10 @@ fn check_noise_model(key: &str, model: &Model) -> Result<()> {
     let zeros = match model {
         Model::DiscreteTf { num, delay, .. } => {
             if *delay > 0 {
-                return Err(err(format!("{key}.delay"), format!("noise model has delay {delay}; {why}, so N must have no delay — set delay = 0")));
+                return Err(err(
+                    format!("{key}.delay"),
+                    format!("noise model has delay {delay}; {why}, so N must have no delay — set delay = 0"),
+                ));
             }
             if num[0] == 0.0 {
                 return Err(err(
@@ -714,10 +724,7 @@ fn check_noise_model(key: &str, model: &Model) -> Result<()> {
             poly::eigenvalues(&az).map_err(|e| roots_err(key, e))?
         }
         _ => {
-            return Err(err(
-                key,
-                format!("noise model must be discrete (discrete_tf or state_space); {why}, defined in q"),
-            ));
+            return Err(err(key, format!("noise model must be discrete (discrete_tf or state_space); {why}, defined in q")));
         }
     };
     let bad: Vec<&c64> = zeros.iter().filter(|z| z.norm() >= 1.0 - poly::UNIT_CIRCLE_TOL).collect();
@@ -786,10 +793,7 @@ pub(super) fn check_tags<S: AsRef<str>>(file: &PlantFile, log_tags: &[S]) -> Res
             } else {
                 format!(" (did you mean {}?)", near.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", "))
             };
-            return Err(Error::Plant {
-                key,
-                detail: format!("tag '{tag}' is not in the log{hint}; fix the plant file or select the tag"),
-            });
+            return Err(Error::Plant { key, detail: format!("tag '{tag}' is not in the log{hint}; fix the plant file or select the tag") });
         }
     }
     Ok(())
@@ -820,6 +824,7 @@ mod tests {
     fn clean_rounds_for_messages() {
         assert_eq!(clean(1.2500000000001), 1.25);
         assert_eq!(fmt_c(c64::new(0.6, -0.8)), "0.6±0.8i");
+        assert_eq!(fmt_c(c64::new(2e-17, 1.0)), "0±1i");
     }
 
     #[test]
