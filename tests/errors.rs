@@ -142,3 +142,36 @@ fn wrong_table_layout() {
     std::fs::write(&csv, "when,A\n1,2\n").unwrap();
     assert_bad_input(bin().arg("info").arg(&csv), &["notime.csv", "no 'timestamp' column", "'when'"]);
 }
+
+#[test]
+fn wrong_message_schema() {
+    let d = tmp();
+    let p = d.path().join("noval.mcap");
+    let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
+    let mut w = mcap::Writer::new(f).unwrap();
+    let s = w.add_schema("forensics.TagSample", "jsonschema", b"{}").unwrap();
+    let c = w.add_channel(s, "TC1.pv", "json", &Default::default()).unwrap();
+    let t = T0 as u64;
+    let h = mcap::records::MessageHeader { channel_id: c, sequence: 0, log_time: t, publish_time: t };
+    w.write_to_known_channel(&h, br#"{"val": 3.0}"#).unwrap();
+    w.finish().unwrap();
+    drop(w);
+    assert_bad_input(bin().arg("info").arg(&p), &["noval.mcap", "TC1.pv", "no \"value\" field", &format!("{T0} ns")]);
+}
+
+#[test]
+fn nan_values_are_invalid_not_numbers() {
+    // NaN in a float column is no measurement: it counts as invalid and
+    // never reaches the output as a number.
+    let d = tmp();
+    let mut log = small_log(50);
+    log.series[0].value[10] = f64::NAN;
+    let p = write(d.path(), "holes.parquet", &log, Format::ParquetLong);
+    let out = bin().args(["info", "--json"]).arg(&p).output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!text.contains("NaN") && !text.contains("nan"), "{text}");
+    let j = json(&out);
+    let t = &j["tags"][0];
+    assert_eq!(t["invalid"], 1, "{t}");
+}
