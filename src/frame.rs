@@ -276,6 +276,11 @@ impl TagFrame {
                 hint: "no tag has two samples with distinct times, so no period can be inferred; pass --period".into(),
             })?,
         };
+        // Put grid points on round times (multiples of the period since the
+        // epoch) when the data allow it, so jitter in the first sample does
+        // not leak into every grid time.
+        let rounded = (lo + period_ns / 2).div_euclid(period_ns) * period_ns;
+        let lo = if (lo - rounded).abs() <= period_ns / 4 { rounded } else { lo };
         let span = (hi - lo) as i128;
         let len = (span / period_ns as i128 + i128::from(span % period_ns as i128 * 2 >= period_ns as i128)) as usize + 1;
         let mut columns = Vec::with_capacity(log.series.len());
@@ -395,7 +400,9 @@ pub fn runs(mask: &[bool], value: bool) -> Vec<std::ops::Range<usize>> {
     out
 }
 
-/// Median positive spacing between consecutive samples of each tag, pooled.
+/// Median positive spacing between consecutive samples of each tag, pooled,
+/// rounded to three significant digits (a jittered 1 s log gives 1 s, not
+/// 1.000003 s; pass `--period` for anything finer).
 pub fn infer_period_ns(log: &RawLog) -> Option<i64> {
     let mut d: Vec<i64> =
         log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0)).collect();
@@ -404,7 +411,16 @@ pub fn infer_period_ns(log: &RawLog) -> Option<i64> {
     }
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable(mid);
-    Some(*m)
+    Some(three_significant_digits(*m))
+}
+
+fn three_significant_digits(p: i64) -> i64 {
+    let digits = p.max(1).ilog10();
+    if digits < 3 {
+        return p;
+    }
+    let mag = 10i64.pow(digits - 2);
+    ((p + mag / 2) / mag * mag).max(1)
 }
 
 /// Names in `all` close to `name` (same after lower-casing, or within edit
@@ -499,6 +515,20 @@ mod tests {
         assert!(matches!(d.check_order(false).unwrap_err(), Error::DuplicateTimestamp { index: 2, .. }));
         d.check_order(true).unwrap();
         assert_eq!(d.value, vec![1.0, 3.0]);
+    }
+
+    #[test]
+    fn inferred_period_and_origin_are_round() {
+        let t: Vec<i64> = (0..100).map(|k| 1_000_000_000_000 + k * 1_000_000_000 + [3_541, -2_007, 811][k as usize % 3]).collect();
+        let s = series("a", &t, &vec![1.0; 100]);
+        let f = TagFrame::align(&RawLog { series: vec![s], ..Default::default() }, &AlignOptions::default()).unwrap();
+        assert_eq!(f.period_ns, 1_000_000_000);
+        assert_eq!(f.start_ns, 1_000_000_000_000);
+        assert_eq!(f.len, 100);
+        assert!(f.valid[0].iter().all(|&v| v));
+        assert_eq!(three_significant_digits(60_000_213_000), 60_000_000_000);
+        assert_eq!(three_significant_digits(250_000_001), 250_000_000);
+        assert_eq!(three_significant_digits(7), 7);
     }
 
     #[test]

@@ -34,11 +34,14 @@ pub struct WriteOptions {
     /// crate's default): small enough that a time-range read skips most of a
     /// long log.
     pub chunk_size: u64,
+    /// Compression level (zstd 1–22, lz4 0–12); 0 = the codec's default.
+    /// Default 0 (zstd 3: fast to write, decent ratio).
+    pub compression_level: u32,
 }
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        WriteOptions { compression: Some(::mcap::Compression::Zstd), chunk_size: 1024 * 1024 }
+        WriteOptions { compression: Some(::mcap::Compression::Zstd), chunk_size: 1024 * 1024, compression_level: 0 }
     }
 }
 
@@ -419,6 +422,7 @@ pub fn write(path: &Path, log: &RawLog, opts: &WriteOptions) -> Result<()> {
     let wopts = ::mcap::WriteOptions::new()
         .compression(opts.compression)
         .chunk_size(Some(opts.chunk_size))
+        .compression_level(opts.compression_level)
         .profile("")
         .library(concat!("forensics ", env!("CARGO_PKG_VERSION")));
     let mcap_err = |e: ::mcap::McapError| Error::Io(std::io::Error::other(e.to_string()));
