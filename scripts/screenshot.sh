@@ -4,16 +4,19 @@
 #
 #   scripts/screenshot.sh [RRD] [PNG]
 #
-# RRD defaults to a replay of the sample log (sample-logs/plant-oscillation.mcap
-# with its .plant.toml) when it exists, else to the recording that
-# tests/rerun_rrd.rs writes (synthetic data; only to check the procedure).
+# RRD defaults to a replay (`forensics replay LOG --plant P --rrd F`) of the
+# sample log sample-logs/plant-oscillation.mcap with its .plant.toml; when
+# that log is absent, of a log simulated from SCREENSHOT_SCENARIO (default
+# sample-logs/plant-oscillation.scenario.toml) with `forensics simulate`; and
+# when that fails too, the recording tests/rerun_rrd.rs writes (synthetic
+# data, only good for checking the procedure).
 #
 # Needs the viewer and a software Vulkan driver:
 #   pip install rerun-sdk==0.36.3
 #   apt-get update && apt-get install -y mesa-vulkan-drivers libvulkan1 xvfb xauth
 # (xvfb/xauth are only a fallback: `rerun --headless` renders off-screen.)
 #
-# Environment: SCREENSHOT_SIZE (default 1600x1000, logical points),
+# Environment: SCREENSHOT_SIZE (default 1800x1100, logical points),
 # SCREENSHOT_PORT (default 9911, the headless viewer's gRPC port),
 # SCREENSHOT_WAIT (default 8, seconds to let the viewer load and settle),
 # CARGO_TARGET_DIR (as for cargo).
@@ -21,7 +24,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 out=${2:-docs/replay-screenshot.png}
-size=${SCREENSHOT_SIZE:-1600x1000}
+size=${SCREENSHOT_SIZE:-1800x1100}
 port=${SCREENSHOT_PORT:-9911}
 wait_s=${SCREENSHOT_WAIT:-8}
 work=$(mktemp -d)
@@ -54,11 +57,21 @@ if [[ -z $rrd ]]; then
     rrd=$work/replay.rrd
     log=sample-logs/plant-oscillation.mcap
     plant=sample-logs/plant-oscillation.plant.toml
+    scenario=${SCREENSHOT_SCENARIO:-sample-logs/plant-oscillation.scenario.toml}
+    forensics() { cargo run --quiet --release -- "$@"; }
+    if [[ ! -f $log || ! -f $plant ]] && [[ -f $scenario ]]; then
+        echo "screenshot.sh: no $log; simulating $scenario" >&2
+        sim=$work/$(basename "$scenario" .scenario.toml).mcap
+        if forensics -q simulate "$scenario" -o "$sim"; then
+            log=$sim
+            plant=${sim%.mcap}.plant.toml
+        fi
+    fi
     if [[ -f $log && -f $plant ]]; then
         echo "screenshot.sh: replaying $log" >&2
-        cargo run --quiet --release -- replay "$log" --plant "$plant" --rrd "$rrd"
+        forensics -q replay "$log" --plant "$plant" --rrd "$rrd"
     else
-        echo "screenshot.sh: no sample log yet; using the test recording of tests/rerun_rrd.rs" >&2
+        echo "screenshot.sh: no log to replay; using the test recording of tests/rerun_rrd.rs" >&2
         FORENSICS_KEEP_RRD=$rrd cargo test --quiet --test rerun_rrd rrd_holds_every_entity >/dev/null
     fi
 fi

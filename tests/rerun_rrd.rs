@@ -13,8 +13,7 @@ use forensics::frame::TagFrame;
 use forensics::plant::Plant;
 use forensics::segment::{Period, PeriodKind};
 use forensics::sink::rerun::{
-    RecordingSummary, RerunOptions, RerunTarget, SAMPLE_TIMELINE, TIME_TIMELINE, paths, replay_to_rerun,
-    replay_to_rerun_with,
+    RecordingSummary, RerunOptions, RerunTarget, SAMPLE_TIMELINE, TIME_TIMELINE, paths, replay_to_rerun, replay_to_rerun_with,
 };
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
@@ -67,18 +66,18 @@ high = 120.0
 low = 20.0
 "#;
 
-/// Tag name → invalid index ranges.
-fn invalid() -> BTreeMap<&'static str, Vec<std::ops::Range<usize>>> {
+/// Tag name → invalid index ranges `[start, end)`.
+fn invalid() -> BTreeMap<&'static str, Vec<(usize, usize)>> {
     BTreeMap::from([
-        ("LC1.pv", vec![100..150, 990..1000]),
+        ("LC1.pv", vec![(100, 150), (990, 1000)]),
         ("LC1.op", vec![]),
         ("LC1.sp", vec![]),
         ("LC1.mode", vec![]),
         ("KHU.on", vec![]),
-        ("MV1.lo", vec![0..10]),
-        ("/plant/T1.pv", vec![500..501]),
+        ("MV1.lo", vec![(0, 10)]),
+        ("/plant/T1.pv", vec![(500, 501)]),
         ("CV1.lpt", vec![]),
-        ("FIC 101 Δp", vec![200..210, 400..405]),
+        ("FIC 101 Δp", vec![(200, 210), (400, 405)]),
     ])
 }
 
@@ -93,8 +92,8 @@ fn frame() -> TagFrame {
             col = (0..LEN).map(|k| if k >= 300 { 1.0 } else { 0.0 }).collect();
         }
         let mut ok = vec![true; LEN];
-        for g in gaps {
-            for k in g.clone() {
+        for &(a, b) in gaps {
+            for k in a..b {
                 ok[k] = false;
                 col[k] = f64::NAN;
             }
@@ -102,15 +101,7 @@ fn frame() -> TagFrame {
         columns.push(col);
         valid.push(ok);
     }
-    TagFrame {
-        start_ns: START_NS,
-        period_ns: PERIOD_NS,
-        len: LEN,
-        stats: vec![Default::default(); tags.len()],
-        tags,
-        columns,
-        valid,
-    }
+    TagFrame { start_ns: START_NS, period_ns: PERIOD_NS, len: LEN, stats: vec![Default::default(); tags.len()], tags, columns, valid }
 }
 
 fn periods() -> Vec<Period> {
@@ -144,8 +135,9 @@ struct Decoded {
     states: Vec<(i64, String)>,
     /// Sample index of every temporal row.
     samples: Vec<i64>,
-    /// Static SeriesLines names.
+    /// Static SeriesLines names and visibility.
     names: Vec<String>,
+    visible: Vec<bool>,
 }
 
 struct Recording {
@@ -153,20 +145,43 @@ struct Recording {
     app_id: String,
     recording_id: String,
     blueprint_msgs: usize,
+    /// Entity paths written in the blueprint store.
+    blueprint_paths: Vec<String>,
+    /// Distinct blueprint store ids seen, and whether one was activated.
+    blueprint_ids: std::collections::BTreeSet<String>,
+    activated: Option<String>,
 }
 
 fn decode(path: &Path) -> Recording {
     let file = std::fs::File::open(path).expect("rrd exists");
-    let mut rec = Recording { entities: BTreeMap::new(), app_id: String::new(), recording_id: String::new(), blueprint_msgs: 0 };
+    let mut rec = Recording {
+        entities: BTreeMap::new(),
+        app_id: String::new(),
+        recording_id: String::new(),
+        blueprint_msgs: 0,
+        blueprint_paths: Vec::new(),
+        blueprint_ids: Default::default(),
+        activated: None,
+    };
     let scalars = Scalars::descriptor_scalars().component;
     let text = TextLog::descriptor_text().component;
     let level = TextLog::descriptor_level().component;
     let state = StateChange::descriptor_state().component;
     let names = SeriesLines::descriptor_names().component;
+    let visible = SeriesLines::descriptor_visible_series().component;
     for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
         let msg = msg.expect("decodes");
         if msg.store_id().kind() != StoreKind::Recording {
             rec.blueprint_msgs += 1;
+            let id = msg.store_id().recording_id().as_str().to_string();
+            match &msg {
+                LogMsg::BlueprintActivationCommand(c) if c.make_active => rec.activated = Some(id),
+                LogMsg::ArrowMsg(_, arrow) => {
+                    rec.blueprint_ids.insert(id);
+                    rec.blueprint_paths.push(Chunk::from_arrow_msg(arrow).expect("chunk").entity_path().to_string());
+                }
+                _ => {}
+            }
             continue;
         }
         let arrow = match &msg {
@@ -183,6 +198,9 @@ fn decode(path: &Path) -> Recording {
         if chunk.is_static() {
             for n in chunk.iter_slices::<String>(names) {
                 d.names.extend(n.iter().map(|s| s.to_string()));
+            }
+            for v in chunk.iter_slices::<bool>(visible) {
+                d.visible.extend(v.iter());
             }
             continue;
         }
@@ -243,6 +261,15 @@ fn rrd_holds_every_entity_with_the_right_rows_and_both_timelines() {
     assert_eq!(summary.app_id, "test plant");
     assert_eq!(rec.recording_id, "rec-1");
     assert!(rec.blueprint_msgs > 0, "a default layout is stored beside the recording");
+    // One blueprint store, activated, with a time axis for each of the six
+    // plots (LC1 pv/sp, op, mode; MV1; CV1; other tags).
+    assert_eq!(rec.blueprint_ids.len(), 1, "{:?}", rec.blueprint_ids);
+    assert_eq!(rec.activated.as_ref(), rec.blueprint_ids.iter().next());
+    let axes = rec.blueprint_paths.iter().filter(|p| p.ends_with("/TimeAxis")).count();
+    assert_eq!(axes, 6, "{:?}", rec.blueprint_paths);
+    // Legends hidden where the title names the one series (LC1 op, LC1 mode).
+    let legends = rec.blueprint_paths.iter().filter(|p| p.ends_with("/PlotLegend")).count();
+    assert_eq!(legends, 2, "{:?}", rec.blueprint_paths);
 
     let p = |path: EntityPath| path.to_string();
     let unit = Some("Unit 1");
@@ -293,6 +320,11 @@ fn rrd_holds_every_entity_with_the_right_rows_and_both_timelines() {
     // Static styling: legend names say role and tag.
     assert_eq!(pv.names, vec!["pv · LC1.pv".to_string()]);
     assert_eq!(rec.entities[&p(paths::mpc_var("KHU", "mv", "MV1", "high"))].names, vec!["high = 80".to_string()]);
+    // The pv's instrument range is in the legend but hidden (it would flatten
+    // the pv); the op's range and every tag are drawn.
+    assert_eq!(rec.entities[&p(paths::loop_var(unit, "LC1", "pv_high"))].visible, vec![false]);
+    assert!(rec.entities[&p(paths::loop_var(unit, "LC1", "op_high"))].visible.is_empty());
+    assert!(pv.visible.is_empty());
 
     // Period boundaries as text, INFO for MPC, WARN for data quality.
     let ev = &rec.entities[&p(paths::periods())].texts;
@@ -367,4 +399,35 @@ fn a_missing_directory_is_an_error_naming_the_file() {
     let path = dir.path().join("no/such/dir/x.rrd");
     let err = replay_to_rerun(&frame(), None, &[], &RerunTarget::Save(path), "x").unwrap_err().to_string();
     assert!(err.contains("x.rrd") && !err.contains('\n'), "{err}");
+}
+
+/// Throughput check, not run by default:
+/// `cargo test --release --test rerun_rrd -- --ignored --nocapture`.
+/// Size by `FORENSICS_BENCH_TAGS` (default 20) × `FORENSICS_BENCH_SAMPLES` (default 500 000).
+#[test]
+#[ignore]
+fn large_frame_throughput() {
+    let env = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let (m, n) = (env("FORENSICS_BENCH_TAGS", 20), env("FORENSICS_BENCH_SAMPLES", 500_000));
+    let frame = TagFrame {
+        start_ns: START_NS,
+        period_ns: PERIOD_NS,
+        len: n,
+        tags: (0..m).map(|j| format!("T{j}.pv")).collect(),
+        columns: (0..m).map(|j| (0..n).map(|k| (j as f64 + k as f64 * 1e-3).sin()).collect()).collect(),
+        valid: (0..m).map(|_| (0..n).map(|k| k % 1000 != 999).collect()).collect(),
+        stats: vec![Default::default(); m],
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("big.rrd");
+    let t0 = std::time::Instant::now();
+    let summary = replay_to_rerun(&frame, None, &[], &RerunTarget::Save(path.clone()), "bench").unwrap();
+    let secs = t0.elapsed().as_secs_f64();
+    let rows: usize = summary.entities.iter().map(|e| e.rows()).sum();
+    let bytes = std::fs::metadata(&path).unwrap().len();
+    println!(
+        "{m} tags × {n} samples: {rows} rows in {secs:.2} s ({:.1} M rows/s), {:.1} MB on disk",
+        rows as f64 / secs / 1e6,
+        bytes as f64 / 1e6
+    );
 }

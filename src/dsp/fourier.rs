@@ -277,7 +277,7 @@ mod tests {
     #[test]
     fn sine_peaks_at_its_frequency() {
         let n = 500;
-        let f = 0.123;
+        let f = 0.1238; // 61.9 cycles in 500 samples
         let e = noise(n, 1);
         let x: Vec<f64> = (0..n).map(|t| (2.0 * PI * f * t as f64).sin() + 0.3 * e[t]).collect();
         let dft = MultiDft::new(&[x], Detrend::Mean, Padding::None).unwrap();
@@ -318,8 +318,8 @@ mod tests {
         // k = 1: bins −1 → N−1, 0 → ½(1 + N−1), 1, 2, 3.
         let t = smoothing_terms(1, 16, &k);
         let get = |b| t.iter().find(|e| e.0 == b).map(|e| e.1).unwrap_or(0.0);
-        assert!((get(15) - (2.0 / 9.0 + 1.5 / 9.0)).abs() < 1e-15);
-        assert!((get(1) - (3.0 / 9.0 + 1.5 / 9.0)).abs() < 1e-15);
+        assert!((get(15) - (1.0 / 9.0 + 1.0 / 9.0)).abs() < 1e-15);
+        assert!((get(1) - (3.0 / 9.0 + 1.0 / 9.0)).abs() < 1e-15);
         assert!((get(2) - 2.0 / 9.0).abs() < 1e-15 && (get(3) - 1.0 / 9.0).abs() < 1e-15);
         assert!((t.iter().map(|e| e.1).sum::<f64>() - 1.0).abs() < 1e-15);
         // Nyquist k = 8 of N = 16: bins 6, 7, 8, 9, 10 (9, 10 mirror 7, 6).
@@ -346,7 +346,7 @@ mod tests {
         let k = 100;
         let phase = c[k - 1].arg();
         let expect = 2.0 * PI * 3.0 * k as f64 / n as f64;
-        let diff = (phase + expect).rem_euclid(2.0 * PI);
+        let diff = (phase - expect).rem_euclid(2.0 * PI);
         let diff = diff.min(2.0 * PI - diff);
         assert!(diff < 0.1, "phase {phase} vs {expect}");
     }

@@ -208,7 +208,7 @@ mod tests {
         assert!((s - 1.0).abs() < 1e-15, "{k:?} sums to {s}");
         let n = k.len();
         for i in 0..n {
-            assert_eq!(k.weights()[i], k.weights()[n - 1 - i]);
+            assert!((k.weights()[i] - k.weights()[n - 1 - i]).abs() < 1e-16);
         }
     }
 

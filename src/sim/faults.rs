@@ -5,9 +5,11 @@
 //! - `bad` / `uncertain`: samples keep their values, quality changes;
 //! - `flatline`: the value freezes at its first value in the span, quality
 //!   stays `good` (the sneaky one: only the values tell);
-//! - jitter: each sample's timestamp is its grid time plus an integer number
-//!   of nanoseconds drawn uniformly from ±`jitter_ms` (ChaCha8 stream 1 of
-//!   the seed), independently per tag. It stays below half a period, so
+//! - jitter: each scan's timestamp is its grid time plus a whole number of
+//!   milliseconds drawn uniformly from ±`jitter_ms` (ChaCha8 stream 1 of the
+//!   seed). Like a historian scanning every tag at once and storing
+//!   millisecond timestamps, all tags of one scan share the timestamp (so a
+//!   wide table keeps one row per scan). It stays below half a period, so
 //!   alignment to the grid undoes it.
 //!
 //! Fault spans are in grid time (seconds from the start); a sample belongs
@@ -24,9 +26,15 @@ use crate::frame::{Quality, RawLog, SourceInfo, TagSeries};
 pub(crate) fn make_log(s: &Scenario, rec: &Recording) -> RawLog {
     let start = s.start_ns();
     let period_ns = (s.period_s * 1e9).round() as i64;
-    let jitter_ns = (s.jitter_ms * 1e6).round() as i64;
+    let jitter_ms = s.jitter_ms.round() as i64;
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed);
     rng.set_stream(STREAM_JITTER);
+    let times: Vec<i64> = (0..s.samples)
+        .map(|i| {
+            let jitter = if jitter_ms > 0 { rng.random_range(-jitter_ms..=jitter_ms) * 1_000_000 } else { 0 };
+            start + i as i64 * period_ns + jitter
+        })
+        .collect();
     let mut series = Vec::with_capacity(rec.tags.len());
     for (tag, values) in rec.tags.iter().zip(&rec.values) {
         let faults: Vec<&FaultSpec> = s.faults.iter().filter(|f| &f.tag == tag).collect();
@@ -37,7 +45,6 @@ pub(crate) fn make_log(s: &Scenario, rec: &Recording) -> RawLog {
         let mut ts = TagSeries::new(tag.clone());
         let mut frozen: Vec<Option<f64>> = vec![None; faults.len()];
         for (i, &v) in values.iter().enumerate() {
-            let jitter = if jitter_ns > 0 { rng.random_range(-jitter_ns..=jitter_ns) } else { 0 };
             let mut value = v;
             let mut quality = Quality::Good;
             let mut keep = true;
@@ -57,7 +64,7 @@ pub(crate) fn make_log(s: &Scenario, rec: &Recording) -> RawLog {
                 }
             }
             if keep {
-                ts.push(start + i as i64 * period_ns + jitter, value, quality);
+                ts.push(times[i], value, quality);
             }
         }
         series.push(ts);

@@ -276,7 +276,7 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
             let mv0: Vec<f64> = mv_loops.iter().map(|&i| pv0[i]).collect();
             let ff0: Vec<f64> = ff_src.iter().map(|&d| read_node(d, &pv0, &m0)).collect();
             let cv0: Vec<f64> = cv_src.iter().map(|&d| read_node(d, &pv0, &m0)).collect();
-            let spans = app.schedule.spans(horizon, s.seed, STREAM_SCHEDULE + a as u64);
+            let spans = app.schedule.spans(horizon, s.seed, STREAM_SCHEDULE + a as u64, app.control_interval_s);
             App { sup: Supervisor::new(cfg, &mv0, &ff0, &cv0), spans, mv_loops, cv_src, ff_src }
         })
         .collect();

@@ -15,7 +15,7 @@
 //! # sim_step_s = 1.0      # simulation step; period_s must be a multiple
 //! samples = 3600
 //! decimals = 4            # logged values are rounded (historian resolution)
-//! jitter_ms = 20.0        # timestamps off the grid by up to ±20 ms
+//! jitter_ms = 20.0        # scan timestamps off the grid by up to ±20 ms
 //!
 //! [[loops]]
 //! name = "FC1"
@@ -82,8 +82,9 @@ pub struct Scenario {
     /// Logged values are rounded to this many decimals. Default 4.
     #[serde(default = "default_decimals")]
     pub decimals: u32,
-    /// Timestamps are moved off the grid by a uniform random amount in
-    /// ±`jitter_ms`, independently per sample and tag. Default 0.
+    /// Each scan's timestamp (shared by all tags) is moved off the grid by
+    /// a uniform random whole number of milliseconds in ±`jitter_ms`.
+    /// Default 0.
     #[serde(default)]
     pub jitter_ms: f64,
     /// Regulatory loops.

@@ -288,8 +288,10 @@ pub struct RandomSchedule {
 
 impl Schedule {
     /// The on-spans [from, to) over `[0, horizon_s)`, sorted and merged;
-    /// random schedules draw from ChaCha8 stream `stream` of `seed`.
-    pub fn spans(&self, horizon_s: f64, seed: u64, stream: u64) -> Vec<(f64, f64)> {
+    /// random schedules draw from ChaCha8 stream `stream` of `seed` and
+    /// round each duration to a whole number (≥ 1) of `quantum_s` (the
+    /// control interval: an MPC switches at an execution).
+    pub fn spans(&self, horizon_s: f64, seed: u64, stream: u64, quantum_s: f64) -> Vec<(f64, f64)> {
         let mut out: Vec<(f64, f64)> = Vec::new();
         if let Some(r) = &self.random {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -299,6 +301,7 @@ impl Schedule {
             let (mut t, mut on) = (0.0, r.start_on);
             while t < horizon_s {
                 let d = r.min_s + if on { exp_on.sample(&mut rng) } else { exp_off.sample(&mut rng) };
+                let d = (d / quantum_s).round().max(1.0) * quantum_s;
                 if on {
                     out.push((t, (t + d).min(horizon_s)));
                 }
@@ -411,15 +414,16 @@ mod tests {
     #[test]
     fn schedules_merge_spans_and_random_is_seeded() {
         let s = Schedule { on_spans_s: vec![[50.0, 80.0], [0.0, 10.0], [70.0, 120.0]], random: None };
-        assert_eq!(s.spans(100.0, 0, 0), vec![(0.0, 10.0), (50.0, 100.0)]);
+        assert_eq!(s.spans(100.0, 0, 0, 1.0), vec![(0.0, 10.0), (50.0, 100.0)]);
         let r = Schedule {
             on_spans_s: vec![],
             random: Some(RandomSchedule { mean_on_s: 3600.0, mean_off_s: 1800.0, min_s: 600.0, start_on: true }),
         };
-        let a = r.spans(86_400.0, 5, 9);
-        assert_eq!(a, r.spans(86_400.0, 5, 9));
-        assert_ne!(a, r.spans(86_400.0, 6, 9));
+        let a = r.spans(86_400.0, 5, 9, 60.0);
+        assert_eq!(a, r.spans(86_400.0, 5, 9, 60.0));
+        assert_ne!(a, r.spans(86_400.0, 6, 9, 60.0));
         assert_eq!(a[0].0, 0.0);
         assert!(a.windows(2).all(|w| w[1].0 - w[0].1 >= 600.0 && w[0].1 - w[0].0 >= 600.0));
+        assert!(a.iter().all(|&(f, t)| f % 60.0 == 0.0 && (t % 60.0 == 0.0 || t == 86_400.0)));
     }
 }

@@ -4,20 +4,22 @@
 //!
 //! Measured quantities are computed on the clean recording (before
 //! data-quality faults):
-//! - the limit-cycle period of a sticky loop is the mean spacing of
-//!   upward crossings of its control error sp − pv (minus its mean), with
-//!   hysteresis ±½σ so noise does not count as crossings, skipping the first
-//!   ten minutes after stiction onset; its regularity is
-//!   r = mean(T)/(3·std(T)) (Thornhill et al. 2003: r > 1 is a regular
-//!   oscillation);
+//! - the limit-cycle period of a sticky loop comes from the zero crossings
+//!   of the autocorrelation of its control error sp − pv, skipping the first
+//!   ten minutes after stiction onset, with the regularity
+//!   r = mean(T)/(3·std(T)) of Thornhill, Huang & Zhang (2003) (r > 1: a
+//!   regular oscillation), see [`oscillation_period`];
 //! - the typical controller move is the standard deviation of op(k) − op(k−1)
 //!   (compare with S, errata §5.6.2);
 //! - MV limit activation is the share of MPC-on samples whose LP target is
 //!   within 0.1 % of the MV range of a limit (Table 7.7, errata: "limit
 //!   activation needs a tolerance");
-//! - a CV limit violation is a run of MPC-on samples whose 5-sample centred
-//!   moving average lies beyond the limit, runs closer than 10 samples
-//!   merged, runs shorter than 10 samples dropped (Table 7.9).
+//! - a CV limit violation is a run of MPC-on samples whose centred moving
+//!   average over one control interval lies beyond the limit by more than
+//!   1 % of the CV's operating range (its tag range, else hi − lo), runs
+//!   closer than five control intervals merged, runs shorter than five
+//!   control intervals dropped (Table 7.9: violations relative to the
+//!   operating range). Noise around an active limit is not a violation.
 
 use serde::{Deserialize, Serialize};
 
@@ -246,18 +248,51 @@ fn quantile(x: &[f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Period (s) and regularity of the oscillation in `x` (period `dt` s), by
-/// the hysteresis crossings of the module docs.
-pub fn oscillation_period(x: &[f64], dt: f64) -> Option<(f64, f64)> {
-    if x.len() < 4 {
-        return None;
-    }
-    let (m, sd) = mean_std(x);
+/// Autocorrelation r(τ) of `x` for τ = 0..max_lag (biased estimate, mean
+/// removed).
+pub fn autocorrelation(x: &[f64], max_lag: usize) -> Vec<f64> {
+    let n = x.len();
+    let (m, _) = mean_std(x);
     let d: Vec<f64> = x.iter().map(|v| v - m).collect();
-    let t = crossing_periods(&d, 0.5 * sd);
-    if t.len() < 3 {
+    let r0: f64 = d.iter().map(|v| v * v).sum();
+    (0..=max_lag.min(n.saturating_sub(1)))
+        .map(|lag| if r0 > 0.0 { d[..n - lag].iter().zip(&d[lag..]).map(|(a, b)| a * b).sum::<f64>() / r0 } else { 0.0 })
+        .collect()
+}
+
+/// Period (s) and regularity of the oscillation in `x` (sample period
+/// `dt` s) from the zero crossings of its autocorrelation function
+/// (Thornhill, Huang & Zhang 2003): with up to eleven crossings, the period
+/// estimates Tᵢ = 2(τᵢ₊₁ − τᵢ) give T = mean(Tᵢ) and r = mean(Tᵢ)/(3 std(Tᵢ)).
+/// White noise only affects lag 0, so it does not hide a limit cycle.
+/// `None` when there are fewer than four crossings within a third of the
+/// record.
+pub fn oscillation_period(x: &[f64], dt: f64) -> Option<(f64, f64)> {
+    let n = x.len();
+    let (m, _) = mean_std(x);
+    let d: Vec<f64> = x.iter().map(|v| v - m).collect();
+    let r0: f64 = d.iter().map(|v| v * v).sum();
+    if n < 8 || r0 <= 0.0 {
         return None;
     }
+    // Lag by lag, stopping at the eleventh crossing (cheap for long records).
+    let mut zc = Vec::new();
+    let mut prev = 1.0;
+    for lag in 1..=n / 3 {
+        let r = d[..n - lag].iter().zip(&d[lag..]).map(|(a, b)| a * b).sum::<f64>() / r0;
+        if (prev > 0.0) != (r > 0.0) {
+            // Linear interpolation of the crossing.
+            zc.push((lag - 1) as f64 + prev / (prev - r));
+            if zc.len() == 11 {
+                break;
+            }
+        }
+        prev = r;
+    }
+    if zc.len() < 4 {
+        return None;
+    }
+    let t: Vec<f64> = zc.windows(2).map(|w| 2.0 * (w[1] - w[0])).collect();
     let (tm, ts) = mean_std(&t);
     Some((tm * dt, if ts > 0.0 { tm / (3.0 * ts) } else { f64::INFINITY }))
 }
@@ -344,17 +379,25 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
                 None => format!("{}.pv", c.signal),
             };
             let x = rec.get(&tag).expect("recorded");
+            let interval = ((app.control_interval_s / dt).round() as usize).max(1);
+            let half = interval / 2;
             let smooth: Vec<f64> = (0..x.len())
                 .map(|k| {
-                    let (lo, hi) = (k.saturating_sub(2), (k + 3).min(x.len()));
+                    let (lo, hi) = (k.saturating_sub(half), (k + half + 1).min(x.len()));
                     x[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
                 })
                 .collect();
+            let range = match (signal_range(s, &c.signal), c.lo, c.hi) {
+                (Some([a, b]), _, _) if b > a => b - a,
+                (_, Some(lo), Some(hi)) if hi > lo => hi - lo,
+                (_, lo, hi) => lo.or(hi).map_or(1.0, |v| v.abs().max(1.0)),
+            };
+            let tol = 0.01 * range;
             for (limit, value) in [("low", c.lo), ("high", c.hi)] {
                 let Some(value) = value else { continue };
                 let beyond = |v: f64| if limit == "low" { value - v } else { v - value };
-                let mask: Vec<bool> = smooth.iter().zip(on).map(|(v, o)| *o > 0.5 && beyond(*v) > 0.0).collect();
-                for r in merged_runs(&mask, 10, 10) {
+                let mask: Vec<bool> = smooth.iter().zip(on).map(|(v, o)| *o > 0.5 && beyond(*v) > tol).collect();
+                for r in merged_runs(&mask, 5 * interval, 5 * interval) {
                     let peak = x[r.clone()].iter().map(|v| beyond(*v)).fold(0.0, f64::max);
                     violations.push(ViolationTruth {
                         cv: c.name.clone(),
@@ -410,6 +453,14 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
         decalibrations,
         faults,
         jitter_ms: s.jitter_ms,
+    }
+}
+
+/// The operating range of a loop's pv or a measurement, if given.
+fn signal_range(s: &Scenario, signal: &str) -> Option<[f64; 2]> {
+    match s.loop_index(signal) {
+        Some(i) => s.loops[i].pv_range,
+        None => s.measurement_index(signal).and_then(|i| s.measurements[i].range),
     }
 }
 
@@ -583,8 +634,21 @@ mod tests {
         let t = crossing_periods(&x, 0.5);
         assert!(t.len() >= 8 && t.iter().all(|&p| p == 40.0), "{t:?}");
         let (period, r) = oscillation_period(&x, 2.0).unwrap();
-        assert_eq!(period, 80.0);
-        assert!(r.is_infinite());
+        assert!((period - 80.0).abs() < 1.0, "{period}");
+        assert!(r > 10.0, "{r}");
+    }
+
+    #[test]
+    fn acf_period_finds_a_noisy_sine_and_not_white_noise() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise: Vec<f64> = (0..6000).map(|_| StandardNormal.sample(&mut rng)).collect();
+        let x: Vec<f64> = noise.iter().enumerate().map(|(k, e)| (k as f64 * 2.0 * std::f64::consts::PI / 120.0).sin() + e).collect();
+        let (period, r) = oscillation_period(&x, 1.0).unwrap();
+        assert!((period - 120.0).abs() < 3.0 && r > 1.0, "{period} {r}");
+        let r_noise = oscillation_period(&noise, 1.0).map_or(0.0, |o| o.1);
+        assert!(r_noise < 1.0, "{r_noise}");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! | entity | what | archetype |
 //! | --- | --- | --- |
 //! | `plant/<unit>/<loop>/{pv,op,sp,mode}` | the loop's tags (`plant/<loop>/…` without a unit) | `Scalars` |
-//! | `plant/<unit>/<loop>/{pv,op}_{high,low}` | the tag's range from `[tags]` | `Scalars` (2 rows) |
+//! | `plant/<unit>/<loop>/{pv,op}_{high,low}` | the tag's range from `[tags]` (pv's hidden until clicked in the legend) | `Scalars` (2 rows) |
 //! | `mpc/<app>/on` | the status tag (or, without one, 0/1 from the periods) | `Scalars`, stepped |
 //! | `mpc/<app>/mv/<mv>/{sp,lp_target,high,low}` | MV value, LP target, limits | `Scalars` |
 //! | `mpc/<app>/cv/<cv>/{pv,lp_target,high,low}` | CV value, LP target, limits | `Scalars` |
@@ -34,6 +34,13 @@
 //! invalid sample after a valid one gets an *empty* `Scalars` row, which the
 //! time-series view draws as a break in the line (it does not bridge gaps).
 //!
+//! With [`RerunOptions::blueprint`] (default) a layout is sent too: state
+//! lanes of the operating periods on top, one column per loop (pv/sp, op,
+//! mode), one grid per MPC application (a plot per MV, CV, FF), the other
+//! tags, and the events; every plot opens on the whole frame (see
+//! [`RerunOptions::full_view_samples`]). User documentation:
+//! `docs/rerun.md`.
+//!
 //! The sink formats and places; it computes nothing (see [`crate::sink`]).
 //!
 //! ```no_run
@@ -49,15 +56,17 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::PathBuf;
 
+use rerun::blueprint::components::{LinkAxis, PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Grid, SelectionPanel, StateTimelineView, TextLogView,
-    TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, SelectionPanel, StateTimelineView, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
 };
-use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::components::{AggregationPolicy, InterpolationMode, TextLogLevel};
+use rerun::external::re_sdk_types::blueprint::archetypes::{PlotLegend, TimeAxis};
+use rerun::log::LogMsg;
 use rerun::{
-    EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines,
-    SerializedComponentColumn, StateChange, StateConfiguration, TextLog, TimeColumn,
+    EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars, SerializedComponentColumn, SeriesLines, StateChange,
+    StateConfiguration, TextLog, TimeColumn,
 };
 use serde::Serialize;
 
@@ -212,11 +221,21 @@ pub struct RerunOptions {
     /// Send a default layout (one view pair per loop, one view per MV/CV,
     /// state lanes, events). Default `true`.
     pub blueprint: bool,
+    /// Frames up to this many samples open with every plot showing the whole
+    /// frame; longer ones open showing this many samples around the time
+    /// cursor (drawing millions of points at once is slow). Default 100 000.
+    pub full_view_samples: usize,
 }
 
 impl Default for RerunOptions {
     fn default() -> Self {
-        RerunOptions { chunk_rows: DEFAULT_CHUNK_ROWS, recording_id: None, recording_name: None, blueprint: true }
+        RerunOptions {
+            chunk_rows: DEFAULT_CHUNK_ROWS,
+            recording_id: None,
+            recording_name: None,
+            blueprint: true,
+            full_view_samples: 100_000,
+        }
     }
 }
 
@@ -239,6 +258,11 @@ impl RerunOptions {
     /// Set [`RerunOptions::blueprint`].
     pub fn with_blueprint(mut self, on: bool) -> Self {
         self.blueprint = on;
+        self
+    }
+    /// Set [`RerunOptions::full_view_samples`].
+    pub fn with_full_view_samples(mut self, samples: usize) -> Self {
+        self.full_view_samples = samples;
         self
     }
 
@@ -374,12 +398,7 @@ pub fn application_id(app_id: &str) -> Result<rerun::ApplicationId> {
     rerun::ApplicationId::try_new(app_id).map_err(|_| Error::Rerun("the application id (plant name) must not be empty".into()))
 }
 
-fn open_stream_with(
-    target: &RerunTarget,
-    app_id: &str,
-    opts: &RerunOptions,
-    started_ns: Option<i64>,
-) -> Result<RecordingStream> {
+fn open_stream_with(target: &RerunTarget, app_id: &str, opts: &RerunOptions, started_ns: Option<i64>) -> Result<RecordingStream> {
     let mut b = RecordingStreamBuilder::new(application_id(app_id)?).enabled(true);
     if let Some(id) = &opts.recording_id {
         // Setting an id turns the recording properties off; we want them.
@@ -444,6 +463,8 @@ struct Style {
     color: Option<[u8; 3]>,
     width: f32,
     step: bool,
+    /// Drawn by default; hidden series stay in the legend, a click shows them.
+    visible: bool,
 }
 
 /// Colours (Tableau 10), fixed per role so every view reads the same way.
@@ -463,8 +484,9 @@ mod colour {
 
 fn role_style(role: &str, tag: &str) -> Style {
     let (color, width, step) = match role {
-        "pv" => (colour::PV, 1.5, false),
-        "sp" => (colour::SP, 1.5, true),
+        // pv over a thinner sp, so a tight loop's pv stays visible.
+        "pv" => (colour::PV, 2.0, false),
+        "sp" => (colour::SP, 1.0, true),
         "op" => (colour::OP, 1.5, false),
         "mode" => (colour::MODE, 1.5, true),
         "lp_target" => (colour::TARGET, 1.0, true),
@@ -472,11 +494,11 @@ fn role_style(role: &str, tag: &str) -> Style {
         "on" => (colour::ON, 1.5, true),
         _ => (colour::PV, 1.5, false),
     };
-    Style { name: format!("{role} · {tag}"), color: Some(color), width, step }
+    Style { name: format!("{role} · {tag}"), color: Some(color), width, step, visible: true }
 }
 
 fn const_style(name: String, color: [u8; 3]) -> Style {
-    Style { name, color: Some(color), width: 1.0, step: true }
+    Style { name, color: Some(color), width: 1.0, step: true, visible: true }
 }
 
 enum Source {
@@ -497,10 +519,16 @@ struct ViewSpec {
     origin: EntityPath,
     /// Children of `origin` to show; empty = the whole subtree.
     children: Vec<String>,
+    /// Height share within a loop's column.
+    share: f32,
+    /// Show the legend (off where the title says it all: op, mode).
+    legend: bool,
 }
 
-/// A group of views (one loop, one MPC app).
+/// A group of views: one loop (a column: pv/sp, op, mode) or one MPC app (a
+/// grid of MV, CV and FF plots).
 struct Group {
+    mpc: bool,
     views: Vec<ViewSpec>,
 }
 
@@ -515,8 +543,7 @@ struct Plan {
 }
 
 fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
-    let mut p =
-        Plan { series: Vec::new(), groups: Vec::new(), missing: Vec::new(), on_from_tag: BTreeSet::new(), other_tags: false };
+    let mut p = Plan { series: Vec::new(), groups: Vec::new(), missing: Vec::new(), on_from_tag: BTreeSet::new(), other_tags: false };
     let mut placed = vec![false; frame.tags.len()];
     let mut missing = BTreeSet::new();
     let mut add_tag = |p: &mut Plan, path: EntityPath, role: &str, tag: &str| -> bool {
@@ -546,7 +573,9 @@ fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
                     p.series.push(Series {
                         path: paths::loop_var(unit, &l.name, role),
                         tag: None,
-                        style: const_style(name, colour::RANGE),
+                        // The instrument span would flatten a well-controlled
+                        // pv: in the legend, hidden until clicked.
+                        style: Style { visible: false, ..const_style(name, colour::RANGE) },
                         source: Source::Const(v),
                     });
                     pv_view.push(role.to_string());
@@ -572,23 +601,37 @@ fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
                     }
                 }
             }
+            let title = match unit {
+                Some(u) => format!("{} ({u})", l.name),
+                None => l.name.clone(),
+            };
             let mut views = vec![ViewSpec {
-                name: format!("{} · pv, sp", l.name),
+                name: format!("{title} · pv, sp"),
                 origin: paths::loop_root(unit, &l.name),
                 children: pv_view,
+                share: 3.0,
+                legend: true,
             }];
             if !op_view.is_empty() {
-                views.push(ViewSpec { name: format!("{} · op", l.name), origin: paths::loop_root(unit, &l.name), children: op_view });
+                views.push(ViewSpec {
+                    name: format!("{title} · op"),
+                    origin: paths::loop_root(unit, &l.name),
+                    children: op_view,
+                    share: 2.0,
+                    legend: false,
+                });
             }
             if let Some(mode) = &l.mode {
                 add_tag(&mut p, paths::loop_var(unit, &l.name, "mode"), "mode", mode);
                 views.push(ViewSpec {
-                    name: format!("{} · mode", l.name),
+                    name: format!("{title} · mode"),
                     origin: paths::loop_root(unit, &l.name),
                     children: vec!["mode".into()],
+                    share: 1.5,
+                    legend: false,
                 });
             }
-            p.groups.push(Group { views });
+            p.groups.push(Group { mpc: false, views });
         }
         for app in &file.mpc {
             let a = app.name.as_str();
@@ -622,9 +665,11 @@ fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
                     }
                 }
                 views.push(ViewSpec {
-                    name: format!("{a} {} {name}", kind.to_uppercase()),
+                    name: format!("{a} · {} {name}", kind.to_uppercase()),
                     origin: paths::mpc_var_root(a, kind, name),
                     children: Vec::new(),
+                    share: 1.0,
+                    legend: true,
                 });
             };
             for mv in &app.mv {
@@ -636,8 +681,17 @@ fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
             for ff in &app.ff {
                 var(&mut p, "ff", &ff.name, ("pv", &ff.tag), None, None, None);
             }
-            views.insert(0, ViewSpec { name: format!("MPC {a} · on"), origin: paths::mpc_root(a), children: vec!["on".into()] });
-            p.groups.push(Group { views });
+            views.insert(
+                0,
+                ViewSpec {
+                    name: format!("MPC {a} · on"),
+                    origin: paths::mpc_root(a),
+                    children: vec!["on".into()],
+                    share: 1.0,
+                    legend: false,
+                },
+            );
+            p.groups.push(Group { mpc: true, views });
         }
     }
     for (j, tag) in frame.tags.iter().enumerate() {
@@ -646,7 +700,7 @@ fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
             p.series.push(Series {
                 path: paths::tag(tag),
                 tag: Some(tag.clone()),
-                style: Style { name: tag.clone(), color: None, width: 1.5, step: false },
+                style: Style { name: tag.clone(), color: None, width: 1.5, step: false, visible: true },
                 source: Source::Tag(j),
             });
         }
@@ -724,9 +778,12 @@ pub struct RerunSink {
     on_from_tag: BTreeSet<String>,
     other_tags: bool,
     state_paths: Vec<EntityPath>,
-    quality_lanes: bool,
-    quality_lanes_n: usize,
+    /// Number of data-quality state lanes.
+    quality_lanes: usize,
     period_events: bool,
+    /// Longest frame written, and its period (for the plots' time axis).
+    frame_len: usize,
+    period_ns: i64,
 }
 
 impl RerunSink {
@@ -754,11 +811,8 @@ impl RerunSink {
     fn new(rec: RecordingStream, app_id: &str, opts: &RerunOptions, target: String) -> RerunSink {
         let info = rec.store_info();
         let app_id = info.as_ref().map_or_else(|| app_id.to_string(), |i| i.application_id().as_str().to_string());
-        let recording_id = info
-            .as_ref()
-            .map(|i| i.store_id.recording_id().as_str().to_string())
-            .or_else(|| opts.recording_id.clone())
-            .unwrap_or_default();
+        let recording_id =
+            info.as_ref().map(|i| i.store_id.recording_id().as_str().to_string()).or_else(|| opts.recording_id.clone()).unwrap_or_default();
         RerunSink {
             rec,
             opts: opts.clone(),
@@ -774,9 +828,10 @@ impl RerunSink {
             on_from_tag: BTreeSet::new(),
             other_tags: false,
             state_paths: Vec::new(),
-            quality_lanes: false,
-            quality_lanes_n: 0,
+            quality_lanes: 0,
             period_events: false,
+            frame_len: 0,
+            period_ns: 1,
         }
     }
 
@@ -791,14 +846,7 @@ impl RerunSink {
         let i = match self.summary.entities.iter().position(|e| e.path == p) {
             Some(i) => i,
             None => {
-                self.summary.entities.push(EntitySummary {
-                    path: p,
-                    kind,
-                    tag: tag.map(str::to_string),
-                    values: 0,
-                    breaks: 0,
-                    chunks: 0,
-                });
+                self.summary.entities.push(EntitySummary { path: p, kind, tag: tag.map(str::to_string), values: 0, breaks: 0, chunks: 0 });
                 self.summary.entities.len() - 1
             }
         };
@@ -817,15 +865,16 @@ impl RerunSink {
         if s.step {
             lines = lines.with_interpolation_mode(InterpolationMode::StepAfter);
         }
+        if !s.visible {
+            lines = lines.with_visible_series([false]);
+        }
         self.rec.log_static(path.clone(), &lines).map_err(rerun_err)
     }
 
     fn send_scalars(&self, paths: &[EntityPath], rows: &mut Rows, values: &mut Vec<f64>, lengths: &mut Vec<usize>) -> Result<()> {
         let index = rows.take_index();
-        let cols: Vec<SerializedComponentColumn> = Scalars::new(std::mem::take(values))
-            .columns(std::mem::take(lengths))
-            .map_err(rerun_err)?
-            .collect();
+        let cols: Vec<SerializedComponentColumn> =
+            Scalars::new(std::mem::take(values)).columns(std::mem::take(lengths)).map_err(rerun_err)?.collect();
         for path in paths {
             self.rec.send_columns(path.clone(), index.clone(), cols.clone()).map_err(rerun_err)?;
         }
@@ -835,23 +884,23 @@ impl RerunSink {
     /// Column `j` of `frame` to every path in `paths`: valid samples as
     /// values, an empty row at the start of each invalid run.
     fn send_tag(&mut self, frame: &TagFrame, j: usize, paths: &[EntityPath], tag: &str) -> Result<()> {
-        let col = &frame.columns[j];
-        let ok = |k: usize| frame.valid[j][k] && col[k].is_finite();
+        let (col, valid) = (&frame.columns[j], &frame.valid[j]);
         let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
         let (mut n_values, mut n_breaks, mut chunks) = (0, 0, 0);
-        for k in 0..frame.len.min(col.len()) {
-            if ok(k) {
+        let mut prev_ok = false;
+        for (k, (&x, &v)) in col.iter().zip(valid).enumerate().take(frame.len) {
+            let ok = v && x.is_finite();
+            if ok {
                 rows.push(frame, k);
-                values.push(col[k]);
+                values.push(x);
                 lengths.push(1);
                 n_values += 1;
-            } else if k > 0 && ok(k - 1) {
+            } else if prev_ok {
                 rows.push(frame, k);
                 lengths.push(0);
                 n_breaks += 1;
-            } else {
-                continue;
             }
+            prev_ok = ok;
             if rows.len() >= self.opts.chunk_rows {
                 self.send_scalars(paths, &mut rows, &mut values, &mut lengths)?;
                 chunks += 1;
@@ -916,10 +965,7 @@ impl RerunSink {
             for (k, _) in batch {
                 rows.push(frame, *k);
             }
-            let cols = StateChange::new()
-                .with_state(batch.iter().map(|(_, s)| *s))
-                .columns_of_unit_batches()
-                .map_err(rerun_err)?;
+            let cols = StateChange::new().with_state(batch.iter().map(|(_, s)| *s)).columns_of_unit_batches().map_err(rerun_err)?;
             self.rec.send_columns(path.clone(), rows.take_index(), cols).map_err(rerun_err)?;
             let resets = batch.iter().filter(|(_, s)| s.is_empty()).count();
             let e = self.entry(path, EntityKind::State, None);
@@ -936,7 +982,7 @@ impl RerunSink {
     /// [`Error::Rerun`] when the file or connection fails to take the data.
     pub fn finish(mut self) -> Result<RecordingSummary> {
         if self.opts.blueprint {
-            self.blueprint().send(&self.rec, BlueprintActivation { make_active: true, make_default: true }).map_err(rerun_err)?;
+            self.send_blueprint()?;
         }
         self.rec.flush_blocking().map_err(rerun_err)?;
         // Dropping the last handle closes the sink (writes the .rrd footer).
@@ -953,62 +999,161 @@ impl RerunSink {
         ))
     }
 
-    fn blueprint(&self) -> Blueprint {
+    /// The default layout, sent as a blueprint that is made active.
+    ///
+    /// The SDK's `Blueprint` builder has no setter for a view's time axis, and
+    /// the viewer's own default shows ±30 s around the time cursor, which
+    /// hides almost all of a replay. So the blueprint is rendered into a
+    /// memory stream, a `TimeAxis` (whole frame, or a window for long
+    /// frames) is added for every time-series view (and a hidden
+    /// `PlotLegend` where the title names the one series), and the
+    /// lot goes to the recording stream as one blueprint.
+    fn send_blueprint(&self) -> Result<()> {
+        let (blueprint, plots) = self.blueprint();
+        let app = self.rec.store_info().map(|i| i.application_id().clone()).unwrap_or_else(rerun::ApplicationId::unknown);
+        let (mem, storage) = RecordingStreamBuilder::new(app)
+            .blueprint()
+            .recording_id(format!("{}-layout", self.summary.recording_id))
+            .memory()
+            .map_err(rerun_err)?;
+        blueprint.send(&mem, BlueprintActivation { make_active: true, make_default: true }).map_err(rerun_err)?;
+        // A global link would make the viewer ignore `view_range` and fall back
+        // to its ±30 s window, so plots zoom independently.
+        let axis = TimeAxis::new().with_link(LinkAxis::Independent).with_view_range(self.plot_range());
+        mem.set_time_sequence("blueprint", 0);
+        let no_legend = PlotLegend::new().with_visible(false);
+        for (view, legend) in &plots {
+            mem.log(view.join(&EntityPath::from_single_string("TimeAxis")), &axis).map_err(rerun_err)?;
+            if !legend {
+                mem.log(view.join(&EntityPath::from_single_string("PlotLegend")), &no_legend).map_err(rerun_err)?;
+            }
+        }
+        mem.flush_blocking().map_err(rerun_err)?;
+        let msgs = storage.take();
+        let Some(cmd) = msgs.iter().find_map(|m| match m {
+            LogMsg::BlueprintActivationCommand(c) => Some(c.clone()),
+            _ => None,
+        }) else {
+            return Err(Error::Rerun("the layout produced no blueprint".into()));
+        };
+        let own = mem.store_info().map(|i| i.store_id);
+        let mut out = Vec::with_capacity(msgs.len());
+        for mut m in msgs {
+            match &m {
+                LogMsg::BlueprintActivationCommand(_) => continue,
+                LogMsg::SetStoreInfo(i) if Some(&i.info.store_id) == own.as_ref() => continue,
+                _ => {}
+            }
+            m.set_store_id(cmd.blueprint_id.clone());
+            out.push(m);
+        }
+        self.rec.send_blueprint(out, cmd);
+        Ok(())
+    }
+
+    /// The time axis of every plot: the whole frame up to
+    /// [`RerunOptions::full_view_samples`] samples, else that many samples
+    /// around the time cursor.
+    fn plot_range(&self) -> rerun::datatypes::TimeRange {
+        if self.frame_len <= self.opts.full_view_samples {
+            rerun::datatypes::TimeRange::EVERYTHING
+        } else {
+            let half = (self.opts.full_view_samples / 2) as i64;
+            rerun::datatypes::TimeRange::from_cursor_plus_minus(half.saturating_mul(self.period_ns.max(1)))
+        }
+    }
+
+    /// The layout, and the blueprint path of each time-series view with
+    /// whether it shows a legend.
+    fn blueprint(&self) -> (Blueprint, Vec<(EntityPath, bool)>) {
+        let mut plots = Vec::new();
+        let mut plot = |v: TimeSeriesView, legend: bool| -> ContainerLike {
+            let c = ContainerLike::from(v);
+            if let ContainerLike::View(v) = &c {
+                plots.push((v.blueprint_path(), legend));
+            }
+            c
+        };
         let mut rows: Vec<ContainerLike> = Vec::new();
         let mut shares: Vec<f32> = Vec::new();
-        if !self.state_paths.is_empty() || self.quality_lanes {
+        let lanes = self.state_paths.len() + self.quality_lanes;
+        if lanes > 0 {
             let mut contents: Vec<String> = self.state_paths.iter().map(|p| format!("+ {p}")).collect();
-            if self.quality_lanes {
+            if self.quality_lanes > 0 {
                 contents.push(format!("+ {}/**", paths::quality_root()));
             }
-            let lanes = self.state_paths.len() + self.quality_lanes_n;
             rows.push(StateTimelineView::new("Operating periods").with_contents(contents).into());
-            shares.push(0.5 + 0.3 * lanes as f32);
+            // Enough height for about five lanes; more scroll.
+            shares.push(0.6 + 0.5 * lanes.min(5) as f32);
         }
-        let mut cells: Vec<ContainerLike> = Vec::new();
+        let mut loops: Vec<ContainerLike> = Vec::new();
+        let mut apps: Vec<(ContainerLike, usize)> = Vec::new();
         for g in &self.groups {
-            let views: Vec<ContainerLike> = g
+            let specs: Vec<&ViewSpec> = g
                 .views
                 .iter()
-                .filter(|v| {
-                    // The state lanes show on/off better than the status line.
-                    !(v.children == ["on"] && !self.state_paths.is_empty())
-                })
+                // The state lanes show on/off better than the status line.
+                .filter(|v| v.children != ["on"] || self.state_paths.is_empty())
+                .collect();
+            let views: Vec<ContainerLike> = specs
+                .iter()
                 .map(|v| {
                     let contents: Vec<String> = if v.children.is_empty() {
                         vec!["$origin/**".to_string()]
                     } else {
                         v.children.iter().map(|c| format!("+ $origin/{}", EntityPathPart::new(c.as_str()).escaped_string())).collect()
                     };
-                    TimeSeriesView::new(v.name.clone()).with_origin(v.origin.clone()).with_contents(contents).into()
+                    plot(TimeSeriesView::new(v.name.clone()).with_origin(v.origin.clone()).with_contents(contents), v.legend)
                 })
                 .collect();
-            match views.len() {
-                0 => {}
-                1 => cells.extend(views),
-                _ => cells.push(Vertical::new(views).into()),
+            if views.is_empty() {
+                continue;
+            }
+            if g.mpc {
+                // Two rows up to eight plots, then four columns.
+                let columns = views.len().div_ceil(2).clamp(1, 4) as u32;
+                let rows_n = views.len().div_ceil(columns as usize);
+                apps.push((Grid::new(views).with_grid_columns(columns).into(), rows_n));
+            } else if views.len() == 1 {
+                loops.extend(views);
+            } else {
+                loops.push(Vertical::new(views).with_row_shares(specs.iter().map(|v| v.share).collect::<Vec<_>>()).into());
             }
         }
-        if self.other_tags {
-            cells.push(TimeSeriesView::new("Other tags").with_origin(paths::tags_root()).into());
+        if !loops.is_empty() {
+            rows.push(Grid::new(loops).into());
+            shares.push(5.0);
         }
-        if !cells.is_empty() {
-            rows.push(Grid::new(cells).into());
-            shares.push(6.0);
+        for (app, n) in apps {
+            rows.push(app);
+            shares.push(2.0 * n.min(3) as f32);
+        }
+        if self.other_tags {
+            rows.push(plot(TimeSeriesView::new("Other tags").with_origin(paths::tags_root()), true));
+            shares.push(if shares.is_empty() { 6.0 } else { 2.0 });
         }
         if self.period_events {
             rows.push(TextLogView::new("Events").with_origin(paths::periods()).into());
             shares.push(1.5);
         }
-        Blueprint::new(Vertical::new(rows).with_row_shares(shares))
-            .with_time_panel(TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused))
-            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        let bp = Blueprint::new(Vertical::new(rows).with_row_shares(shares))
+            .with_time_panel(
+                TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused).with_state(PanelState::Collapsed),
+            )
+            // Room for the plots; both panels open with one click.
+            .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed));
+        (bp, plots)
     }
 }
 
 impl Sink for RerunSink {
     fn write_frame(&mut self, frame: &TagFrame, plant: Option<&Plant>) -> Result<()> {
         let plan = plan(frame, plant);
+        if frame.len > self.frame_len {
+            self.frame_len = frame.len;
+            self.period_ns = frame.period_ns;
+        }
         // One pass per column, to every path that shows it.
         let mut by_column: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
         for (i, s) in plan.series.iter().enumerate() {
@@ -1083,11 +1228,8 @@ impl Sink for RerunSink {
             let config = if is_mpc {
                 StateConfiguration::new().with_values(["on", "off"]).with_colors([colour::ON, colour::OFF])
             } else {
-                self.quality_lanes = true;
-                self.quality_lanes_n += 1;
-                StateConfiguration::new()
-                    .with_values(["gap", "bad data", "flatline"])
-                    .with_colors([colour::OFF, colour::BAD, colour::FLAT])
+                self.quality_lanes += 1;
+                StateConfiguration::new().with_values(["gap", "bad data", "flatline"]).with_colors([colour::OFF, colour::BAD, colour::FLAT])
             };
             self.rec.log_static(path.clone(), &config).map_err(rerun_err)?;
             let mut changes: Vec<(usize, &str)> = Vec::new();
@@ -1118,7 +1260,10 @@ impl Sink for RerunSink {
         }
         for (a, spans) in on_spans {
             let path = paths::mpc_on(a);
-            self.style(&path, &Style { name: format!("MPC {a} on (from periods)"), color: Some(colour::ON), width: 1.5, step: true })?;
+            self.style(
+                &path,
+                &Style { name: format!("MPC {a} on (from periods)"), color: Some(colour::ON), width: 1.5, step: true, visible: true },
+            )?;
             let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
             let mut n = (0, 0);
             for (i, &(start, end, v)) in spans.iter().enumerate() {
@@ -1156,7 +1301,14 @@ impl Sink for RerunSink {
             e.chunks += chunks;
             if !self.groups.iter().any(|g| g.views.iter().any(|v| v.origin == paths::mpc_root(a))) {
                 self.groups.push(Group {
-                    views: vec![ViewSpec { name: format!("MPC {a} · on"), origin: paths::mpc_root(a), children: vec!["on".into()] }],
+                    mpc: true,
+                    views: vec![ViewSpec {
+                        name: format!("MPC {a} · on"),
+                        origin: paths::mpc_root(a),
+                        children: vec!["on".into()],
+                        share: 1.0,
+                        legend: false,
+                    }],
                 });
             }
         }

@@ -1,0 +1,379 @@
+//! Oscillation frequencies: the significant peaks of the spectral envelope.
+//!
+//! Industrial envelopes carry a strong low-frequency ramp (diurnal effects,
+//! §2.5.3); the thesis reads the oscillation peak *beside* it. The rule:
+//! Fourier index k is a peak when
+//!
+//! 1. λ_k is the largest λ within ±g bins, g = r + 1 (r the kernel's
+//!    half-width: a smoothed peak is 2r + 1 bins wide); ties go to the
+//!    lowest index;
+//! 2. it stands above **both** flanks: with the left flank
+//!    L_k = [k − g − w, k − g − 1] and the right flank
+//!    R_k = [k + g + 1, k + g + w], w = clamp(⌊k/2⌋, `min_flank_bins`,
+//!    `max_flank_bins`) (about an octave each side), the baseline is
+//!    b_k = max(median λ over L_k, median λ over R_k) and
+//!    λ_k ≥ `min_ratio` · b_k. A ramp fails this (its left flank is
+//!    higher); a peak beside the ramp passes (its left flank is the valley);
+//! 3. L_k is clipped at k = 1 and must keep at least `min_flank_count`
+//!    bins: this excludes the lowest g + `min_flank_count` + 1 bins (7 for
+//!    r = 1), where a trend cannot be told from an oscillation. R_k reflects
+//!    at Nyquist (λ(ω_{N−k}) = λ(ω_k));
+//! 4. noisy envelopes need more: ln λ_k − ln b_k ≥ `min_log_z` · s, with s
+//!    = 1.4826 · MAD of ln λ over L_k ∪ R_k (a robust standard deviation of
+//!    the log-envelope around the peak).
+//!
+//! Peaks are reported by decreasing envelope value, at most `max_peaks`.
+
+use serde::{Deserialize, Serialize};
+
+use super::envelope::SpectralEnvelope;
+use crate::error::{Error, Result};
+
+/// Options of [`find_peaks`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+#[non_exhaustive]
+pub struct PeakOptions {
+    /// Least ratio λ_k / b_k of a peak to its higher flank median. Default: 3.
+    pub min_ratio: f64,
+    /// Least height of ln λ_k above ln b_k in robust standard deviations of
+    /// the log-envelope on the flanks. Default: 4.
+    pub min_log_z: f64,
+    /// Least flank width w in bins. Default: 8.
+    pub min_flank_bins: usize,
+    /// Largest flank width w in bins. Default: 256.
+    pub max_flank_bins: usize,
+    /// Least number of bins left in the (clipped) left flank. Default: 4.
+    pub min_flank_count: usize,
+    /// At most this many peaks, the highest envelope values. Default: 10.
+    pub max_peaks: usize,
+}
+
+impl Default for PeakOptions {
+    fn default() -> Self {
+        PeakOptions { min_ratio: 3.0, min_log_z: 4.0, min_flank_bins: 8, max_flank_bins: 256, min_flank_count: 4, max_peaks: 10 }
+    }
+}
+
+impl PeakOptions {
+    /// Set [`min_ratio`](Self::min_ratio).
+    pub fn with_min_ratio(mut self, v: f64) -> Self {
+        self.min_ratio = v;
+        self
+    }
+    /// Set [`min_log_z`](Self::min_log_z).
+    pub fn with_min_log_z(mut self, v: f64) -> Self {
+        self.min_log_z = v;
+        self
+    }
+    /// Set [`max_peaks`](Self::max_peaks).
+    pub fn with_max_peaks(mut self, v: usize) -> Self {
+        self.max_peaks = v;
+        self
+    }
+
+    /// Check the options.
+    ///
+    /// # Errors
+    /// [`Error::BadOption`] for a ratio below 1, a negative or non-finite z,
+    /// `min_flank_bins` > `max_flank_bins`, or `min_flank_count` = 0.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |option, detail: String| Err(Error::BadOption { option, detail });
+        if !(self.min_ratio.is_finite() && self.min_ratio >= 1.0) {
+            return bad("min_ratio", format!("{} is not a finite number ≥ 1", self.min_ratio));
+        }
+        if !(self.min_log_z.is_finite() && self.min_log_z >= 0.0) {
+            return bad("min_log_z", format!("{} is not a finite number ≥ 0", self.min_log_z));
+        }
+        if self.min_flank_bins > self.max_flank_bins || self.min_flank_bins == 0 {
+            return bad("min_flank_bins", format!("need 1 ≤ {} ≤ max_flank_bins = {}", self.min_flank_bins, self.max_flank_bins));
+        }
+        if self.min_flank_count == 0 || self.min_flank_count > self.min_flank_bins {
+            return bad("min_flank_count", format!("need 1 ≤ {} ≤ min_flank_bins", self.min_flank_count));
+        }
+        Ok(())
+    }
+}
+
+/// One oscillation frequency.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Peak {
+    /// Fourier index k (ω_k = k/N).
+    pub index: usize,
+    /// k/N, cycles per sample.
+    pub cycles_per_sample: f64,
+    /// N/k, samples per cycle.
+    pub period_samples: f64,
+    /// N/k × the sample period, seconds per cycle.
+    pub period_s: f64,
+    /// λ̂(ω_k).
+    pub envelope: f64,
+    /// b_k, the higher flank median.
+    pub baseline: f64,
+    /// λ̂(ω_k)/b_k.
+    pub ratio: f64,
+}
+
+/// The oscillation peaks of an envelope (rule in the module docs).
+///
+/// # Errors
+/// [`Error::BadOption`] for invalid options or a sample period that is not
+/// a positive finite number.
+pub fn find_peaks(env: &SpectralEnvelope, period_s: f64, opts: &PeakOptions) -> Result<Vec<Peak>> {
+    find_peaks_in(env.lambda(), env.n_fft(), env.kernel().half_width(), period_s, opts)
+}
+
+/// [`find_peaks`] on a bare envelope: `lambda[k − 1]` = λ(k/N), k = 1 … ⌊N/2⌋,
+/// `half_width` the kernel's r.
+///
+/// # Errors
+/// As [`find_peaks`].
+pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: f64, opts: &PeakOptions) -> Result<Vec<Peak>> {
+    opts.validate()?;
+    if !(period_s.is_finite() && period_s > 0.0) {
+        return Err(Error::BadOption { option: "--period", detail: format!("sample period {period_s} s is not a positive number") });
+    }
+    let kmax = lambda.len();
+    assert!(kmax <= n_fft / 2, "more envelope values than Fourier frequencies");
+    // λ at any index ≥ 1, reflecting at Nyquist.
+    let at = |k: usize| -> Option<f64> {
+        if k >= 1 && k <= kmax {
+            Some(lambda[k - 1])
+        } else if k > kmax && k < n_fft {
+            let kk = n_fft - k;
+            (kk >= 1 && kk <= kmax).then(|| lambda[kk - 1])
+        } else {
+            None
+        }
+    };
+    let g = half_width + 1;
+    let mut peaks = Vec::new();
+    let mut left = Vec::new();
+    let mut right = Vec::new();
+    for k in 1..=kmax {
+        let lk = lambda[k - 1];
+        if !(lk > 0.0) {
+            continue;
+        }
+        // 1. local maximum over ±g (ties to the lowest index).
+        let local_max = (1..=g).all(|d| at(k + d).is_none_or(|v| v <= lk) && (d >= k || at(k - d).is_none_or(|v| v < lk)));
+        if !local_max {
+            continue;
+        }
+        // 2–3. flanks.
+        let w = (k / 2).clamp(opts.min_flank_bins, opts.max_flank_bins);
+        left.clear();
+        right.clear();
+        for d in g + 1..=g + w {
+            if d < k {
+                left.extend(at(k - d));
+            }
+            right.extend(at(k + d));
+        }
+        if left.len() < opts.min_flank_count || right.len() < opts.min_flank_count {
+            continue;
+        }
+        let baseline = median(&mut left.clone()).max(median(&mut right.clone()));
+        if !(baseline > 0.0) || lk < opts.min_ratio * baseline {
+            continue;
+        }
+        // 4. robust spread of the log-envelope on the flanks, from differences
+        //    at lag 2r + 1 (beyond the kernel's correlation) so that a trend
+        //    (the ramp) does not count as spread.
+        let lag = 2 * half_width + 1;
+        let mut diffs: Vec<f64> = Vec::with_capacity(2 * w);
+        for side in [&left, &right] {
+            // Flanks are stored nearest-first; consecutive entries are adjacent bins.
+            for pair in side.windows(lag + 1) {
+                if pair[0] > 0.0 && pair[lag] > 0.0 {
+                    diffs.push((pair[lag] / pair[0]).ln());
+                }
+            }
+        }
+        let s = robust_sd(&mut diffs) / std::f64::consts::SQRT_2;
+        if (lk / baseline).ln() < opts.min_log_z * s {
+            continue;
+        }
+        let n = n_fft as f64;
+        peaks.push(Peak {
+            index: k,
+            cycles_per_sample: k as f64 / n,
+            period_samples: n / k as f64,
+            period_s: n / k as f64 * period_s,
+            envelope: lk,
+            baseline,
+            ratio: lk / baseline,
+        });
+    }
+    peaks.sort_by(|a, b| b.envelope.total_cmp(&a.envelope).then(a.index.cmp(&b.index)));
+    peaks.truncate(opts.max_peaks);
+    Ok(peaks)
+}
+
+/// 1.4826 × the median absolute deviation from the median (0 for fewer than 2 values).
+fn robust_sd(v: &mut [f64]) -> f64 {
+    if v.len() < 2 {
+        return 0.0;
+    }
+    let med = median(v);
+    let mut dev: Vec<f64> = v.iter().map(|x| (x - med).abs()).collect();
+    1.4826 * median(&mut dev)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diag::oscillation::{EnvelopeOptions, spectral_envelope};
+    use rand::{Rng, SeedableRng};
+    use std::f64::consts::PI;
+
+    fn noise(n: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        (0..n).map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal)).collect()
+    }
+
+    /// AR(1) with pole `a`: a low-frequency "ramp" in the spectrum.
+    fn ar1(n: usize, a: f64, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        let e = noise(n + 500, rng);
+        let mut y = 0.0;
+        let mut out = Vec::with_capacity(n + 500);
+        for v in e {
+            y = a * y + v;
+            out.push(y);
+        }
+        out.split_off(500)
+    }
+
+    #[test]
+    fn ramp_alone_gives_no_peak_and_peak_beside_ramp_is_found() {
+        let n = 8640;
+        let period = 320.0; // 27 cycles, as the Eastman case (§2.5.3)
+        let mut false_alarms = 0;
+        let mut found = 0;
+        for seed in 0..20 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut cols = Vec::new();
+            for j in 0..16 {
+                let mut x = ar1(n, 0.995, &mut rng);
+                let e = noise(n, &mut rng);
+                // Slow drift (diurnal-like) plus white measurement noise.
+                for t in 0..n {
+                    x[t] = 0.1 * x[t] + 2.0 * (2.0 * PI * t as f64 / 4320.0 + j as f64).sin() + e[t];
+                }
+                cols.push(x);
+            }
+            let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
+            let p = find_peaks(&env, 20.0, &PeakOptions::default()).unwrap();
+            false_alarms += p.len();
+            // Add the oscillation to 5 of the 16 tags.
+            for (j, c) in cols.iter_mut().enumerate().take(5) {
+                for (t, v) in c.iter_mut().enumerate() {
+                    *v += 0.8 * (2.0 * PI * t as f64 / period + j as f64).cos();
+                }
+            }
+            let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
+            let p = find_peaks(&env, 20.0, &PeakOptions::default()).unwrap();
+            assert!(p.len() <= 1, "seed {seed}: {p:?}");
+            if let Some(pk) = p.first() {
+                assert_eq!(pk.index, 27);
+                assert!((pk.period_samples - 320.0).abs() < 1e-9 && (pk.period_s - 6400.0).abs() < 1e-6);
+                found += 1;
+            }
+        }
+        assert_eq!(false_alarms, 0);
+        assert_eq!(found, 20);
+    }
+
+    /// False alarms and detections of the rule under a few null models, for
+    /// a grid of thresholds. `cargo test --release --lib calibrate -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn calibrate() {
+        let grid = [(2.0, 3.0), (3.0, 0.0), (3.0, 3.0), (3.0, 4.0), (3.0, 5.0), (4.0, 3.0)];
+        let seeds = 40;
+        for (name, m, n, ramp, amp) in [
+            ("white m=1", 1, 1024, false, 0.0),
+            ("white m=12", 12, 1024, false, 0.0),
+            ("white m=48", 48, 8640, false, 0.0),
+            ("ramp m=1", 1, 8640, true, 0.0),
+            ("ramp m=16", 16, 8640, true, 0.0),
+            ("ramp m=16 + osc 0.6 in 5", 16, 8640, true, 0.6),
+            ("ramp m=16 + osc 0.4 in 5", 16, 8640, true, 0.4),
+            ("ramp m=48 + osc 0.4 in 5", 48, 8640, true, 0.4),
+        ] {
+            let mut counts = vec![(0usize, 0usize); grid.len()];
+            for seed in 0..seeds {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1000 + seed);
+                let cols: Vec<Vec<f64>> = (0..m)
+                    .map(|j| {
+                        let e = noise(n, &mut rng);
+                        let a = if ramp { ar1(n, 0.995, &mut rng) } else { vec![0.0; n] };
+                        (0..n)
+                            .map(|t| {
+                                let osc = if j < 5 { amp * (2.0 * PI * t as f64 / 320.0 + j as f64).cos() } else { 0.0 };
+                                let drift = if ramp { 0.1 * a[t] + 2.0 * (2.0 * PI * t as f64 / 4320.0 + j as f64).sin() } else { 0.0 };
+                                e[t] + osc + drift
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
+                for (c, &(ratio, z)) in counts.iter_mut().zip(&grid) {
+                    let o = PeakOptions { min_ratio: ratio, min_log_z: z, ..PeakOptions::default() };
+                    let p = find_peaks(&env, 1.0, &o).unwrap();
+                    let hit = p.iter().filter(|p| p.index == n / 320 || p.index == n / 320 + 1).count();
+                    c.0 += p.len() - hit;
+                    c.1 += hit;
+                }
+            }
+            let row: Vec<String> = grid.iter().zip(&counts).map(|(g, c)| format!("r{}z{}: fa {} hit {}", g.0, g.1, c.0, c.1)).collect();
+            println!("{name:28} ({seeds} windows) {}", row.join(" | "));
+        }
+    }
+
+    #[test]
+    fn white_noise_gives_no_peaks() {
+        let mut total = 0;
+        for seed in 0..50 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
+            for m in [1, 12] {
+                let cols: Vec<Vec<f64>> = (0..m).map(|_| noise(1024, &mut rng)).collect();
+                let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
+                total += find_peaks(&env, 1.0, &PeakOptions::default()).unwrap().len();
+            }
+        }
+        assert_eq!(total, 0);
+    }
+
+    #[test]
+    fn rule_details() {
+        // A flat envelope with one bump at k = 40 and a ramp at the start.
+        let n_fft = 256;
+        let mut l: Vec<f64> = (1..=128).map(|k| 1.0 + 50.0 / (k as f64).powi(2)).collect();
+        l[39] = 10.0;
+        l[38] = 5.0;
+        l[40] = 5.0;
+        let p = find_peaks_in(&l, n_fft, 1, 2.0, &PeakOptions::default()).unwrap();
+        assert_eq!(p.len(), 1);
+        assert_eq!(p[0].index, 40);
+        assert!((p[0].cycles_per_sample - 40.0 / 256.0).abs() < 1e-15);
+        assert!((p[0].period_s - 12.8).abs() < 1e-12);
+        // The ramp's top at k = 1..6 is never a peak; a bump on the ramp's flank at k = 5 is excluded.
+        l[4] = 1000.0;
+        let p = find_peaks_in(&l, n_fft, 1, 2.0, &PeakOptions::default()).unwrap();
+        assert!(p.iter().all(|p| p.index != 5));
+        // Near Nyquist the right flank reflects.
+        l[125] = 10.0;
+        let p = find_peaks_in(&l, n_fft, 1, 2.0, &PeakOptions::default()).unwrap();
+        assert!(p.iter().any(|p| p.index == 126));
+        assert!(find_peaks_in(&l, n_fft, 1, 0.0, &PeakOptions::default()).is_err());
+    }
+}
