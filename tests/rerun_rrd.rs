@@ -431,3 +431,14 @@ fn large_frame_throughput() {
         bytes as f64 / 1e6
     );
 }
+
+#[test]
+fn connecting_to_no_viewer_fails_fast_with_a_hint() {
+    // A port that was free a moment ago: nothing listens there.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let t0 = std::time::Instant::now();
+    let err = replay_to_rerun(&frame(), None, &[], &RerunTarget::Connect(format!("127.0.0.1:{port}")), "x").unwrap_err().to_string();
+    assert!(t0.elapsed() < std::time::Duration::from_secs(10), "took {:?}", t0.elapsed());
+    assert!(err.contains(&format!("rerun+http://127.0.0.1:{port}/proxy")) && err.contains("hint:"), "{err}");
+    assert!(!err.contains('\n'), "{err}");
+}

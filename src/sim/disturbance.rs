@@ -45,10 +45,10 @@ pub enum Disturbance {
     White {
         /// Standard deviation σ of e, engineering units.
         sigma: f64,
-        /// Noise-model numerator in q⁻¹. Default [1].
+        /// Noise-model numerator in q⁻¹. Default `[1]`.
         #[serde(default)]
         num: Option<Vec<f64>>,
-        /// Noise-model denominator in q⁻¹. Default [1].
+        /// Noise-model denominator in q⁻¹. Default `[1]`.
         #[serde(default)]
         den: Option<Vec<f64>>,
         /// Start, s. Default 0.
@@ -137,10 +137,10 @@ impl Disturbance {
         if !from.is_finite() || from < 0.0 {
             return Err(format!("from_s must be ≥ 0, got {from}"));
         }
-        if let Some(to) = to {
-            if !(to > from) {
-                return Err(format!("to_s ({to}) must be after from_s ({from})"));
-            }
+        if let Some(to) = to
+            && (to.is_nan() || to <= from)
+        {
+            return Err(format!("to_s ({to}) must be after from_s ({from})"));
         }
         let finite_nonneg = |name: &str, v: f64| {
             if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} must be finite and ≥ 0, got {v}")) }
@@ -148,10 +148,10 @@ impl Disturbance {
         match self {
             Disturbance::White { sigma, num, den, .. } => {
                 finite_nonneg("sigma", *sigma)?;
-                if let Some(d) = den {
-                    if d.first().is_none_or(|&d0| d0 == 0.0) {
-                        return Err("den: first coefficient must be non-zero".into());
-                    }
+                if let Some(d) = den
+                    && d.first().is_none_or(|&d0| d0 == 0.0)
+                {
+                    return Err("den: first coefficient must be non-zero".into());
                 }
                 if num.as_ref().is_some_and(|n| n.is_empty()) {
                     return Err("num: must not be empty".into());
@@ -167,7 +167,11 @@ impl Disturbance {
             }
             Disturbance::RandomWalk { sigma, .. } => finite_nonneg("sigma", *sigma),
             Disturbance::Drift { rate_per_h, .. } => {
-                if rate_per_h.is_finite() { Ok(()) } else { Err("rate_per_h must be finite".into()) }
+                if rate_per_h.is_finite() {
+                    Ok(())
+                } else {
+                    Err("rate_per_h must be finite".into())
+                }
             }
             Disturbance::Sine { amplitude, period_s, phase_deg, .. } => {
                 finite_nonneg("amplitude", *amplitude)?;
@@ -177,7 +181,11 @@ impl Disturbance {
                 if phase_deg.is_finite() { Ok(()) } else { Err("phase_deg must be finite".into()) }
             }
             Disturbance::Step { size, .. } => {
-                if size.is_finite() { Ok(()) } else { Err("size must be finite".into()) }
+                if size.is_finite() {
+                    Ok(())
+                } else {
+                    Err("size must be finite".into())
+                }
             }
         }
     }

@@ -22,9 +22,7 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use super::run::{Dst, MpcModel, Src, links, mpc_model};
 use super::scenario::{ProcessModel, Scenario};
 use crate::error::Result;
-use crate::plant::{
-    Controller, Cv, Edge, Ff, Limit, Loop, Model, ModelEntry, ModeCodes, MpcApp, Mv, Plant, PlantFile, TagMeta,
-};
+use crate::plant::{Controller, Cv, Edge, Ff, Limit, Loop, ModeCodes, Model, ModelEntry, MpcApp, Mv, Plant, PlantFile, TagMeta};
 
 /// Model name of a coupling.
 pub(crate) fn coupling_model_name(from: &str, to: &str) -> String {
@@ -32,11 +30,8 @@ pub(crate) fn coupling_model_name(from: &str, to: &str) -> String {
 }
 
 fn discrete(model: &ProcessModel, s: &Scenario) -> Model {
-    let (g, period) = if model.is_continuous() {
-        (model.discretise(s.period_s), s.period_s)
-    } else {
-        (model.discretise(s.step_s()), s.step_s())
-    };
+    let (g, period) =
+        if model.is_continuous() { (model.discretise(s.period_s), s.period_s) } else { (model.discretise(s.step_s()), s.step_s()) };
     Model::DiscreteTf { num: g.num().to_vec(), den: g.den().to_vec(), delay: g.delay(), period_s: Some(period) }
 }
 
@@ -103,33 +98,21 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
     let mut tags = BTreeMap::new();
     let mut models = BTreeMap::new();
     let mut controllers = BTreeMap::new();
-    let meta = |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta {
-        unit: unit.map(str::to_string),
-        range,
-        description: Some(d),
-    };
+    let meta =
+        |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta { unit: unit.map(str::to_string), range, description: Some(d) };
     let mut loops = Vec::new();
     for l in &s.loops {
         let n = &l.name;
         let what = l.description.clone().unwrap_or_else(|| format!("loop {n}"));
         tags.insert(format!("{n}.pv"), meta(l.pv_unit.as_deref(), l.pv_range, format!("{what}: process value")));
         tags.insert(format!("{n}.sp"), meta(l.pv_unit.as_deref(), l.pv_range, format!("{what}: set point")));
-        tags.insert(
-            format!("{n}.op"),
-            meta(Some("%"), Some([l.pid.op_lo, l.pid.op_hi]), format!("{what}: controller output")),
-        );
+        tags.insert(format!("{n}.op"), meta(Some("%"), Some([l.pid.op_lo, l.pid.op_hi]), format!("{what}: controller output")));
         tags.insert(format!("{n}.mode"), meta(None, None, format!("{what}: mode (0 manual, 1 auto, 2 cascade)")));
         models.insert(format!("G_{n}"), discrete(&l.model, s));
-        controllers.insert(
-            format!("C_{n}"),
-            Controller::Pid { kc: l.pid.kc, ti_s: l.pid.ti_s, td_s: l.pid.td_s },
-        );
+        controllers.insert(format!("C_{n}"), Controller::Pid { kc: l.pid.kc, ti_s: l.pid.ti_s, td_s: l.pid.td_s });
         let noise = l.disturbances.iter().find_map(|d| d.noise_model());
         if let Some((num, den)) = &noise {
-            models.insert(
-                format!("N_{n}"),
-                Model::DiscreteTf { num: num.clone(), den: den.clone(), delay: 0, period_s: Some(s.step_s()) },
-            );
+            models.insert(format!("N_{n}"), Model::DiscreteTf { num: num.clone(), den: den.clone(), delay: 0, period_s: Some(s.step_s()) });
         }
         loops.push(Loop {
             name: n.clone(),
@@ -239,20 +222,8 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             models: entries,
         });
     }
-    let edges = edges(s)
-        .into_iter()
-        .map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() })
-        .collect();
-    let file = PlantFile {
-        name: Some(s.name.clone()),
-        period_s: Some(s.period_s),
-        tags,
-        loops,
-        edges,
-        mpc,
-        models,
-        controllers,
-    };
+    let edges = edges(s).into_iter().map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() }).collect();
+    let file = PlantFile { name: Some(s.name.clone()), period_s: Some(s.period_s), tags, loops, edges, mpc, models, controllers };
     let plant = Plant::from_file(file)?;
     plant.check_tags(&s.tags())?;
     Ok(plant.file)

@@ -69,10 +69,7 @@ pub(crate) fn make_log(s: &Scenario, rec: &Recording) -> RawLog {
         }
         series.push(ts);
     }
-    let mut log = RawLog {
-        series,
-        source: SourceInfo { format: "sim".into(), layout: "simulated".into(), ..Default::default() },
-    };
+    let mut log = RawLog { series, source: SourceInfo { format: "sim".into(), layout: "simulated".into(), ..Default::default() } };
     log.normalise();
     log
 }

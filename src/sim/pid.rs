@@ -25,7 +25,8 @@
 //! ```
 //! use forensics::sim::pid::{Pid, PidParams};
 //! let mut c = Pid::new(PidParams { kc: 2.0, ti_s: Some(10.0), ..Default::default() }, 1.0, 50.0);
-//! let op = c.step(1.0, 0.0); // e = 1: Δu = Kc·1 + Kc·T/Ti·1 = 2.2
+//! assert_eq!(c.step(0.0, 0.0), 50.0); // e = 0: no move
+//! let op = c.step(1.0, 0.0); // e = 1: Δu = Kc·Δe + Kc·(T/Ti)·e = 2 + 0.2
 //! assert!((op - 52.2).abs() < 1e-12);
 //! ```
 
@@ -106,7 +107,8 @@ pub struct Pid {
 
 impl Pid {
     /// A controller in auto at op `op0` (clamped to the op limits), with
-    /// simulation step `step_s`.
+    /// simulation step `step_s`. Its first execution has no proportional
+    /// kick (e(k−1) is taken as e(k)), so it starts bumplessly.
     ///
     /// # Panics
     /// If `step_s ≤ 0`, `ti_s ≤ 0`, `td_s < 0` or `op_lo > op_hi`.

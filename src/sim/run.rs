@@ -195,12 +195,10 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
     };
     let mut dist_l: Vec<Vec<DisturbanceGen>> = s.loops.iter().map(|l| make_gens(&l.disturbances)).collect();
     let mut dist_m: Vec<Vec<DisturbanceGen>> = s.measurements.iter().map(|m| make_gens(&m.disturbances)).collect();
-    let decal_l: Vec<Vec<&super::disturbance::Decalibration>> = (0..nl)
-        .map(|i| s.decalibrations.iter().filter(|d| d.signal == s.loops[i].name).collect())
-        .collect();
-    let decal_m: Vec<Vec<&super::disturbance::Decalibration>> = (0..nm)
-        .map(|i| s.decalibrations.iter().filter(|d| d.signal == s.measurements[i].name).collect())
-        .collect();
+    let decal_l: Vec<Vec<&super::disturbance::Decalibration>> =
+        (0..nl).map(|i| s.decalibrations.iter().filter(|d| d.signal == s.loops[i].name).collect()).collect();
+    let decal_m: Vec<Vec<&super::disturbance::Decalibration>> =
+        (0..nm).map(|i| s.decalibrations.iter().filter(|d| d.signal == s.measurements[i].name).collect()).collect();
     let read = |ds: &[&super::disturbance::Decalibration], t: f64, y: f64| ds.iter().fold(y, |y, d| d.apply(t, y));
 
     // Loops.
@@ -210,12 +208,12 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
         .map(|l| {
             let mut sp_events: Vec<(f64, f64)> = l.sp_changes.iter().map(|c| (c.at_s, c.value)).collect();
             sp_events.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut mode_events: Vec<(f64, Mode, Option<f64>)> =
-                l.mode_changes.iter().map(|c| (c.at_s, c.mode, c.op)).collect();
+            let mut mode_events: Vec<(f64, Mode, Option<f64>)> = l.mode_changes.iter().map(|c| (c.at_s, c.mode, c.op)).collect();
             mode_events.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let valve = l.stiction.as_ref().map(|st| {
-                if st.from_s <= 0.0 { Stiction::new(st.s, st.j, l.op0) } else { Stiction::inactive(st.s, st.j, l.op0) }
-            });
+            let valve = l
+                .stiction
+                .as_ref()
+                .map(|st| if st.from_s <= 0.0 { Stiction::new(st.s, st.j, l.op0) } else { Stiction::inactive(st.s, st.j, l.op0) });
             LoopState {
                 pid: Pid::new(l.pid.clone(), h, l.op0),
                 valve,
@@ -337,10 +335,11 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
                 l.next_mode += 1;
             }
             l.mode = l.operator_mode;
-            if l.stiction_from_s > 0.0 && t >= l.stiction_from_s {
-                if let Some(v) = l.valve.as_mut() {
-                    v.activate();
-                }
+            if l.stiction_from_s > 0.0
+                && t >= l.stiction_from_s
+                && let Some(v) = l.valve.as_mut()
+            {
+                v.activate();
             }
         }
         // 4. Supervisors.

@@ -139,7 +139,7 @@ pub enum ProcessModel {
         dead_s: f64,
     },
     /// q^{−delay} num(q⁻¹)/den(q⁻¹) at the simulation step; must be
-    /// strictly causal (delay ≥ 1 or num[0] = 0) and stable.
+    /// strictly causal (delay ≥ 1 or `num[0] = 0`) and stable.
     DiscreteTf {
         /// Numerator in q⁻¹.
         num: Vec<f64>,
@@ -163,9 +163,7 @@ impl ProcessModel {
     pub fn discretise(&self, step_s: f64) -> DiscreteTf {
         match self {
             ProcessModel::Fopdt { gain, tau_s, dead_s } => DiscreteTf::fopdt(*gain, *tau_s, *dead_s, step_s),
-            ProcessModel::Sopdt { gain, tau1_s, tau2_s, dead_s } => {
-                DiscreteTf::sopdt(*gain, *tau1_s, *tau2_s, *dead_s, step_s)
-            }
+            ProcessModel::Sopdt { gain, tau1_s, tau2_s, dead_s } => DiscreteTf::sopdt(*gain, *tau1_s, *tau2_s, *dead_s, step_s),
             ProcessModel::DiscreteTf { num, den, delay } => DiscreteTf::new(num.clone(), den.clone(), *delay),
         }
     }
@@ -641,6 +639,9 @@ impl Scenario {
                 return Err(bad(format!("{key}.to"), format!("'{}' is not a loop or measurement", c.to)));
             }
             c.model.check().map_err(|e| bad(format!("{key}.model"), e))?;
+            if self.couplings[..i].iter().any(|o| o.from == c.from && o.to == c.to) {
+                return Err(bad(key, format!("a second coupling {} → {}; put both effects in one model", c.from, c.to)));
+            }
         }
         for (a, app) in self.mpc.iter().enumerate() {
             let key = format!("mpc[{a}]");
@@ -677,10 +678,10 @@ impl Scenario {
                 if !signal(&cv.signal) {
                     return Err(bad(format!("{k}.signal"), format!("'{}' is not a loop or measurement", cv.signal)));
                 }
-                if let (Some(lo), Some(hi)) = (cv.lo, cv.hi) {
-                    if !(lo <= hi) {
-                        return Err(bad(format!("{k}.lo"), format!("need lo ≤ hi, got {lo} and {hi}")));
-                    }
+                if let (Some(lo), Some(hi)) = (cv.lo, cv.hi)
+                    && (lo.is_nan() || hi.is_nan() || lo > hi)
+                {
+                    return Err(bad(format!("{k}.lo"), format!("need lo ≤ hi, got {lo} and {hi}")));
                 }
             }
             for (j, ff) in app.ff.iter().enumerate() {
@@ -741,10 +742,10 @@ fn check_pid(p: &PidParams, key: &str) -> Result<()> {
     if !(p.kc.is_finite() && p.kc != 0.0) {
         return Err(bad(format!("{key}.kc"), format!("must be finite and non-zero, got {}", p.kc)));
     }
-    if let Some(ti) = p.ti_s {
-        if !(ti.is_finite() && ti > 0.0) {
-            return Err(bad(format!("{key}.ti_s"), format!("must be > 0, got {ti}")));
-        }
+    if let Some(ti) = p.ti_s
+        && !(ti.is_finite() && ti > 0.0)
+    {
+        return Err(bad(format!("{key}.ti_s"), format!("must be > 0, got {ti}")));
     }
     if !(p.td_s.is_finite() && p.td_s >= 0.0) {
         return Err(bad(format!("{key}.td_s"), format!("must be ≥ 0, got {}", p.td_s)));
@@ -789,9 +790,11 @@ pid = { kc = 1.0, ti_s = 5.0 }
     fn errors_name_the_key() {
         let e = Scenario::parse(&MINIMAL.replace("tau_s = 5.0", "tau_s = -5.0")).unwrap_err().to_string();
         assert!(e.contains("loops[0].model") && e.contains("tau_s"), "{e}");
-        let e = Scenario::parse(&format!("{MINIMAL}\n[[couplings]]\nfrom = \"FC9.op\"\nto = \"FC1\"\nmodel = {{ type = \"fopdt\", gain = 1.0, tau_s = 1.0 }}\n"))
-            .unwrap_err()
-            .to_string();
+        let e = Scenario::parse(&format!(
+            "{MINIMAL}\n[[couplings]]\nfrom = \"FC9.op\"\nto = \"FC1\"\nmodel = {{ type = \"fopdt\", gain = 1.0, tau_s = 1.0 }}\n"
+        ))
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("couplings[0].from"), "{e}");
         let e = Scenario::parse(&MINIMAL.replace("seed = 1", "seed = 1\nbogus = 2")).unwrap_err().to_string();
         assert!(e.contains("line") && e.contains("bogus"), "{e}");

@@ -44,10 +44,10 @@ pub struct DiscreteTf {
 
 impl DiscreteTf {
     /// A transfer function from its coefficients; `den` is normalised so
-    /// that den[0] = 1. State starts at zero.
+    /// that `den[0] = 1`. State starts at zero.
     ///
     /// # Panics
-    /// If `num` or `den` is empty, den[0] is zero, or a coefficient is not
+    /// If `num` or `den` is empty, `den[0]` is zero, or a coefficient is not
     /// finite (the scenario checks these before building models).
     #[track_caller]
     pub fn new(num: Vec<f64>, den: Vec<f64>, delay: usize) -> DiscreteTf {

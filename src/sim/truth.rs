@@ -79,6 +79,8 @@ pub struct StictionTruth {
     pub regularity: Option<f64>,
     /// Half the 2.5–97.5 % range of pv after onset, engineering units.
     pub pv_amplitude: f64,
+    /// Engineering unit of pv.
+    pub pv_unit: Option<String>,
     /// Standard deviation of the op increments, % per sample.
     pub op_move_per_sample: f64,
     /// Loops reachable from it in the control-loop digraph (§3.4–3.5).
@@ -96,6 +98,21 @@ pub struct SineTruth {
     pub period_s: f64,
     /// Amplitude, engineering units.
     pub amplitude: f64,
+    /// Engineering unit.
+    pub unit: Option<String>,
+    /// When it acts.
+    pub span: Span,
+}
+
+/// A step (load change) disturbance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepTruth {
+    /// Loop or measurement it acts on.
+    pub signal: String,
+    /// Size, engineering units.
+    pub size: f64,
+    /// Engineering unit.
+    pub unit: Option<String>,
     /// When it acts.
     pub span: Span,
 }
@@ -130,6 +147,8 @@ pub struct ViolationTruth {
     pub span: Span,
     /// Largest excursion beyond the limit, engineering units.
     pub peak: f64,
+    /// Engineering unit of the CV.
+    pub unit: Option<String>,
 }
 
 /// One MPC application.
@@ -198,6 +217,8 @@ pub struct GroundTruth {
     pub stiction: Vec<StictionTruth>,
     /// Sinusoidal disturbances.
     pub sinusoids: Vec<SineTruth>,
+    /// Step disturbances (load changes).
+    pub steps: Vec<StepTruth>,
     /// MPC applications.
     pub mpc: Vec<MpcTruth>,
     /// Sensor decalibrations.
@@ -323,6 +344,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
             period_s: osc.map(|o| round(o.0, 1)),
             regularity: osc.map(|o| round(o.1, 2)),
             pv_amplitude: round((quantile(&pv[skip..], 0.975) - quantile(&pv[skip..], 0.025)) / 2.0, 4),
+            pv_unit: l.pv_unit.clone(),
             op_move_per_sample: round(mean_std(&dop).1, 4),
             reaches: reach.iter().map(|&b| names[b].clone()).collect(),
             not_reached: (0..names.len()).filter(|b| *b != i && !reach.contains(b)).map(|b| names[b].clone()).collect(),
@@ -330,11 +352,8 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
     }
     let horizon = s.horizon_s();
     let mut sinusoids = Vec::new();
-    let signals = s
-        .loops
-        .iter()
-        .map(|l| (&l.name, &l.disturbances))
-        .chain(s.measurements.iter().map(|m| (&m.name, &m.disturbances)));
+    let mut steps = Vec::new();
+    let signals = s.loops.iter().map(|l| (&l.name, &l.disturbances)).chain(s.measurements.iter().map(|m| (&m.name, &m.disturbances)));
     for (name, ds) in signals {
         for d in ds {
             if let Disturbance::Sine { amplitude, period_s, from_s, to_s, .. } = d {
@@ -342,6 +361,15 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
                     signal: name.clone(),
                     period_s: *period_s,
                     amplitude: *amplitude,
+                    unit: signal_unit(s, name),
+                    span: Span::new(start_ns, *from_s, to_s.unwrap_or(horizon).min(horizon)),
+                });
+            }
+            if let Disturbance::Step { size, from_s, to_s } = d {
+                steps.push(StepTruth {
+                    signal: name.clone(),
+                    size: *size,
+                    unit: signal_unit(s, name),
                     span: Span::new(start_ns, *from_s, to_s.unwrap_or(horizon).min(horizon)),
                 });
             }
@@ -359,9 +387,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
             .map(|m| {
                 let lp = rec.get(&format!("{}.{}.lp", app.name, m.name)).expect("recorded");
                 let tol = 1e-3 * (m.hi - m.lo).max(1e-9);
-                let count = |lim: f64| {
-                    lp.iter().zip(on).filter(|(v, o)| **o > 0.5 && (**v - lim).abs() <= tol).count() as f64
-                };
+                let count = |lim: f64| lp.iter().zip(on).filter(|(v, o)| **o > 0.5 && (**v - lim).abs() <= tol).count() as f64;
                 let pct = |c: f64| if n_on == 0 { 0.0 } else { round(100.0 * c / n_on as f64, 2) };
                 MvTruth {
                     name: m.name.clone(),
@@ -406,6 +432,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
                         value,
                         span: Span::new(start_ns, r.start as f64 * dt, r.end as f64 * dt),
                         peak: round(peak, 4),
+                        unit: signal_unit(s, &c.signal),
                     });
                 }
             }
@@ -449,10 +476,19 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
         edges: e.iter().map(|&(a, b)| [names[a].clone(), names[b].clone()]).collect(),
         stiction,
         sinusoids,
+        steps,
         mpc,
         decalibrations,
         faults,
         jitter_ms: s.jitter_ms,
+    }
+}
+
+/// The engineering unit of a loop's pv or a measurement, if given.
+fn signal_unit(s: &Scenario, signal: &str) -> Option<String> {
+    match s.loop_index(signal) {
+        Some(i) => s.loops[i].pv_unit.clone(),
+        None => s.measurement_index(signal).and_then(|i| s.measurements[i].eng_unit.clone()),
     }
 }
 
@@ -488,6 +524,14 @@ fn list(items: &[String]) -> String {
         0 => "none".into(),
         1 => items[0].clone(),
         n => format!("{} and {}", items[..n - 1].join(", "), items[n - 1]),
+    }
+}
+
+fn unit(u: &Option<String>) -> String {
+    match u.as_deref() {
+        Some("%") => " %".into(),
+        Some(u) => format!(" {u}"),
+        None => String::new(),
     }
 }
 
@@ -530,12 +574,14 @@ impl GroundTruth {
                 _ => "no regular limit cycle".into(),
             };
             p.push(format!(
-                "The {} valve sticks (S = {} %, J = {} %, {onset}), giving {cycle}, pv amplitude ≈ {}; the controller's typical move is {} % per sample.",
+                "The {} valve sticks (S = {} %, J = {} %, {onset}), giving {cycle}, pv amplitude ≈ {}{}; the controller's typical move is {} % per sample ({} S).",
                 st.loop_name,
                 num(st.s),
                 num(st.j),
                 num(st.pv_amplitude),
+                unit(&st.pv_unit),
                 num(st.op_move_per_sample),
+                if st.op_move_per_sample < st.s / 3.0 { "well below" } else { "comparable to" },
             ));
             p.push(format!(
                 "{} reaches {}; {} not reachable from it.",
@@ -550,12 +596,16 @@ impl GroundTruth {
         }
         for s in &self.sinusoids {
             p.push(format!(
-                "A sinusoidal disturbance of period {} s and amplitude {} acts on {} ({}).",
+                "A sinusoidal disturbance of period {} s and amplitude {}{} acts on {} ({}).",
                 num(s.period_s),
                 num(s.amplitude),
+                unit(&s.unit),
                 s.signal,
                 s.span.clock()
             ));
+        }
+        for s in &self.steps {
+            p.push(format!("A step of {}{} acts on {} ({}).", num(s.size), unit(&s.unit), s.signal, s.span.clock()));
         }
         for m in &self.mpc {
             let on: Vec<String> = m.on.iter().map(Span::clock).collect();
@@ -566,45 +616,43 @@ impl GroundTruth {
                 if on.is_empty() { "never".into() } else { list(&on) },
                 num(m.service_factor_pct)
             ));
-            let mv: Vec<String> = m
-                .mv
-                .iter()
-                .map(|v| {
-                    let action = match v.cost_action {
-                        CostAction::Maximize => "maximize",
-                        CostAction::Minimize => "minimize",
-                        CostAction::None => "no cost action",
-                    };
-                    format!("{} ({action}) {} % at high, {} % at low", v.name, num(v.at_high_pct), num(v.at_low_pct))
-                })
-                .collect();
+            let mv: Vec<String> =
+                m.mv.iter()
+                    .map(|v| {
+                        let action = match v.cost_action {
+                            CostAction::Maximize => "maximize",
+                            CostAction::Minimize => "minimize",
+                            CostAction::None => "no cost action",
+                        };
+                        format!("{} ({action}) {} % at high, {} % at low", v.name, num(v.at_high_pct), num(v.at_low_pct))
+                    })
+                    .collect();
             if !mv.is_empty() {
-                p.push(format!("While on, the MV LP targets sit at their limits: {}.", mv.join("; ")));
+                p.push(format!("MV LP targets at their limits while on: {}.", mv.join("; ")));
             }
             if m.violations.is_empty() {
                 p.push("No CV violates a limit for long.".into());
             }
             for v in &m.violations {
                 p.push(format!(
-                    "{} ({}) is beyond its {} limit {} during {} (peak {} beyond).",
+                    "{} ({}) is beyond its {} limit {}{} during {} (peak {}{} beyond).",
                     v.cv,
                     v.tag,
                     v.limit,
                     num(v.value),
+                    unit(&v.unit),
                     v.span.clock(),
-                    num(v.peak)
+                    num(v.peak),
+                    unit(&v.unit),
                 ));
             }
         }
         for d in &self.decalibrations {
-            p.push(format!(
-                "The {} sensor is decalibrated from {} (reading = {}·true {} {}).",
-                d.tag,
-                short(&d.at),
-                num(d.gain),
-                if d.bias < 0.0 { "−" } else { "+" },
-                num(d.bias.abs())
-            ));
+            let mut reading = if d.gain == 1.0 { "true".to_string() } else { format!("{}·true", num(d.gain)) };
+            if d.bias != 0.0 {
+                reading += &format!(" {} {}", if d.bias < 0.0 { "−" } else { "+" }, num(d.bias.abs()));
+            }
+            p.push(format!("The {} sensor is decalibrated from {} on: it reads {reading}.", d.tag, short(&d.at)));
         }
         for f in &self.faults {
             let what = match f.kind {
@@ -629,8 +677,7 @@ mod tests {
     #[test]
     fn crossings_find_a_square_wave_period_and_ignore_chatter() {
         // Period 40 samples, with ±0.1 chatter inside the hysteresis band.
-        let x: Vec<f64> =
-            (0..400).map(|k| if (k / 20) % 2 == 0 { 1.0 } else { -1.0 } + if k % 2 == 0 { 0.1 } else { -0.1 }).collect();
+        let x: Vec<f64> = (0..400).map(|k| if (k / 20) % 2 == 0 { 1.0 } else { -1.0 } + if k % 2 == 0 { 0.1 } else { -0.1 }).collect();
         let t = crossing_periods(&x, 0.5);
         assert!(t.len() >= 8 && t.iter().all(|&p| p == 40.0), "{t:?}");
         let (period, r) = oscillation_period(&x, 2.0).unwrap();

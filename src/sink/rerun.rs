@@ -381,8 +381,8 @@ fn rerun_err(e: impl fmt::Display) -> Error {
 ///
 /// # Errors
 /// [`Error::Rerun`] when the file cannot be created (wrapped with its path),
-/// the viewer cannot be spawned (`rerun` not on `PATH`) or the URL is not a
-/// Rerun proxy URL.
+/// the viewer cannot be spawned (`rerun` not on `PATH`), nothing listens at
+/// the URL (checked with a 5 s TCP connect) or it is not a Rerun proxy URL.
 pub fn open_stream(target: &RerunTarget, app_id: &str, recording_id: Option<&str>) -> Result<RecordingStream> {
     open_stream_with(target, app_id, &RerunOptions { recording_id: recording_id.map(str::to_string), ..Default::default() }, None)
 }
@@ -412,15 +412,46 @@ fn open_stream_with(target: &RerunTarget, app_id: &str, opts: &RerunOptions, sta
     }
     match target {
         RerunTarget::Save(path) => b.save(path).map_err(|e| rerun_err(e).at_path(path)),
-        RerunTarget::Spawn => b.spawn().map_err(|e| {
-            let mut err = rerun_err(e);
-            if let Error::Rerun(m) = &mut err {
-                m.push_str("; hint: install the viewer with `pip install rerun-sdk==0.36.3`, or write a file with --rrd");
-            }
-            err
-        }),
-        RerunTarget::Connect(_) => b.connect_grpc_opts(target.connect_url().unwrap_or_default()).map_err(rerun_err),
+        RerunTarget::Spawn => {
+            // Wait until the viewer listens, so nothing queues up unsent.
+            let spawn = rerun::SpawnOptions { wait_for_bind: true, ..Default::default() };
+            let rec = b.spawn_opts(&spawn).map_err(|e| match e {
+                rerun::RecordingStreamError::SpawnViewer(rerun::SpawnError::ExecutableNotFoundInPath { .. }) => Error::Rerun(
+                    "no `rerun` viewer on PATH; hint: install it with `pip install rerun-sdk==0.36.3`, or write a file with --rrd".into(),
+                ),
+                e => rerun_err(e),
+            })?;
+            // A viewer that cannot open a window (no display) exits at once.
+            check_listening(&format!("rerun+http://127.0.0.1:{}/proxy", spawn.port))?;
+            Ok(rec)
+        }
+        RerunTarget::Connect(_) => {
+            let url = target.connect_url().unwrap_or_default();
+            check_listening(&url)?;
+            b.connect_grpc_opts(url).map_err(rerun_err)
+        }
     }
+}
+
+/// Fail fast when nothing listens at a viewer URL: the gRPC sink would
+/// otherwise retry for ever while the data queues up.
+fn check_listening(url: &str) -> Result<()> {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let host_port = url.split_once("://").map_or(url, |(_, rest)| rest).split('/').next().unwrap_or_default();
+    let no_viewer = |why: String| {
+        Error::Rerun(format!(
+            "no Rerun viewer at {url} ({why}); hint: start one with `rerun`, spawn one with --rerun, or write a file with --rrd"
+        ))
+    };
+    let addrs: Vec<_> = host_port.to_socket_addrs().map_err(|e| no_viewer(e.to_string()))?.collect();
+    let mut last = String::from("no address");
+    for a in &addrs {
+        match TcpStream::connect_timeout(a, std::time::Duration::from_secs(5)) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Err(no_viewer(last))
 }
 
 /// Write `frame` (placed by `plant`) and `periods` to `target` under
@@ -1134,7 +1165,7 @@ impl RerunSink {
         }
         if self.period_events {
             rows.push(TextLogView::new("Events").with_origin(paths::periods()).into());
-            shares.push(1.5);
+            shares.push(2.0);
         }
         let bp = Blueprint::new(Vertical::new(rows).with_row_shares(shares))
             .with_time_panel(

@@ -51,11 +51,19 @@ pub struct CategoriseOptions {
     pub alpha: f64,
     /// Reading of ν_n in Eq. 2.12. Default: [`NuReading::Stoffer`].
     pub nu: NuReading,
+    /// Smoothing kernel of the envelope [`super::run`] tests on, when it
+    /// should differ from the detection kernel. Default: `None`, the
+    /// detection kernel (the thesis uses one kernel for both). The χ²₂
+    /// approximation needs many averaged ordinates: with 5 (r = 2) a
+    /// noise-only series exceeds χ²₂(0.001) in ≈ 10 % of cases, with 41 in
+    /// ≈ 0.1 % (`docs/oscillation.md`); a wider kernel here buys a test
+    /// closer to its nominal α at the price of frequency resolution.
+    pub kernel: Option<crate::dsp::Kernel>,
 }
 
 impl Default for CategoriseOptions {
     fn default() -> Self {
-        CategoriseOptions { alpha: 0.001, nu: NuReading::Stoffer }
+        CategoriseOptions { alpha: 0.001, nu: NuReading::Stoffer, kernel: None }
     }
 }
 
@@ -70,14 +78,22 @@ impl CategoriseOptions {
         self.nu = nu;
         self
     }
+    /// Set [`kernel`](Self::kernel).
+    pub fn with_kernel(mut self, kernel: Option<crate::dsp::Kernel>) -> Self {
+        self.kernel = kernel;
+        self
+    }
 
     /// Check the options.
     ///
     /// # Errors
-    /// [`Error::BadOption`] unless 0 < α < 1.
+    /// [`Error::BadOption`] unless 0 < α < 1 and the kernel (if any) has ≥ 3 weights.
     pub fn validate(&self) -> Result<()> {
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
             return Err(Error::BadOption { option: "alpha", detail: format!("{} is not in (0, 1)", self.alpha) });
+        }
+        if self.kernel.as_ref().is_some_and(|k| k.len() < 3) {
+            return Err(Error::BadOption { option: "kernel", detail: "the χ² test (eq. 2.12) needs a smoothing kernel with at least 3 weights".into() });
         }
         Ok(())
     }

@@ -47,7 +47,7 @@ pub struct OscillationOptions {
     /// [`EnvelopeOptions::default`] (Eq. 2.11, triangular r = 1). With
     /// [`Form::Full`] the peaks come from Eq. 2.9 and the categorisation from
     /// a second, diagonal envelope with the same kernel and convention (§2.3
-    /// uses Eq. 2.11 only).
+    /// uses Eq. 2.11 only), or with [`CategoriseOptions::kernel`] if set.
     pub envelope: EnvelopeOptions,
     /// Peak rule. Default: [`PeakOptions::default`].
     pub peaks: PeakOptions,
@@ -127,11 +127,13 @@ pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationO
     }
     let cols: Vec<&[f64]> = analysed.iter().map(|&j| columns[j].as_ref()).collect();
     let envelope = spectral_envelope(&cols, &options.envelope)?;
+    let cat_kernel = options.categorise.kernel.as_ref().unwrap_or(&options.envelope.kernel);
     let diag_env;
-    let cat_env = if envelope.form() == Form::Diagonal {
+    let cat_env = if envelope.form() == Form::Diagonal && envelope.kernel() == cat_kernel {
         &envelope
     } else {
-        diag_env = spectral_envelope(&cols, &EnvelopeOptions { form: Form::Diagonal, ..options.envelope.clone() })?;
+        let o = options.envelope.clone().with_form(Form::Diagonal).with_kernel(cat_kernel.clone());
+        diag_env = spectral_envelope(&cols, &o)?;
         &diag_env
     };
     let peaks = find_peaks(&envelope, period_s, &options.peaks)?;
@@ -182,7 +184,17 @@ mod tests {
             })
             .collect();
         cols.insert(1, vec![7.5; n]);
-        let f = run(&cols, 10.0, &OscillationOptions::default()).unwrap();
+        // The thesis's r = 1 kernel averages only 3 ordinates: its χ² test
+        // flags noise-only series too often (docs/oscillation.md). Exact sets
+        // with a wider kernel for the test.
+        let mut o = OscillationOptions::default();
+        o.categorise.kernel = Some(crate::dsp::Kernel::daniell(10));
+        let f = run(&cols, 10.0, &o).unwrap();
+        let thesis = run(&cols, 10.0, &OscillationOptions::default()).unwrap();
+        for (p, q) in f.peaks.iter().zip(&thesis.peaks) {
+            assert_eq!(p.peak, q.peak);
+            assert!(p.oscillating.iter().all(|j| q.oscillating.contains(j)), "{:?} ⊄ {:?}", p.oscillating, q.oscillating);
+        }
         assert_eq!(f.constant, vec![1]);
         assert_eq!(f.analysed, vec![0, 2, 3, 4]);
         let idx: Vec<usize> = f.peaks.iter().map(|p| p.peak.index).collect();
@@ -194,7 +206,6 @@ mod tests {
         assert_eq!(f.multi_frequency.iter().map(|m| m.tag).collect::<Vec<_>>(), vec![3, 4]);
         assert!((at(102).peak.period_s - 2048.0 / 102.0 * 10.0).abs() < 1e-9);
         // Full form for detection, diagonal for categorisation: same answer here.
-        let mut o = OscillationOptions::default();
         o.envelope.form = Form::Full;
         let g = run(&cols, 10.0, &o).unwrap();
         assert_eq!(g.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>(), f.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>());

@@ -18,9 +18,24 @@
 //!    bins: this excludes the lowest g + `min_flank_count` + 1 bins (7 for
 //!    r = 1), where a trend cannot be told from an oscillation. R_k reflects
 //!    at Nyquist (λ(ω_{N−k}) = λ(ω_k));
-//! 4. noisy envelopes need more: ln λ_k − ln b_k ≥ `min_log_z` · s, with s
-//!    = 1.4826 · MAD of ln λ over L_k ∪ R_k (a robust standard deviation of
-//!    the log-envelope around the peak).
+//! 4. noisy envelopes need more: ln λ_k − ln b_k ≥ (√(2 ln N_b) +
+//!    `log_z_margin`) · s, where s is a robust standard deviation of the
+//!    log-envelope around the peak, 1.4826 · MAD of the differences
+//!    ln λ_{j+2r+1} − ln λ_j over each flank, divided by √2 (differences at
+//!    lag 2r + 1 are beyond the kernel's correlation and blind to a smooth
+//!    trend such as the ramp), and √(2 ln N_b) is the typical largest of
+//!    N_b = ⌊N/2⌋/(2r + 1) independent standard normal deviations, so the
+//!    false-alarm rate per window does not grow with the window length.
+//!    Envelopes of many independent tags are smooth (s small) and rule 2
+//!    decides; the envelope of one tag, or of tags sharing one noise, is as
+//!    rough as a single periodogram and rule 4 decides.
+//!
+//! Measured with the defaults (`calibrate` test, 40 windows each): no
+//! spurious peak for 12 or 48 white tags, nor for 16 tags with an AR(1)
+//! ramp and a diurnal drift; 3 spurious peaks for a single white series
+//! (n = 1024); a period-320 oscillation in 5 of 16 ramped tags (n = 8640,
+//! amplitude 0.6 against unit noise) found in 36 of 40; the §2.2.4 example
+//! with one common noise found 49 of 80 peaks.
 //!
 //! Peaks are reported by decreasing envelope value, at most `max_peaks`.
 
@@ -36,9 +51,10 @@ use crate::error::{Error, Result};
 pub struct PeakOptions {
     /// Least ratio λ_k / b_k of a peak to its higher flank median. Default: 3.
     pub min_ratio: f64,
-    /// Least height of ln λ_k above ln b_k in robust standard deviations of
-    /// the log-envelope on the flanks. Default: 4.
-    pub min_log_z: f64,
+    /// Added to √(2 ln N_b) to give the least height of ln λ_k above ln b_k,
+    /// in robust standard deviations of the log-envelope on the flanks
+    /// (rule 4). Default: 0.25.
+    pub log_z_margin: f64,
     /// Least flank width w in bins. Default: 8.
     pub min_flank_bins: usize,
     /// Largest flank width w in bins. Default: 256.
@@ -51,7 +67,7 @@ pub struct PeakOptions {
 
 impl Default for PeakOptions {
     fn default() -> Self {
-        PeakOptions { min_ratio: 3.0, min_log_z: 4.0, min_flank_bins: 8, max_flank_bins: 256, min_flank_count: 4, max_peaks: 10 }
+        PeakOptions { min_ratio: 3.0, log_z_margin: 0.25, min_flank_bins: 8, max_flank_bins: 256, min_flank_count: 4, max_peaks: 10 }
     }
 }
 
@@ -61,9 +77,9 @@ impl PeakOptions {
         self.min_ratio = v;
         self
     }
-    /// Set [`min_log_z`](Self::min_log_z).
-    pub fn with_min_log_z(mut self, v: f64) -> Self {
-        self.min_log_z = v;
+    /// Set [`log_z_margin`](Self::log_z_margin).
+    pub fn with_log_z_margin(mut self, v: f64) -> Self {
+        self.log_z_margin = v;
         self
     }
     /// Set [`max_peaks`](Self::max_peaks).
@@ -82,8 +98,8 @@ impl PeakOptions {
         if !(self.min_ratio.is_finite() && self.min_ratio >= 1.0) {
             return bad("min_ratio", format!("{} is not a finite number ≥ 1", self.min_ratio));
         }
-        if !(self.min_log_z.is_finite() && self.min_log_z >= 0.0) {
-            return bad("min_log_z", format!("{} is not a finite number ≥ 0", self.min_log_z));
+        if !self.log_z_margin.is_finite() {
+            return bad("log_z_margin", format!("{} is not a finite number", self.log_z_margin));
         }
         if self.min_flank_bins > self.max_flank_bins || self.min_flank_bins == 0 {
             return bad("min_flank_bins", format!("need 1 ≤ {} ≤ max_flank_bins = {}", self.min_flank_bins, self.max_flank_bins));
@@ -147,6 +163,10 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
         }
     };
     let g = half_width + 1;
+    // The largest of N independent standard normal deviations is about √(2 ln N):
+    // N = K/(2r + 1) roughly independent bins.
+    let independent = (kmax as f64 / (2 * half_width + 1) as f64).max(std::f64::consts::E);
+    let z = (2.0 * independent.ln()).sqrt() + opts.log_z_margin;
     let mut peaks = Vec::new();
     let mut left = Vec::new();
     let mut right = Vec::new();
@@ -191,7 +211,7 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
             }
         }
         let s = robust_sd(&mut diffs) / std::f64::consts::SQRT_2;
-        if (lk / baseline).ln() < opts.min_log_z * s {
+        if (lk / baseline).ln() < z * s {
             continue;
         }
         let n = n_fft as f64;
@@ -297,7 +317,7 @@ mod tests {
     #[test]
     #[ignore]
     fn calibrate() {
-        let grid = [(2.0, 3.0), (3.0, 0.0), (3.0, 3.0), (3.0, 4.0), (3.0, 5.0), (4.0, 3.0)];
+        let grid = [(3.0, 0.0), (3.0, 0.25), (3.0, 0.5), (3.0, 0.75), (3.0, 1.0), (2.5, 0.5)];
         let seeds = 40;
         for (name, m, n, ramp, amp) in [
             ("white m=1", 1, 1024, false, 0.0),
@@ -327,7 +347,7 @@ mod tests {
                     .collect();
                 let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
                 for (c, &(ratio, z)) in counts.iter_mut().zip(&grid) {
-                    let o = PeakOptions { min_ratio: ratio, min_log_z: z, ..PeakOptions::default() };
+                    let o = PeakOptions { min_ratio: ratio, log_z_margin: z, ..PeakOptions::default() };
                     let p = find_peaks(&env, 1.0, &o).unwrap();
                     let hit = p.iter().filter(|p| p.index == n / 320 || p.index == n / 320 + 1).count();
                     c.0 += p.len() - hit;
@@ -337,20 +357,47 @@ mod tests {
             let row: Vec<String> = grid.iter().zip(&counts).map(|(g, c)| format!("r{}z{}: fa {} hit {}", g.0, g.1, c.0, c.1)).collect();
             println!("{name:28} ({seeds} windows) {}", row.join(" | "));
         }
+        // §2.2.4 with one common noise (r = 2): hits at 51 and 154.
+        let mut counts = vec![(0usize, 0usize); grid.len()];
+        for seed in 0..seeds {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2000 + seed);
+            let e = noise(513, &mut rng);
+            let c = |a: f64, w: f64, l: f64, t: usize| a * (2.0 * PI * w * (t as f64 - l)).cos();
+            let spec: [(f64, &[(f64, f64, f64)]); 12] = [
+                (0.5, &[(0.8, 0.1, 0.0)]), (0.5, &[(0.6, 0.1, 5.0)]), (0.5, &[(0.4, 0.1, 15.0)]), (0.5, &[(0.2, 0.1, 2.0)]),
+                (-0.5, &[(0.9, 0.3, 0.0)]), (-0.5, &[(0.7, 0.3, 7.0)]), (-0.5, &[(0.5, 0.3, 10.0)]), (-0.5, &[(0.3, 0.3, 20.0)]),
+                (0.5, &[(0.4, 0.1, 6.0), (0.5, 0.3, 8.0)]), (-0.5, &[(0.8, 0.1, 16.0), (0.6, 0.3, 4.0)]), (0.5, &[]), (-0.5, &[]),
+            ];
+            let cols: Vec<Vec<f64>> = spec.iter().map(|(ma, cs)| (1..=512).map(|t| e[t] + ma * e[t - 1] + cs.iter().map(|&(a, w, l)| c(a, w, l, t)).sum::<f64>()).collect()).collect();
+            let env = spectral_envelope(&cols, &EnvelopeOptions::default().with_kernel(crate::dsp::Kernel::triangular(2))).unwrap();
+            for (cnt, &(ratio, z)) in counts.iter_mut().zip(&grid) {
+                let o = PeakOptions { min_ratio: ratio, log_z_margin: z, ..PeakOptions::default() };
+                let p = find_peaks(&env, 1.0, &o).unwrap();
+                let hit = p.iter().filter(|p| p.index == 51 || p.index == 154).count();
+                cnt.0 += p.len() - hit;
+                cnt.1 += hit;
+            }
+        }
+        let row: Vec<String> = grid.iter().zip(&counts).map(|(g, c)| format!("r{}z{}: fa {} hit {}", g.0, g.1, c.0, c.1)).collect();
+        println!("{:28} ({seeds} windows) {}", "sim12 common noise (of 80)", row.join(" | "));
     }
 
     #[test]
-    fn white_noise_gives_no_peaks() {
-        let mut total = 0;
+    fn white_noise_gives_few_peaks() {
+        // Measured: 0 peaks in 50 windows of 12 white series; a single white
+        // series (the noisiest envelope) gives a spurious peak in ≈ 2–3 % of windows.
+        let (mut single, mut twelve) = (0, 0);
         for seed in 0..50 {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
             for m in [1, 12] {
                 let cols: Vec<Vec<f64>> = (0..m).map(|_| noise(1024, &mut rng)).collect();
                 let env = spectral_envelope(&cols, &EnvelopeOptions::default()).unwrap();
-                total += find_peaks(&env, 1.0, &PeakOptions::default()).unwrap().len();
+                let p = find_peaks(&env, 1.0, &PeakOptions::default()).unwrap().len();
+                if m == 1 { single += p } else { twelve += p }
             }
         }
-        assert_eq!(total, 0);
+        assert_eq!(twelve, 0);
+        assert!(single <= 4, "{single} spurious peaks in 50 single-series windows");
     }
 
     #[test]
