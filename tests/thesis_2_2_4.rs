@@ -278,19 +278,21 @@ fn common_noise_reading_full_form_is_singular_normalised_form_answers() {
     }
     // Measured: the two highest maxima are 51 and 154 in 49 of 50 seeds; the
     // default peak rule, which needs more contrast when the noise is one
-    // coherent sequence (the envelope is then as noisy as a single series'),
-    // reports only 15 of the 100 peaks, and 1 elsewhere.
+    // coherent sequence (the envelope is then as rough as a single series'),
+    // reports 61 of the 100 peaks, and 5 elsewhere.
     println!(
         "common noise, eq. 2.11: top two maxima at 51 and 154 in {top_two} of {SEEDS}; peak rule found {} of {} and {spurious} elsewhere",
         found - spurious,
         2 * SEEDS
     );
     assert!(top_two * 100 >= 90 * SEEDS as usize, "top two maxima at 51 and 154 in only {top_two}");
-    assert!(spurious <= 3, "{spurious} spurious peaks");
+    assert!(found - spurious >= 40 && spurious <= 8, "found {} of 100, {spurious} spurious", found - spurious);
     // The χ² test at 51 and 154 under this reading (tested directly, whether
-    // or not the peak rule found them) flags little: the coherent noise is a
-    // second large eigenvalue, so the statistics are small. Table 2.1 cannot
-    // come from this reading.
+    // or not the peak rule found them) gives Table 2.1's pattern. Measured
+    // flag counts of 50: at 0.1 series 1–3, 9, 10: 48–50, 4: 19, others 5–8;
+    // at 0.3 series 5–7, 9, 10: 49–50, 8: 46, others (1–4, 11, 12, which
+    // share one noise and so have near-identical statistics, as the
+    // thesis's row of 5s) 10 each.
     let mut counts = [[0usize; 2]; 12];
     for seed in 0..SEEDS {
         let env = spectral_envelope(&sim12(seed, true), &EnvelopeOptions::default().with_kernel(Kernel::triangular(2))).unwrap();
@@ -303,7 +305,17 @@ fn common_noise_reading_full_form_is_singular_normalised_form_answers() {
     }
     let at = |col: usize| counts.iter().map(|r| r[col]).collect::<Vec<_>>();
     println!("common noise, eq. 2.11, flag counts per series of {SEEDS}: at 0.1 {:?}, at 0.3 {:?}", at(0), at(1));
-    assert!(counts.iter().flatten().all(|&c| c * 100 <= 50 * SEEDS as usize));
+    let n = SEEDS as usize;
+    for (col, set) in [(0, AT_W1), (1, AT_W2)] {
+        for (j, row) in counts.iter().enumerate() {
+            let s = j + 1;
+            if set.contains(&s) && s != 4 {
+                assert!(row[col] * 100 >= 90 * n, "series {s}: {}", row[col]);
+            } else if !set.contains(&s) {
+                assert!(row[col] * 100 <= 25 * n, "non-member {s}: {}", row[col]);
+            }
+        }
+    }
 }
 
 #[test]

@@ -181,6 +181,8 @@ pub struct DecalibrationTruth {
     pub bias: f64,
     /// Gain applied.
     pub gain: f64,
+    /// Engineering unit of the bias.
+    pub unit: Option<String>,
 }
 
 /// An injected data-quality fault.
@@ -458,6 +460,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
             at_s: d.at_s,
             bias: d.bias,
             gain: d.gain,
+            unit: signal_unit(s, &d.signal),
         })
         .collect();
     let faults = s
@@ -650,7 +653,7 @@ impl GroundTruth {
         for d in &self.decalibrations {
             let mut reading = if d.gain == 1.0 { "true".to_string() } else { format!("{}·true", num(d.gain)) };
             if d.bias != 0.0 {
-                reading += &format!(" {} {}", if d.bias < 0.0 { "−" } else { "+" }, num(d.bias.abs()));
+                reading += &format!(" {} {}{}", if d.bias < 0.0 { "−" } else { "+" }, num(d.bias.abs()), unit(&d.unit));
             }
             p.push(format!("The {} sensor is decalibrated from {} on: it reads {reading}.", d.tag, short(&d.at)));
         }

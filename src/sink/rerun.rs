@@ -422,36 +422,40 @@ fn open_stream_with(target: &RerunTarget, app_id: &str, opts: &RerunOptions, sta
                 e => rerun_err(e),
             })?;
             // A viewer that cannot open a window (no display) exits at once.
-            check_listening(&format!("rerun+http://127.0.0.1:{}/proxy", spawn.port))?;
+            listening(&format!("127.0.0.1:{}", spawn.port)).map_err(|why| {
+                Error::Rerun(format!(
+                    "the spawned viewer is not listening on port {} ({why}; no display?); hint: write a file with --rrd and open it with `rerun FILE` where there is one",
+                    spawn.port
+                ))
+            })?;
             Ok(rec)
         }
         RerunTarget::Connect(_) => {
             let url = target.connect_url().unwrap_or_default();
-            check_listening(&url)?;
+            let host_port = url.split_once("://").map_or(url.as_str(), |(_, rest)| rest).split('/').next().unwrap_or_default();
+            listening(host_port).map_err(|why| {
+                Error::Rerun(format!(
+                    "no Rerun viewer at {url} ({why}); hint: start one with `rerun`, spawn one with --rerun, or write a file with --rrd"
+                ))
+            })?;
             b.connect_grpc_opts(url).map_err(rerun_err)
         }
     }
 }
 
-/// Fail fast when nothing listens at a viewer URL: the gRPC sink would
-/// otherwise retry for ever while the data queues up.
-fn check_listening(url: &str) -> Result<()> {
+/// Whether something accepts TCP connections at `host_port` (5 s timeout
+/// per address), to fail fast: the gRPC sink would otherwise retry for ever
+/// while the data queues up. The error is the reason, for the message.
+fn listening(host_port: &str) -> std::result::Result<(), String> {
     use std::net::{TcpStream, ToSocketAddrs};
-    let host_port = url.split_once("://").map_or(url, |(_, rest)| rest).split('/').next().unwrap_or_default();
-    let no_viewer = |why: String| {
-        Error::Rerun(format!(
-            "no Rerun viewer at {url} ({why}); hint: start one with `rerun`, spawn one with --rerun, or write a file with --rrd"
-        ))
-    };
-    let addrs: Vec<_> = host_port.to_socket_addrs().map_err(|e| no_viewer(e.to_string()))?.collect();
-    let mut last = String::from("no address");
-    for a in &addrs {
-        match TcpStream::connect_timeout(a, std::time::Duration::from_secs(5)) {
+    let mut why = String::from("no address");
+    for a in host_port.to_socket_addrs().map_err(|e| e.to_string())? {
+        match TcpStream::connect_timeout(&a, std::time::Duration::from_secs(5)) {
             Ok(_) => return Ok(()),
-            Err(e) => last = e.to_string(),
+            Err(e) => why = e.to_string(),
         }
     }
-    Err(no_viewer(last))
+    Err(why)
 }
 
 /// Write `frame` (placed by `plant`) and `periods` to `target` under
@@ -1271,6 +1275,7 @@ impl Sink for RerunSink {
                     changes.push((end, ""));
                 }
             }
+            changes.sort_by_key(|c| c.0); // overlapping periods of one tag
             self.send_states(frame, path, &changes)?;
             if is_mpc && !self.state_paths.contains(path) {
                 self.state_paths.push(path.clone());
