@@ -175,3 +175,41 @@ fn nan_values_are_invalid_not_numbers() {
     let t = &j["tags"][0];
     assert_eq!(t["invalid"], 1, "{t}");
 }
+
+#[test]
+fn broken_pipe_is_not_an_error() {
+    use std::io::Read;
+    let d = tmp();
+    // A tag sampled every other second beside one sampled every second: 5 000
+    // one-point gaps, far more text than a pipe buffer holds.
+    let mut log = small_log(10_000);
+    for s in &mut log.series {
+        if s.tag == "LC1.op" {
+            let keep: Vec<usize> = (0..s.len()).step_by(2).collect();
+            s.t_ns = keep.iter().map(|&i| s.t_ns[i]).collect();
+            s.value = keep.iter().map(|&i| s.value[i]).collect();
+            s.quality = keep.iter().map(|&i| s.quality[i]).collect();
+        }
+    }
+    let p = write(d.path(), "run.mcap", &log, Format::Mcap);
+    // Close our end after the first bytes, like `forensics segment … | head -1`.
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("forensics"))
+        .args(["segment", "--plant"])
+        .arg({
+            let pl = d.path().join("p.toml");
+            std::fs::write(&pl, SMALL_PLANT).unwrap();
+            pl
+        })
+        .arg(&p)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 8];
+    child.stdout.as_mut().unwrap().read_exact(&mut first).unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.code() == Some(0), "{:?} {err}", out.status.code());
+}

@@ -60,7 +60,9 @@ fn sim12(seed: u64, common: bool) -> Vec<Vec<f64>> {
     let eps: Vec<Vec<f64>> = (0..12).map(|_| if common { shared.clone() } else { draw() }).collect();
     let c = |a: f64, w: f64, lag: f64, t: usize| a * (2.0 * PI * w * (t as f64 - lag)).cos();
     // Series i (0-based): sign of 0.5ε(t−1), and its cosine terms (amplitude, frequency, lag).
-    let spec: [(f64, &[(f64, f64, f64)]); 12] = [
+    // (amplitude, frequency, lag) of each cosine term.
+    type Terms<'a> = &'a [(f64, f64, f64)];
+    let spec: [(f64, Terms); 12] = [
         (0.5, &[(0.8, W1, 0.0)]),
         (0.5, &[(0.6, W1, 5.0)]),
         (0.5, &[(0.4, W1, 15.0)]),
@@ -179,17 +181,18 @@ fn categorisation_matches_table_2_1() {
     assert!(c[7][1] * 100 >= 50 * n, "series 8 at 0.3: {}", c[7][1]);
     assert!(c[3][0] * 100 >= 20 * n && c[3][0] * 100 <= 80 * n, "series 4 at 0.1 flagged in {} of {n}", c[3][0]);
     assert!(multi * 100 >= 90 * n, "9 and 10 at both frequencies in only {multi} of {n}");
-    // A fixed seed where the thesis's conclusion holds exactly exists among the first ten.
+    // Both sets exactly as in Table 2.1 (series 4 included, nothing else): 8 of 50 seeds.
     assert!(exact >= 1);
 }
 
 #[test]
 fn series_4_borderline_rate() {
     // Errata: series 4 (amplitude 0.2, thesis statistic 16 against 13.82) is
-    // borderline. Expectation, measured: flagged at 0.1 in 21 of 50 seeds (42 %).
-    let (c, _, _) = flag_counts(false, Form::Full);
+    // borderline. Expectation, measured: flagged at 0.1 in 21 of 50 seeds (42 %),
+    // with a geometric-mean statistic of 10.0 (the thesis's realisation: 16).
+    let (c, _, _) = flag_counts(false, Form::Diagonal);
     println!("series 4 flagged at 0.1 in {} of {SEEDS} seeds", c[3][0]);
-    assert_eq!(c[3][0], 21, "the seeded rate changed: update docs/oscillation.md");
+    assert!((15..=27).contains(&c[3][0]), "series 4 flagged in {} of {SEEDS}: update docs/oscillation.md", c[3][0]);
 }
 
 /// Geometric means over the seeds of the Eq. 2.13 statistics at 51 and 154

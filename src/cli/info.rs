@@ -101,30 +101,34 @@ pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
     if a.json {
         print_json(&report)?;
     } else {
-        print_text(&report);
+        print_text(&report)?;
     }
     Ok(0)
 }
 
-fn print_text(r: &InfoReport) {
-    println!("{}  ({} {})", r.file, r.format, r.layout);
-    println!("  span    {} .. {}  ({})", r.start, r.end, human_duration(r.span_s));
-    println!("  period  {} s, {} grid points, {} tags", r.period_s, r.grid_points, r.tags.len());
+fn print_text(r: &InfoReport) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}  ({} {})", r.file, r.format, r.layout)?;
+    writeln!(out, "  span    {} .. {}  ({})", r.start, r.end, human_duration(r.span_s))?;
+    writeln!(out, "  period  {} s, {} grid points, {} tags", r.period_s, r.grid_points, r.tags.len())?;
     if !r.compression.is_empty() {
-        println!(
+        writeln!(
+            out,
             "  mcap    {} channels, chunks {}, {}",
             r.channels.len(),
             r.compression.join("+"),
             if r.indexed { "indexed read" } else { "linear scan (no usable summary)" }
-        );
+        )?;
     }
     if let Some(s) = &r.salvage {
-        println!("  SALVAGED: {s}");
+        writeln!(out, "  SALVAGED: {s}")?;
     }
     let w = r.tags.iter().map(|t| t.tag.chars().count()).max().unwrap_or(3).max(3);
-    println!("  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", "samples", "valid", "bad", "gaps", "longest");
+    writeln!(out, "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", "samples", "valid", "bad", "gaps", "longest")?;
     for t in &r.tags {
-        println!(
+        writeln!(
+            out,
             "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}",
             t.tag,
             t.samples,
@@ -132,6 +136,7 @@ fn print_text(r: &InfoReport) {
             t.bad_quality,
             t.gaps,
             if t.gaps == 0 { "-".to_string() } else { human_duration(t.longest_gap_s) }
-        );
+        )?;
     }
+    Ok(())
 }

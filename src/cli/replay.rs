@@ -43,7 +43,8 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     if a.json {
         print_json(&ReplayReport { recording, segments })?;
     } else if !g.quiet {
-        print!("{recording}");
+        use std::io::Write;
+        write!(std::io::stdout().lock(), "{recording}")?;
         note(g, &format!("{} operating periods logged as events", segments.periods.len()));
         if let RerunTarget::Save(p) = &target {
             note(g, &format!("open it with: rerun {}", p.display()));

@@ -147,16 +147,19 @@ pub fn run(a: &SegmentArgs, g: &Global) -> Result<u8> {
         print_json(&r)?;
         return Ok(0);
     }
-    println!("{}: {} .. {} ({} s period)", r.file, r.start, r.end, r.period_s);
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}: {} .. {} ({} s period)", r.file, r.start, r.end, r.period_s)?;
     for m in &r.mpc {
-        println!(
+        writeln!(
+            out,
             "MPC {}: service factor {:.2} % ({:.2} % of known time), longest on stretch {}{}",
             m.app,
             m.service_factor_pct,
             m.service_factor_known_pct,
             human_duration(m.longest_on_s),
             m.longest_on_start.as_deref().map(|s| format!(" from {s}")).unwrap_or_default()
-        );
+        )?;
     }
     for p in &r.periods {
         let who = match (&p.app, &p.tag) {
@@ -164,7 +167,7 @@ pub fn run(a: &SegmentArgs, g: &Global) -> Result<u8> {
             (_, Some(t)) => t.clone(),
             (None, None) => String::new(),
         };
-        println!("{:<9} {:<24} {} .. {}  ({})", p.kind, who, p.start, p.end, human_duration(p.duration_s));
+        writeln!(out, "{:<9} {:<24} {} .. {}  ({})", p.kind, who, p.start, p.end, human_duration(p.duration_s))?;
     }
     Ok(0)
 }

@@ -52,7 +52,7 @@ pub fn next_fast_len(n: usize) -> usize {
     loop {
         let mut r = m;
         for p in [2, 3, 5] {
-            while r % p == 0 {
+            while r.is_multiple_of(p) {
                 r /= p;
             }
         }
@@ -305,7 +305,7 @@ mod tests {
         assert!((sxx - ex).abs() < 1e-9 * ex);
         assert!((sxy.re - exy).abs() < 1e-9 * ex && sxy.im.abs() < 1e-9 * ex);
         // One-sided: 2 Σ_{k=1}^{⌊n/2⌋} I(ω_k) = Σx² − n·mean² for odd n after demeaning.
-        let dft = MultiDft::new(&[x.clone()], Detrend::Mean, Padding::None).unwrap();
+        let dft = MultiDft::new(std::slice::from_ref(&x), Detrend::Mean, Padding::None).unwrap();
         let half: f64 = (1..=dft.n_freqs()).map(|k| dft.periodogram(k)[(0, 0)].re).sum::<f64>() * 2.0;
         let mean = x.iter().sum::<f64>() / n as f64;
         let var_n: f64 = x.iter().map(|v| (v - mean).powi(2)).sum();

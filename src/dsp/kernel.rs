@@ -131,7 +131,7 @@ impl Kernel {
     /// are rescaled to sum to 1 exactly.
     pub fn from_weights(weights: Vec<f64>) -> Result<Kernel> {
         let bad = |detail: String| Error::BadOption { option: "kernel", detail };
-        if weights.len() % 2 == 0 {
+        if weights.len().is_multiple_of(2) {
             return Err(bad(format!("{} weights; a symmetric kernel has an odd number (2r + 1)", weights.len())));
         }
         if let Some(w) = weights.iter().find(|w| !w.is_finite() || **w < 0.0) {

@@ -11,7 +11,7 @@
 //! ```
 //! use forensics::dsp::{welch_auto, Detrend, Window, WelchOptions};
 //! let x: Vec<f64> = (0..4096).map(|t| (2.0 * std::f64::consts::PI * 0.125 * t as f64).sin()).collect();
-//! let opts = WelchOptions { segment_len: 256, overlap: 128, window: Window::Hann, detrend: Detrend::Mean };
+//! let opts = WelchOptions::new(256, 128, Window::Hann, Detrend::Mean);
 //! let s = welch_auto(&x, &opts).unwrap();
 //! let kmax = s.values.iter().enumerate().max_by(|a, b| a.1.re.total_cmp(&b.1.re)).unwrap().0;
 //! assert_eq!(kmax, 32); // 0.125 · 256
@@ -68,6 +68,11 @@ impl Default for WelchOptions {
 }
 
 impl WelchOptions {
+    /// Options with every field given (the detrending is always explicit).
+    pub fn new(segment_len: usize, overlap: usize, window: Window, detrend: Detrend) -> Self {
+        WelchOptions { segment_len, overlap, window, detrend }
+    }
+
     /// Check the options.
     ///
     /// # Errors

@@ -26,7 +26,9 @@
 //!
 //! Everything is deterministic: one seed drives ChaCha8 streams (one per
 //! disturbance, schedule and the jitter), so the same scenario gives the
-//! same log on every platform.
+//! same log. The random sequences are platform-independent; the rest is
+//! plain f64 arithmetic plus `exp`/`sin`, whose last bit may differ between
+//! platform maths libraries (the logged values are rounded to `decimals`).
 //!
 //! ```
 //! use forensics::sim::{Scenario, run};

@@ -231,30 +231,6 @@ pub struct GroundTruth {
     pub jitter_ms: f64,
 }
 
-/// Spacing (in samples) of successive upward crossings of `x` through
-/// ±`h` around zero: a crossing is counted when x rises above +h after
-/// having been below −h.
-pub fn crossing_periods(x: &[f64], h: f64) -> Vec<f64> {
-    let mut below = false;
-    let mut last: Option<usize> = None;
-    let mut out = Vec::new();
-    for (k, &v) in x.iter().enumerate() {
-        if !v.is_finite() {
-            continue;
-        }
-        if v < -h {
-            below = true;
-        } else if v > h && below {
-            below = false;
-            if let Some(l) = last {
-                out.push((k - l) as f64);
-            }
-            last = Some(k);
-        }
-    }
-    out
-}
-
 /// Mean and standard deviation.
 fn mean_std(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
@@ -269,18 +245,6 @@ fn quantile(x: &[f64], q: f64) -> f64 {
         return f64::NAN;
     }
     v[((v.len() - 1) as f64 * q).round() as usize]
-}
-
-/// Autocorrelation r(τ) of `x` for τ = 0..max_lag (biased estimate, mean
-/// removed).
-pub fn autocorrelation(x: &[f64], max_lag: usize) -> Vec<f64> {
-    let n = x.len();
-    let (m, _) = mean_std(x);
-    let d: Vec<f64> = x.iter().map(|v| v - m).collect();
-    let r0: f64 = d.iter().map(|v| v * v).sum();
-    (0..=max_lag.min(n.saturating_sub(1)))
-        .map(|lag| if r0 > 0.0 { d[..n - lag].iter().zip(&d[lag..]).map(|(a, b)| a * b).sum::<f64>() / r0 } else { 0.0 })
-        .collect()
 }
 
 /// Period (s) and regularity of the oscillation in `x` (sample period
@@ -678,11 +642,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn crossings_find_a_square_wave_period_and_ignore_chatter() {
-        // Period 40 samples, with ±0.1 chatter inside the hysteresis band.
+    fn acf_period_of_a_chattering_square_wave() {
+        // Period 40 samples, with ±0.1 chatter on top.
         let x: Vec<f64> = (0..400).map(|k| if (k / 20) % 2 == 0 { 1.0 } else { -1.0 } + if k % 2 == 0 { 0.1 } else { -0.1 }).collect();
-        let t = crossing_periods(&x, 0.5);
-        assert!(t.len() >= 8 && t.iter().all(|&p| p == 40.0), "{t:?}");
         let (period, r) = oscillation_period(&x, 2.0).unwrap();
         assert!((period - 80.0).abs() < 1.0, "{period}");
         assert!(r > 10.0, "{r}");

@@ -37,11 +37,16 @@ pub struct WriteOptions {
     /// Compression level (zstd 1–22, lz4 0–12); 0 = the codec's default.
     /// Default 0 (zstd 3: fast to write, decent ratio).
     pub compression_level: u32,
+    /// Write per-chunk message indexes. Default off: they cost 16
+    /// uncompressed bytes per message (three quarters of a per-sample JSON
+    /// file), and with messages interleaved in time every chunk holds every
+    /// channel, so the chunk index alone serves time-range reads.
+    pub message_indexes: bool,
 }
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        WriteOptions { compression: Some(::mcap::Compression::Zstd), chunk_size: 1024 * 1024, compression_level: 0 }
+        WriteOptions { compression: Some(::mcap::Compression::Zstd), chunk_size: 1024 * 1024, compression_level: 0, message_indexes: false }
     }
 }
 
@@ -423,6 +428,7 @@ pub fn write(path: &Path, log: &RawLog, opts: &WriteOptions) -> Result<()> {
         .compression(opts.compression)
         .chunk_size(Some(opts.chunk_size))
         .compression_level(opts.compression_level)
+        .emit_message_indexes(opts.message_indexes)
         .profile("")
         .library(concat!("forensics ", env!("CARGO_PKG_VERSION")));
     let mcap_err = |e: ::mcap::McapError| Error::Io(std::io::Error::other(e.to_string()));

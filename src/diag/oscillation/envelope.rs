@@ -554,7 +554,7 @@ pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions)
         beta.extend_from_slice(&b);
         if want_stat {
             let distinct = eig.values.get(1).is_none_or(|&l2| l1 - l2 > 1e-10 * l1);
-            for j in 0..m {
+            for (j, v1j) in v1.iter().enumerate() {
                 let stat = if !distinct {
                     0.0
                 } else {
@@ -563,7 +563,7 @@ pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions)
                         sigma += li / (l1 - li).powi(2) * eig.vectors[i * m + j].norm_sqr();
                     }
                     sigma *= l1;
-                    let num = 2.0 * v1[j].norm_sqr();
+                    let num = 2.0 * v1j.norm_sqr();
                     if num == 0.0 {
                         0.0
                     } else if sigma > 0.0 {

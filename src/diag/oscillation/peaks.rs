@@ -15,8 +15,8 @@
 //!    λ_k ≥ `min_ratio` · b_k. A ramp fails this (its left flank is
 //!    higher); a peak beside the ramp passes (its left flank is the valley);
 //! 3. L_k is clipped at k = 1 and must keep at least `min_flank_count`
-//!    bins: this excludes the lowest g + `min_flank_count` + 1 bins (7 for
-//!    r = 1), where a trend cannot be told from an oscillation. R_k reflects
+//!    bins: a peak needs k ≥ g + `min_flank_count` + 1 (7 for r = 1, i.e.
+//!    7 cycles in the window); below, a trend cannot be told from an oscillation. R_k reflects
 //!    at Nyquist (λ(ω_{N−k}) = λ(ω_k));
 //! 4. noisy envelopes need more: ln λ_k − ln b_k ≥ (√(2 ln N_b) +
 //!    `log_z_margin`) · s, where s is a robust standard deviation of the
@@ -172,7 +172,7 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
     let mut right = Vec::new();
     for k in 1..=kmax {
         let lk = lambda[k - 1];
-        if !(lk > 0.0) {
+        if lk <= 0.0 {
             continue;
         }
         // 1. local maximum over ±g (ties to the lowest index).
@@ -194,7 +194,7 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
             continue;
         }
         let baseline = median(&mut left.clone()).max(median(&mut right.clone()));
-        if !(baseline > 0.0) || lk < opts.min_ratio * baseline {
+        if baseline <= 0.0 || lk < opts.min_ratio * baseline {
             continue;
         }
         // 4. robust spread of the log-envelope on the flanks, from differences
@@ -363,7 +363,8 @@ mod tests {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2000 + seed);
             let e = noise(513, &mut rng);
             let c = |a: f64, w: f64, l: f64, t: usize| a * (2.0 * PI * w * (t as f64 - l)).cos();
-            let spec: [(f64, &[(f64, f64, f64)]); 12] = [
+            type Terms<'a> = &'a [(f64, f64, f64)];
+            let spec: [(f64, Terms); 12] = [
                 (0.5, &[(0.8, 0.1, 0.0)]), (0.5, &[(0.6, 0.1, 5.0)]), (0.5, &[(0.4, 0.1, 15.0)]), (0.5, &[(0.2, 0.1, 2.0)]),
                 (-0.5, &[(0.9, 0.3, 0.0)]), (-0.5, &[(0.7, 0.3, 7.0)]), (-0.5, &[(0.5, 0.3, 10.0)]), (-0.5, &[(0.3, 0.3, 20.0)]),
                 (0.5, &[(0.4, 0.1, 6.0), (0.5, 0.3, 8.0)]), (-0.5, &[(0.8, 0.1, 16.0), (0.6, 0.3, 4.0)]), (0.5, &[]), (-0.5, &[]),
