@@ -122,11 +122,7 @@ impl TagSeries {
         }
         if let Some(i) = self.t_ns.windows(2).position(|w| w[1] == w[0]) {
             if !sort {
-                return Err(Error::DuplicateTimestamp {
-                    tag: self.tag.clone(),
-                    time: rfc3339(self.t_ns[i + 1]),
-                    index: i + 1,
-                });
+                return Err(Error::DuplicateTimestamp { tag: self.tag.clone(), time: rfc3339(self.t_ns[i + 1]), index: i + 1 });
             }
             let mut keep = vec![true; self.len()];
             for j in 0..self.len().saturating_sub(1) {
@@ -327,15 +323,7 @@ impl TagFrame {
             valid.push(ok);
             stats.push(st);
         }
-        Ok(TagFrame {
-            start_ns: lo,
-            period_ns,
-            len,
-            tags: log.series.iter().map(|s| s.tag.clone()).collect(),
-            columns,
-            valid,
-            stats,
-        })
+        Ok(TagFrame { start_ns: lo, period_ns, len, tags: log.series.iter().map(|s| s.tag.clone()).collect(), columns, valid, stats })
     }
 
     /// Grid period in seconds.
@@ -404,8 +392,7 @@ pub fn runs(mask: &[bool], value: bool) -> Vec<std::ops::Range<usize>> {
 /// rounded to three significant digits (a jittered 1 s log gives 1 s, not
 /// 1.000003 s; pass `--period` for anything finer).
 pub fn infer_period_ns(log: &RawLog) -> Option<i64> {
-    let mut d: Vec<i64> =
-        log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0)).collect();
+    let mut d: Vec<i64> = log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0)).collect();
     if d.is_empty() {
         return None;
     }

@@ -16,8 +16,8 @@ pub mod frame;
 pub mod model;
 pub mod plant;
 pub mod segment;
-pub mod sink;
 pub mod sim;
+pub mod sink;
 pub mod source;
 
 pub use error::{Error, Result};

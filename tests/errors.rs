@@ -78,7 +78,11 @@ fn non_numeric_value_in_mcap_and_csv() {
 fn duplicate_timestamps() {
     let d = tmp();
     let csv = d.path().join("dup.csv");
-    std::fs::write(&csv, "timestamp,tag,value\n2024-01-01T00:00:00Z,A,1\n2024-01-01T00:00:01Z,A,2\n2024-01-01T00:00:01Z,A,3\n2024-01-01T00:00:02Z,A,4\n").unwrap();
+    std::fs::write(
+        &csv,
+        "timestamp,tag,value\n2024-01-01T00:00:00Z,A,1\n2024-01-01T00:00:01Z,A,2\n2024-01-01T00:00:01Z,A,3\n2024-01-01T00:00:02Z,A,4\n",
+    )
+    .unwrap();
     assert_bad_input(bin().arg("info").arg(&csv), &["dup.csv", "tag 'A'", "duplicate timestamp 2024-01-01T00:00:01Z", "sample 2"]);
     let out = bin().args(["info", "--json", "--sort"]).arg(&csv).output().unwrap();
     assert_eq!(out.status.code(), Some(0));
@@ -100,14 +104,14 @@ fn backwards_timestamps() {
 fn unknown_tag_and_empty_selection() {
     let d = tmp();
     let p = write(d.path(), "run.parquet", &small_log(100), Format::ParquetLong);
-    assert_bad_input(bin().args(["info", "--tags", "LC1.pvv"]).arg(&p), &["run.parquet", "tag 'LC1.pvv' is not in the log", "did you mean 'LC1.pv'"]);
+    assert_bad_input(
+        bin().args(["info", "--tags", "LC1.pvv"]).arg(&p),
+        &["run.parquet", "tag 'LC1.pvv' is not in the log", "did you mean 'LC1.pv'"],
+    );
     assert_bad_input(bin().args(["info", "--tags", "ZZ*"]).arg(&p), &["run.parquet", "--tags ZZ*", "selects no data"]);
     let m = write(d.path(), "run.mcap", &small_log(100), Format::Mcap);
     assert_bad_input(bin().args(["info", "--tags", "LC1.pvv"]).arg(&m), &["run.mcap", "did you mean 'LC1.pv'"]);
-    assert_bad_input(
-        bin().args(["info", "--from", "2030-01-01T00:00:00Z"]).arg(&m),
-        &["run.mcap", "selects no data"],
-    );
+    assert_bad_input(bin().args(["info", "--from", "2030-01-01T00:00:00Z"]).arg(&m), &["run.mcap", "selects no data"]);
 }
 
 #[test]

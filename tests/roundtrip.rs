@@ -44,11 +44,7 @@ fn parquet_mcap_parquet_is_value_exact() {
 fn every_format_round_trips() {
     let d = tmp();
     let orig = small_log(200);
-    for (name, f, q) in [
-        ("l.parquet", Format::ParquetLong, true),
-        ("l.csv", Format::CsvLong, true),
-        ("m.mcap", Format::Mcap, true),
-    ] {
+    for (name, f, q) in [("l.parquet", Format::ParquetLong, true), ("l.csv", Format::CsvLong, true), ("m.mcap", Format::Mcap, true)] {
         let p = write(d.path(), name, &orig, f);
         assert_same_samples(&orig, &read(&p), q);
     }
@@ -68,10 +64,8 @@ fn every_format_round_trips() {
         // A wide table has a row for every timestamp of any tag; compare
         // each tag on its own times.
         for (x, y) in expect.series.iter().zip(&back.series) {
-            let ys: Vec<(i64, u64)> =
-                (0..y.len()).filter(|&i| !y.value[i].is_nan()).map(|i| (y.t_ns[i], y.value[i].to_bits())).collect();
-            let xs: Vec<(i64, u64)> =
-                (0..x.len()).filter(|&i| !x.value[i].is_nan()).map(|i| (x.t_ns[i], x.value[i].to_bits())).collect();
+            let ys: Vec<(i64, u64)> = (0..y.len()).filter(|&i| !y.value[i].is_nan()).map(|i| (y.t_ns[i], y.value[i].to_bits())).collect();
+            let xs: Vec<(i64, u64)> = (0..x.len()).filter(|&i| !x.value[i].is_nan()).map(|i| (x.t_ns[i], x.value[i].to_bits())).collect();
             assert_eq!(xs, ys, "{name}: {}", x.tag);
         }
     }

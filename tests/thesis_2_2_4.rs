@@ -78,11 +78,7 @@ fn sim12(seed: u64, common: bool) -> Vec<Vec<f64>> {
     ];
     spec.iter()
         .zip(&eps)
-        .map(|((ma, cos), e)| {
-            (1..=N)
-                .map(|t| e[t] + ma * e[t - 1] + cos.iter().map(|&(a, w, lag)| c(a, w, lag, t)).sum::<f64>())
-                .collect()
-        })
+        .map(|((ma, cos), e)| (1..=N).map(|t| e[t] + ma * e[t - 1] + cos.iter().map(|&(a, w, lag)| c(a, w, lag, t)).sum::<f64>()).collect())
         .collect()
 }
 
@@ -269,7 +265,8 @@ fn common_noise_reading_full_form_is_singular_normalised_form_answers() {
         assert!(f.peaks.iter().all(|p| p.tags.iter().all(|t| t.statistic.is_finite())));
         // The two highest local maxima of the envelope are the oscillations.
         let l = f.envelope.lambda();
-        let mut maxima: Vec<(usize, f64)> = (2..l.len()).filter(|&k| l[k - 1] > l[k - 2] && l[k - 1] >= l[k]).map(|k| (k, l[k - 1])).collect();
+        let mut maxima: Vec<(usize, f64)> =
+            (2..l.len()).filter(|&k| l[k - 1] > l[k - 2] && l[k - 1] >= l[k]).map(|k| (k, l[k - 1])).collect();
         maxima.sort_by(|a, b| b.1.total_cmp(&a.1));
         let mut best: Vec<usize> = maxima.iter().take(2).map(|m| m.0).collect();
         best.sort();
@@ -350,7 +347,9 @@ fn low_rank_equals_dense_on_the_example() {
 
 fn golden_dir() -> Option<PathBuf> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    [root.join("tests/data/astsa-specenv"), root.join("../shared/reference/astsa-specenv")].into_iter().find(|p| p.join("README.md").exists())
+    [root.join("tests/data/astsa-specenv"), root.join("../shared/reference/astsa-specenv")]
+        .into_iter()
+        .find(|p| p.join("README.md").exists())
 }
 
 /// Columns of a CSV with a header row.
@@ -416,7 +415,6 @@ fn matches_astsa_specenv_golden_files() {
     assert!(d.lambda().iter().all(|v| v.is_finite() && *v >= 0.0));
 }
 
-
 /// The null distribution of the Eq. 2.13 statistic: one oscillating series,
 /// the others white noise, n = 2048, tested at the oscillation frequency.
 /// With many averaged ordinates the statistic of a noise-only series is χ²₂
@@ -426,13 +424,28 @@ fn matches_astsa_specenv_golden_files() {
 #[test]
 #[ignore]
 fn null_distribution_of_the_statistic() {
-    for (m, kernel) in [(3, Kernel::triangular(1)), (3, Kernel::triangular(2)), (12, Kernel::triangular(1)), (12, Kernel::triangular(2)), (12, Kernel::triangular(6)), (3, Kernel::daniell(20)), (12, Kernel::daniell(20))] {
+    for (m, kernel) in [
+        (3, Kernel::triangular(1)),
+        (3, Kernel::triangular(2)),
+        (12, Kernel::triangular(1)),
+        (12, Kernel::triangular(2)),
+        (12, Kernel::triangular(6)),
+        (3, Kernel::daniell(20)),
+        (12, Kernel::daniell(20)),
+    ] {
         let mut stats = Vec::new();
         for seed in 0..400u64 {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let n = 2048;
             let x: Vec<Vec<f64>> = (0..m)
-                .map(|j| (0..n).map(|t| rng.sample::<f64, _>(rand_distr::StandardNormal) + if j == 0 { (2.0 * PI * 0.125 * t as f64).cos() } else { 0.0 }).collect())
+                .map(|j| {
+                    (0..n)
+                        .map(|t| {
+                            rng.sample::<f64, _>(rand_distr::StandardNormal)
+                                + if j == 0 { (2.0 * PI * 0.125 * t as f64).cos() } else { 0.0 }
+                        })
+                        .collect()
+                })
                 .collect();
             let env = spectral_envelope(&x, &EnvelopeOptions::default().with_kernel(kernel.clone())).unwrap();
             let c = categorise(&env, &[256], &CategoriseOptions::default()).unwrap();
@@ -440,6 +453,11 @@ fn null_distribution_of_the_statistic() {
         }
         let mean = stats.iter().sum::<f64>() / stats.len() as f64;
         let p = |q: f64| stats.iter().filter(|s| **s > q).count() as f64 / stats.len() as f64;
-        println!("m = {m:>2}, {:>2} ordinates: mean {mean:.2} (χ²₂: 2), P(> 5.99) = {:.3} (0.05), P(> 13.82) = {:.4} (0.001)", kernel.len(), p(5.99), p(13.82));
+        println!(
+            "m = {m:>2}, {:>2} ordinates: mean {mean:.2} (χ²₂: 2), P(> 5.99) = {:.3} (0.05), P(> 13.82) = {:.4} (0.001)",
+            kernel.len(),
+            p(5.99),
+            p(13.82)
+        );
     }
 }

@@ -43,7 +43,10 @@ pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
         0
     };
     if nulled > 0 {
-        note(g, &format!("warning: the wide layout has no quality column: {nulled} non-good samples written as null; pass --long to keep them"));
+        note(
+            g,
+            &format!("warning: the wide layout has no quality column: {nulled} non-good samples written as null; pass --long to keep them"),
+        );
     }
     sp.set_message(format!("writing {}", a.output.display()));
     source::write(&a.output, &log, format)?;

@@ -13,7 +13,10 @@ pub fn run(a: &SimulateArgs, g: &Global) -> Result<u8> {
     let format = match a.format {
         Some(f) => f,
         None => Format::from_extension(&a.output, false).ok_or_else(|| {
-            anyhow!("{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --format", a.output.display())
+            anyhow!(
+                "{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --format",
+                a.output.display()
+            )
         })?,
     };
     let scenario = Scenario::load(&a.scenario)?;
@@ -35,13 +38,16 @@ pub fn run(a: &SimulateArgs, g: &Global) -> Result<u8> {
     std::fs::write(&truth_path, serde_json::to_string_pretty(&out.truth)? + "\n").at_path(&truth_path)?;
     sp.finish_and_clear();
     let samples: usize = out.log.series.iter().map(|s| s.len()).sum();
-    note(g, &format!(
-        "wrote {} ({} tags, {} samples), {}, {}",
-        a.output.display(),
-        out.log.series.len(),
-        samples,
-        plant_path.display(),
-        truth_path.display()
-    ));
+    note(
+        g,
+        &format!(
+            "wrote {} ({} tags, {} samples), {}, {}",
+            a.output.display(),
+            out.log.series.len(),
+            samples,
+            plant_path.display(),
+            truth_path.display()
+        ),
+    );
     Ok(0)
 }

@@ -71,10 +71,7 @@ pub fn fourier_frequencies(n_fft: usize) -> Vec<f64> {
 /// Check that `columns` are non-empty, equally long, at least `min_len` long and finite.
 pub(crate) fn check_columns<C: AsRef<[f64]>>(columns: &[C], min_len: usize) -> Result<usize> {
     let Some(first) = columns.first() else {
-        return Err(Error::EmptySelection {
-            what: "the spectral analysis".into(),
-            hint: "pass at least one series".into(),
-        });
+        return Err(Error::EmptySelection { what: "the spectral analysis".into(), hint: "pass at least one series".into() });
     };
     let n = first.as_ref().len();
     for (j, c) in columns.iter().enumerate() {
@@ -213,11 +210,13 @@ impl MultiDft {
         let s = 1.0 / self.n as f64;
         (1..=self.n_freqs())
             .map(|k| {
-                self.smoothing_terms(k, kernel).iter().map(|&(bin, w)| {
-                    let d = self.dft(bin);
-                    d[a] * d[b].conj() * (w * s)
-                })
-                .sum()
+                self.smoothing_terms(k, kernel)
+                    .iter()
+                    .map(|&(bin, w)| {
+                        let d = self.dft(bin);
+                        d[a] * d[b].conj() * (w * s)
+                    })
+                    .sum()
             })
             .collect()
     }
@@ -366,13 +365,7 @@ mod tests {
     #[test]
     fn errors() {
         assert!(matches!(MultiDft::new::<Vec<f64>>(&[], Detrend::None, Padding::None), Err(Error::EmptySelection { .. })));
-        assert!(matches!(
-            MultiDft::new(&[vec![1.0, 2.0], vec![1.0]], Detrend::None, Padding::None),
-            Err(Error::BadLayout { .. })
-        ));
-        assert!(matches!(
-            MultiDft::new(&[vec![1.0, f64::NAN, 3.0]], Detrend::None, Padding::None),
-            Err(Error::NotNumeric { row: 1, .. })
-        ));
+        assert!(matches!(MultiDft::new(&[vec![1.0, 2.0], vec![1.0]], Detrend::None, Padding::None), Err(Error::BadLayout { .. })));
+        assert!(matches!(MultiDft::new(&[vec![1.0, f64::NAN, 3.0]], Detrend::None, Padding::None), Err(Error::NotNumeric { row: 1, .. })));
     }
 }

@@ -30,4 +30,4 @@ pub use detrend::{Detrend, detrend, detrend_in_place};
 pub use fourier::{MultiDft, Padding, fourier_frequencies, next_fast_len};
 pub(crate) use fourier::{check_columns, smoothing_terms};
 pub use kernel::{Kernel, KernelSpec};
-pub use welch::{Window, WelchOptions, WelchSpectrum, welch_auto, welch_cross};
+pub use welch::{WelchOptions, WelchSpectrum, Window, welch_auto, welch_cross};

@@ -394,10 +394,8 @@ impl Plant {
 
     /// Parse and validate TOML text.
     pub fn parse(text: &str) -> Result<Plant> {
-        let file: PlantFile = toml::from_str(text).map_err(|e| Error::Plant {
-            key: toml_location(text, &e),
-            detail: e.message().to_string(),
-        })?;
+        let file: PlantFile =
+            toml::from_str(text).map_err(|e| Error::Plant { key: toml_location(text, &e), detail: e.message().to_string() })?;
         Plant::from_file(file)
     }
 

@@ -279,11 +279,9 @@ pub struct Window {
 pub fn windows(frame: &TagFrame, spec: &WindowSpec, within: Option<(&[Period], PeriodKind, Option<&str>)>) -> Vec<Window> {
     let spans: Vec<Range<usize>> = match within {
         None => vec![0..frame.len],
-        Some((periods, kind, app)) => periods
-            .iter()
-            .filter(|p| p.kind == kind && app.is_none_or(|a| p.app.as_deref() == Some(a)))
-            .map(|p| p.start..p.end)
-            .collect(),
+        Some((periods, kind, app)) => {
+            periods.iter().filter(|p| p.kind == kind && app.is_none_or(|a| p.app.as_deref() == Some(a))).map(|p| p.start..p.end).collect()
+        }
     };
     let mut out = Vec::new();
     match spec {
@@ -396,10 +394,8 @@ mod tests {
     fn service_factor_and_longest_stretch() {
         let status = vec![0., 1., 1., 0., 1., 1., 1., f64::NAN, 0., 0.];
         let f = frame(&[("APP.on", status)]);
-        let plant = Plant::parse(
-            "[[mpc]]\nname = \"APP\"\nstatus = \"APP.on\"\ncontrol_interval_s = 60\nprediction_horizon = 10\n",
-        )
-        .unwrap();
+        let plant =
+            Plant::parse("[[mpc]]\nname = \"APP\"\nstatus = \"APP.on\"\ncontrol_interval_s = 60\nprediction_horizon = 10\n").unwrap();
         let s = periods(&f, Some(&plant), &SegmentOptions::default()).unwrap();
         let sf = &s.mpc[0];
         assert_eq!((sf.on_samples, sf.off_samples, sf.unknown_samples), (5, 4, 1));

@@ -149,8 +149,7 @@ impl<'f> Collector<'f> {
         let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: msg.log_time, detail };
         match kind {
             ChannelKind::TagSample => {
-                let body: serde_json::Value =
-                    serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+                let body: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
                 let obj = body.as_object().ok_or_else(|| bad("expected a JSON object {\"value\": …}".into()))?;
                 let value = match obj.get("value") {
                     None => return Err(bad("no \"value\" field (forensics.TagSample needs one)".into())),
@@ -166,8 +165,7 @@ impl<'f> Collector<'f> {
                 self.push(&ch, &topic, t, value, quality);
             }
             ChannelKind::JsonFields => {
-                let body: serde_json::Value =
-                    serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+                let body: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
                 let mut leaves = Vec::new();
                 flatten(&ch.topic, &body, &mut leaves);
                 for (tag, v) in leaves {
@@ -302,16 +300,9 @@ pub fn read_bytes(buf: &[u8], opts: &ReadOptions) -> Result<RawLog> {
     col.finish(opts, source)
 }
 
-fn read_indexed(
-    buf: &[u8],
-    summary: &::mcap::Summary,
-    opts: &ReadOptions,
-    col: &mut Collector<'_>,
-    source: &mut SourceInfo,
-) -> Result<()> {
+fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: &mut Collector<'_>, source: &mut SourceInfo) -> Result<()> {
     let wanted: BTreeSet<u16> = {
-        let mut ids: Vec<(u16, Arc<::mcap::Channel<'static>>)> =
-            summary.channels.iter().map(|(id, c)| (*id, c.clone())).collect();
+        let mut ids: Vec<(u16, Arc<::mcap::Channel<'static>>)> = summary.channels.iter().map(|(id, c)| (*id, c.clone())).collect();
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
@@ -329,8 +320,7 @@ fn read_indexed(
     for ci in chunks {
         let (lo, hi) = (ci.message_start_time as i64, ci.message_end_time as i64);
         let overlaps = opts.from_ns.is_none_or(|f| hi >= f) && opts.to_ns.is_none_or(|e| lo < e);
-        let has_wanted =
-            ci.message_index_offsets.is_empty() || ci.message_index_offsets.keys().any(|id| wanted.contains(id));
+        let has_wanted = ci.message_index_offsets.is_empty() || ci.message_index_offsets.keys().any(|id| wanted.contains(id));
         if !overlaps || !has_wanted {
             continue;
         }
@@ -351,11 +341,8 @@ fn read_indexed(
             Ok(Ok(())) => {}
             Ok(Err(e)) => return Err(e),
             Err(e) if opts.salvage => {
-                let topics: Vec<&str> = ci
-                    .message_index_offsets
-                    .keys()
-                    .filter_map(|id| summary.channels.get(id).map(|c| c.topic.as_str()))
-                    .collect();
+                let topics: Vec<&str> =
+                    ci.message_index_offsets.keys().filter_map(|id| summary.channels.get(id).map(|c| c.topic.as_str())).collect();
                 lost.push(format!(
                     "chunk at byte {} ({e}): {} .. {} on [{}]",
                     ci.chunk_start_offset,

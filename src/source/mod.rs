@@ -133,10 +133,10 @@ impl TagFilter {
         let mut b = globset::GlobSetBuilder::new();
         for p in patterns {
             // Tags contain '/' and '.', which are plain characters here.
-            let g = globset::GlobBuilder::new(p).literal_separator(false).build().map_err(|e| Error::BadOption {
-                option: "--tags",
-                detail: format!("bad pattern '{p}': {e}"),
-            })?;
+            let g = globset::GlobBuilder::new(p)
+                .literal_separator(false)
+                .build()
+                .map_err(|e| Error::BadOption { option: "--tags", detail: format!("bad pattern '{p}': {e}") })?;
             b.add(g);
         }
         let set = b.build().map_err(|e| Error::BadOption { option: "--tags", detail: e.to_string() })?;

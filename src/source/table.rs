@@ -57,11 +57,7 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
         hint: "a log table needs a 'timestamp' column (Arrow timestamp, int64 ns since the epoch, or RFC 3339 text)",
     })?;
     let tdtype = schema.get(tcol).cloned().unwrap();
-    let layout = if names.iter().any(|n| n == "tag") && names.iter().any(|n| n == "value") {
-        Layout::Long
-    } else {
-        Layout::Wide
-    };
+    let layout = if names.iter().any(|n| n == "tag") && names.iter().any(|n| n == "value") { Layout::Long } else { Layout::Wide };
     let filter = TagFilter::new(&opts.tags)?;
     let mut lf = lf.with_row_index(ROW, None);
     // Time range pushed into the scan (row groups outside it are skipped),
@@ -299,8 +295,7 @@ fn to_frame(log: &RawLog, layout: Layout, text_time: bool) -> Result<DataFrame> 
             let s: Vec<String> = t.iter().map(|&x| rfc3339(x)).collect();
             Ok(Column::new("timestamp".into(), s))
         } else {
-            let s = Series::new("timestamp".into(), t)
-                .cast(&DataType::Datetime(TimeUnit::Nanoseconds, Some(TimeZone::UTC)))?;
+            let s = Series::new("timestamp".into(), t).cast(&DataType::Datetime(TimeUnit::Nanoseconds, Some(TimeZone::UTC)))?;
             Ok(s.into_column())
         }
     };
@@ -317,12 +312,8 @@ fn to_frame(log: &RawLog, layout: Layout, text_time: bool) -> Result<DataFrame> 
                     q.push(s.quality[i].label());
                 }
             }
-            let cols = vec![
-                time_column(t)?,
-                Column::new("tag".into(), tag),
-                Column::new("value".into(), v),
-                Column::new("quality".into(), q),
-            ];
+            let cols =
+                vec![time_column(t)?, Column::new("tag".into(), tag), Column::new("value".into(), v), Column::new("quality".into(), q)];
             Ok(DataFrame::new_infer_height(cols)?)
         }
         Layout::Wide => {

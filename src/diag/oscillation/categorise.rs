@@ -93,7 +93,10 @@ impl CategoriseOptions {
             return Err(Error::BadOption { option: "alpha", detail: format!("{} is not in (0, 1)", self.alpha) });
         }
         if self.kernel.as_ref().is_some_and(|k| k.len() < 3) {
-            return Err(Error::BadOption { option: "kernel", detail: "the χ² test (eq. 2.12) needs a smoothing kernel with at least 3 weights".into() });
+            return Err(Error::BadOption {
+                option: "kernel",
+                detail: "the χ² test (eq. 2.12) needs a smoothing kernel with at least 3 weights".into(),
+            });
         }
         Ok(())
     }
@@ -180,10 +183,7 @@ pub fn categorise(env: &SpectralEnvelope, indices: &[usize], opts: &CategoriseOp
     let mut frequencies = Vec::with_capacity(indices.len());
     for &k in indices {
         if k == 0 || k > env.n_freqs() {
-            return Err(Error::BadOption {
-                option: "index",
-                detail: format!("Fourier index {k} is outside 1..={}", env.n_freqs()),
-            });
+            return Err(Error::BadOption { option: "index", detail: format!("Fourier index {k} is outside 1..={}", env.n_freqs()) });
         }
         let raw = env.raw_statistic_at(k).expect("diagonal form has statistics");
         let beta = env.beta_at(k);

@@ -181,8 +181,7 @@ impl EnvelopeOptions {
     pub fn validate(&self) -> Result<()> {
         if !(self.max_condition.is_finite() && self.max_condition >= 1.0) {
             return Err(Error::BadOption {
-                option: "max_condition",
-                detail: format!("{} is not a finite number ≥ 1", self.max_condition),
+                option: "max_condition", detail: format!("{} is not a finite number ≥ 1", self.max_condition)
             });
         }
         Ok(())
@@ -303,7 +302,10 @@ struct Eig {
 }
 
 fn evd_error(k: usize) -> Error {
-    Error::Singular { what: format!("smoothed periodogram matrix at Fourier index {k} (eigen-solver did not converge)"), condition: f64::INFINITY }
+    Error::Singular {
+        what: format!("smoothed periodogram matrix at Fourier index {k} (eigen-solver did not converge)"),
+        condition: f64::INFINITY,
+    }
 }
 
 /// Non-zero eigenpairs of A A^* from the Gram matrix A^* A.
@@ -607,9 +609,7 @@ mod tests {
             .map(|j| {
                 let ph = rng.random::<f64>() * 2.0 * PI;
                 let e = noise(n, &mut rng);
-                (0..n)
-                    .map(|t| e[t] + if j < osc { 0.7 * (2.0 * PI * 0.1 * t as f64 + ph).cos() } else { 0.0 } + 3.0 * j as f64)
-                    .collect()
+                (0..n).map(|t| e[t] + if j < osc { 0.7 * (2.0 * PI * 0.1 * t as f64 + ph).cos() } else { 0.0 } + 3.0 * j as f64).collect()
             })
             .collect()
     }
@@ -645,7 +645,11 @@ mod tests {
                 assert_same(&fast, &dense, 1e-12);
             }
         }
-        let astsa = EnvelopeOptions { convention: Convention::Astsa, detrend: Detrend::None, ..opts(Form::Full, Solver::LowRank, Kernel::triangular(1)) };
+        let astsa = EnvelopeOptions {
+            convention: Convention::Astsa,
+            detrend: Detrend::None,
+            ..opts(Form::Full, Solver::LowRank, Kernel::triangular(1))
+        };
         let fast = spectral_envelope(&cols, &astsa).unwrap();
         let dense = spectral_envelope(&cols, &EnvelopeOptions { solver: Solver::Dense, ..astsa.clone() }).unwrap();
         assert_same(&fast, &dense, 1e-12);
@@ -697,7 +701,8 @@ mod tests {
             // Both put the weight on the oscillating series.
             assert!(d.beta_at(kp)[j].norm() > 0.99 && f.beta_at(kp)[j].norm() > 0.99);
         }
-        let mean_rel: f64 = (1..=d.n_freqs()).map(|k| (d.lambda_at(k) - f.lambda_at(k)).abs() / d.lambda_at(k)).sum::<f64>() / d.n_freqs() as f64;
+        let mean_rel: f64 =
+            (1..=d.n_freqs()).map(|k| (d.lambda_at(k) - f.lambda_at(k)).abs() / d.lambda_at(k)).sum::<f64>() / d.n_freqs() as f64;
         assert!(mean_rel < 0.05, "{mean_rel}");
     }
 
@@ -706,7 +711,8 @@ mod tests {
         let cols = data(5, 400, 3, 4);
         let o = opts(Form::Diagonal, Solver::Auto, Kernel::triangular(1));
         let a = spectral_envelope(&cols, &o).unwrap();
-        let scaled: Vec<Vec<f64>> = cols.iter().enumerate().map(|(j, c)| c.iter().map(|v| v * 10f64.powi(j as i32 * 3)).collect()).collect();
+        let scaled: Vec<Vec<f64>> =
+            cols.iter().enumerate().map(|(j, c)| c.iter().map(|v| v * 10f64.powi(j as i32 * 3)).collect()).collect();
         let b = spectral_envelope(&scaled, &o).unwrap();
         assert_same(&a, &b, 1e-9);
         for k in 1..=a.n_freqs() {
@@ -751,7 +757,10 @@ mod tests {
         cols.push(vec![4.0; 64]);
         assert!(matches!(spectral_envelope(&cols, &EnvelopeOptions::default()), Err(Error::Singular { .. })));
         let short = data(2, 5, 1, 7);
-        assert!(matches!(spectral_envelope(&short, &opts(Form::Diagonal, Solver::Auto, Kernel::triangular(2))), Err(Error::BadOption { .. })));
+        assert!(matches!(
+            spectral_envelope(&short, &opts(Form::Diagonal, Solver::Auto, Kernel::triangular(2))),
+            Err(Error::BadOption { .. })
+        ));
         let mut bad = data(2, 64, 1, 8);
         bad[1][10] = f64::INFINITY;
         assert!(matches!(spectral_envelope(&bad, &EnvelopeOptions::default()), Err(Error::NotNumeric { row: 10, .. })));

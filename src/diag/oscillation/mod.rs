@@ -208,7 +208,10 @@ mod tests {
         // Full form for detection, diagonal for categorisation: same answer here.
         o.envelope.form = Form::Full;
         let g = run(&cols, 10.0, &o).unwrap();
-        assert_eq!(g.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>(), f.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>());
+        assert_eq!(
+            g.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>(),
+            f.peaks.iter().map(|p| p.oscillating.clone()).collect::<Vec<_>>()
+        );
         assert!(run(&[vec![1.0; 64]], 1.0, &OscillationOptions::default()).is_err());
         assert!(run(&cols, -1.0, &OscillationOptions::default()).is_err());
     }

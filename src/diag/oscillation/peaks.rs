@@ -365,11 +365,23 @@ mod tests {
             let c = |a: f64, w: f64, l: f64, t: usize| a * (2.0 * PI * w * (t as f64 - l)).cos();
             type Terms<'a> = &'a [(f64, f64, f64)];
             let spec: [(f64, Terms); 12] = [
-                (0.5, &[(0.8, 0.1, 0.0)]), (0.5, &[(0.6, 0.1, 5.0)]), (0.5, &[(0.4, 0.1, 15.0)]), (0.5, &[(0.2, 0.1, 2.0)]),
-                (-0.5, &[(0.9, 0.3, 0.0)]), (-0.5, &[(0.7, 0.3, 7.0)]), (-0.5, &[(0.5, 0.3, 10.0)]), (-0.5, &[(0.3, 0.3, 20.0)]),
-                (0.5, &[(0.4, 0.1, 6.0), (0.5, 0.3, 8.0)]), (-0.5, &[(0.8, 0.1, 16.0), (0.6, 0.3, 4.0)]), (0.5, &[]), (-0.5, &[]),
+                (0.5, &[(0.8, 0.1, 0.0)]),
+                (0.5, &[(0.6, 0.1, 5.0)]),
+                (0.5, &[(0.4, 0.1, 15.0)]),
+                (0.5, &[(0.2, 0.1, 2.0)]),
+                (-0.5, &[(0.9, 0.3, 0.0)]),
+                (-0.5, &[(0.7, 0.3, 7.0)]),
+                (-0.5, &[(0.5, 0.3, 10.0)]),
+                (-0.5, &[(0.3, 0.3, 20.0)]),
+                (0.5, &[(0.4, 0.1, 6.0), (0.5, 0.3, 8.0)]),
+                (-0.5, &[(0.8, 0.1, 16.0), (0.6, 0.3, 4.0)]),
+                (0.5, &[]),
+                (-0.5, &[]),
             ];
-            let cols: Vec<Vec<f64>> = spec.iter().map(|(ma, cs)| (1..=512).map(|t| e[t] + ma * e[t - 1] + cs.iter().map(|&(a, w, l)| c(a, w, l, t)).sum::<f64>()).collect()).collect();
+            let cols: Vec<Vec<f64>> = spec
+                .iter()
+                .map(|(ma, cs)| (1..=512).map(|t| e[t] + ma * e[t - 1] + cs.iter().map(|&(a, w, l)| c(a, w, l, t)).sum::<f64>()).collect())
+                .collect();
             let env = spectral_envelope(&cols, &EnvelopeOptions::default().with_kernel(crate::dsp::Kernel::triangular(2))).unwrap();
             for (cnt, &(ratio, z)) in counts.iter_mut().zip(&grid) {
                 let o = PeakOptions { min_ratio: ratio, log_z_margin: z, ..PeakOptions::default() };
