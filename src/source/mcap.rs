@@ -116,6 +116,10 @@ impl<'f> Collector<'f> {
     }
 
     fn info(&mut self, ch: &::mcap::Channel<'_>) -> &mut ChannelInfo {
+        if !self.channels.contains_key(&ch.id) && self.kind(ch) == ChannelKind::TagSample {
+            // A TagSample topic is a tag even when not selected (for hints).
+            self.all_tags.insert(ch.topic.clone());
+        }
         self.channels.entry(ch.id).or_insert_with(|| ChannelInfo {
             topic: ch.topic.clone(),
             message_encoding: ch.message_encoding.clone(),
@@ -139,9 +143,6 @@ impl<'f> Collector<'f> {
             log_time_ns: msg.log_time,
             detail: "log time beyond year 2262 does not fit signed 64-bit ns".into(),
         })?;
-        if kind == ChannelKind::TagSample && !self.all_tags.contains(&ch.topic) {
-            self.all_tags.insert(ch.topic.clone());
-        }
         if !self.in_range(t) || (kind == ChannelKind::TagSample && !self.filter.matches(&ch.topic)) {
             self.skipped += 1;
             return Ok(());
@@ -149,20 +150,29 @@ impl<'f> Collector<'f> {
         let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: msg.log_time, detail };
         match kind {
             ChannelKind::TagSample => {
-                let body: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-                let obj = body.as_object().ok_or_else(|| bad("expected a JSON object {\"value\": …}".into()))?;
-                let value = match obj.get("value") {
-                    None => return Err(bad("no \"value\" field (forensics.TagSample needs one)".into())),
-                    Some(v) => json_number(v).ok_or_else(|| bad(format!("value {v} is not numeric")))?,
+                // Typed decode: no map of the whole body, no allocation for
+                // the usual `{"value":1.5,"quality":"good"}`.
+                let body: TagSampleBody<'_> = serde_json::from_slice(&msg.data).map_err(|e| {
+                    if e.to_string().starts_with("missing field `value`") {
+                        bad("no \"value\" field (forensics.TagSample needs one)".into())
+                    } else {
+                        bad(format!("not a forensics.TagSample JSON object: {e}"))
+                    }
+                })?;
+                let raw = body.value.get();
+                let value = raw_number(raw).ok_or_else(|| bad(format!("value {raw} is not numeric")))?;
+                let quality = match body.quality.map(|q| q.get()) {
+                    None | Some("null") => Quality::Good,
+                    Some(q) if q.starts_with('"') => {
+                        let label: std::borrow::Cow<'_, str> = serde_json::from_str(q).map_err(|e| bad(format!("quality {q}: {e}")))?;
+                        Quality::from_label(&label)
+                    }
+                    Some(q) => match q.parse::<i64>() {
+                        Ok(code) => Quality::from_opc(code),
+                        Err(_) => return Err(bad(format!("quality {q} is neither a label nor an OPC code"))),
+                    },
                 };
-                let quality = match obj.get("quality") {
-                    None | Some(serde_json::Value::Null) => Quality::Good,
-                    Some(serde_json::Value::String(s)) => Quality::from_label(s),
-                    Some(serde_json::Value::Number(n)) if n.is_i64() => Quality::from_opc(n.as_i64().unwrap()),
-                    Some(q) => return Err(bad(format!("quality {q} is neither a label nor an OPC code"))),
-                };
-                let topic = ch.topic.clone();
-                self.push(&ch, &topic, t, value, quality);
+                self.push(&ch, &ch.topic, t, value, quality);
             }
             ChannelKind::JsonFields => {
                 let body: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
@@ -224,6 +234,29 @@ impl<'f> Collector<'f> {
         self.filter.check(&log, &all)?;
         log.normalise();
         Ok(log)
+    }
+}
+
+/// The body of a `forensics.TagSample` message; fields kept raw so the
+/// common case decodes without building a map.
+#[derive(serde::Deserialize)]
+struct TagSampleBody<'a> {
+    // Required and not an Option: serde would read `null` as None.
+    #[serde(borrow)]
+    value: &'a serde_json::value::RawValue,
+    #[serde(borrow, default)]
+    quality: Option<&'a serde_json::value::RawValue>,
+}
+
+/// A raw JSON value as a sample value: a number (parsed exactly), null
+/// (missing) or a boolean (0/1).
+fn raw_number(s: &str) -> Option<f64> {
+    match s {
+        "null" => Some(f64::NAN),
+        "true" => Some(1.0),
+        "false" => Some(0.0),
+        _ if s.starts_with(|c: char| c == '-' || c.is_ascii_digit()) => s.parse::<f64>().ok().filter(|v| v.is_finite()),
+        _ => None,
     }
 }
 
@@ -306,13 +339,9 @@ fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: 
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
-    // Every channel is listed by `info`, and TagSample topics are tags even
-    // when not selected (for hints).
+    // Every channel is listed by `info`.
     for c in summary.channels.values() {
         col.info(c);
-        if col.kind(c) == ChannelKind::TagSample {
-            col.all_tags.insert(c.topic.clone());
-        }
     }
     let mut chunks: Vec<&::mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
     chunks.sort_by_key(|c| c.chunk_start_offset);
