@@ -43,12 +43,17 @@
 //!
 //! The sink formats and places; it computes nothing (see [`crate::sink`]).
 //!
-//! ```no_run
+//! ```
 //! # fn main() -> forensics::Result<()> {
+//! use forensics::frame::{AlignOptions, TagFrame};
 //! use forensics::sink::rerun::{RerunTarget, replay_to_rerun};
-//! # let frame: forensics::frame::TagFrame = unimplemented!();
-//! let summary = replay_to_rerun(&frame, None, &[], &RerunTarget::Save("run.rrd".into()), "plant")?;
-//! print!("{summary}");
+//! use forensics::source::{self, ReadOptions};
+//! let log = source::read("sample-logs/mpc-unit.parquet".as_ref(), &ReadOptions::default())?;
+//! let frame = TagFrame::align(&log, &AlignOptions::default())?;
+//! let out = std::env::temp_dir().join("forensics-doctest.rrd");
+//! let summary = replay_to_rerun(&frame, None, &[], &RerunTarget::Save(out.clone()), "plant")?;
+//! assert_eq!(summary.entities.len(), frame.tags.len());
+//! # std::fs::remove_file(out).ok();
 //! # Ok(()) }
 //! ```
 
