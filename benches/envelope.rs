@@ -18,7 +18,10 @@ fn bench(c: &mut Criterion) {
     let cols: Vec<Vec<f64>> = (0..m)
         .map(|j| {
             (0..n)
-                .map(|t| (2.0 * std::f64::consts::PI * 0.01 * t as f64 + j as f64).sin() * (j % 3) as f64 + rng.sample::<f64, _>(rand_distr::StandardNormal))
+                .map(|t| {
+                    (2.0 * std::f64::consts::PI * 0.01 * t as f64 + j as f64).sin() * (j % 3) as f64
+                        + rng.sample::<f64, _>(rand_distr::StandardNormal)
+                })
                 .collect()
         })
         .collect();

@@ -161,7 +161,8 @@ pub enum Error {
     Polars(String),
 }
 
-fn suggestion(near: &[String]) -> String {
+/// `" (did you mean 'A', 'B'?)"`, or `""` when nothing is near.
+pub(crate) fn suggestion(near: &[String]) -> String {
     if near.is_empty() {
         String::new()
     } else {

@@ -14,6 +14,7 @@
 use std::collections::{BTreeSet, HashMap};
 
 use super::*;
+use crate::error::suggestion;
 use crate::frame::near_names;
 use crate::model::poly::{self, Stability, c64};
 
@@ -69,12 +70,7 @@ fn seg(name: &str) -> String {
 /// " (did you mean 'A', 'B'?)" or "".
 fn did_you_mean<'a>(name: &str, all: impl IntoIterator<Item = &'a String>) -> String {
     let all: Vec<String> = all.into_iter().cloned().collect();
-    let near = near_names(name, &all);
-    if near.is_empty() {
-        String::new()
-    } else {
-        format!(" (did you mean {}?)", near.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", "))
-    }
+    suggestion(&near_names(name, &all))
 }
 
 fn finite(key: &str, x: f64) -> Result<()> {
@@ -787,12 +783,7 @@ pub(super) fn check_tags<S: AsRef<str>>(file: &PlantFile, log_tags: &[S]) -> Res
     let all: Vec<String> = log_tags.iter().map(|s| s.as_ref().to_string()).collect();
     for (key, tag) in referenced_tags(file) {
         if !all.contains(&tag) {
-            let near = near_names(&tag, &all);
-            let hint = if near.is_empty() {
-                String::new()
-            } else {
-                format!(" (did you mean {}?)", near.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", "))
-            };
+            let hint = did_you_mean(&tag, &all);
             return Err(Error::Plant { key, detail: format!("tag '{tag}' is not in the log{hint}; fix the plant file or select the tag") });
         }
     }
