@@ -1,3 +1,5 @@
 //! Diagnostics: pure functions from windows (and the plant) to findings.
 
+pub mod nonlinearity;
 pub mod oscillation;
+pub mod topology;

@@ -27,11 +27,15 @@
 
 mod categorise;
 mod envelope;
+mod oci;
 mod peaks;
+mod spca;
 
 pub use categorise::{Categorisation, CategoriseOptions, FrequencyCategory, MultiFrequencyTag, NuReading, TagStatistic, categorise};
 pub use envelope::{Convention, EnvelopeOptions, Form, Solver, SpectralEnvelope, spectral_envelope};
+pub use oci::{OciEntry, OciOptions, OciRanking, OciRule, oci, oci_at_peak};
 pub use peaks::{Peak, PeakOptions, find_peaks, find_peaks_in};
+pub use spca::{SpcaOptions, SpectralPca, spectral_pca};
 
 use serde::{Deserialize, Serialize};
 
