@@ -445,6 +445,19 @@ pub fn rfc3339(t_ns: i64) -> String {
     dt.to_rfc3339_opts(chrono::SecondsFormat::AutoSi, true)
 }
 
+/// `2 h 13 min`, `45 s`, `3 d 4 h`.
+pub fn human_duration(secs: f64) -> String {
+    let s = secs.round() as i64;
+    let (d, h, m, sec) = (s / 86_400, s % 86_400 / 3_600, s % 3_600 / 60, s % 60);
+    match (d, h, m) {
+        (0, 0, 0) if secs < 1.0 && secs > 0.0 => format!("{:.0} ms", secs * 1e3),
+        (0, 0, 0) => format!("{sec} s"),
+        (0, 0, _) => format!("{m} min {sec} s"),
+        (0, _, _) => format!("{h} h {m} min"),
+        _ => format!("{d} d {h} h"),
+    }
+}
+
 /// Parse an RFC 3339 time to ns since the epoch.
 pub fn parse_rfc3339(s: &str) -> Option<i64> {
     chrono::DateTime::parse_from_rfc3339(s).ok()?.timestamp_nanos_opt()

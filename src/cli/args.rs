@@ -21,6 +21,8 @@ use crate::source::Format;
     forensics info sample-logs/plant-oscillation.mcap\n  \
     forensics segment sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
     forensics replay sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml --rrd out.rrd\n  \
+    forensics oscillation sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
+    forensics oscillation --no-data --plant sample-logs/plant-oscillation.plant.toml --oscillating LC1,LC2,TC1\n  \
     forensics convert run.parquet run.mcap")]
 pub struct Cli {
     /// Options shared by every command.
@@ -55,18 +57,35 @@ pub enum Command {
     /// flat-lined sensors) and report each MPC's service factor (thesis §7.4).
     Segment(SegmentArgs),
     /// Replay a log into Rerun: raw tags on the plant's entity paths, both
-    /// timelines (log time and sample index), operating periods as events.
+    /// timelines (log time and sample index), operating periods as events,
+    /// and the diagnostics (oscillation analysis) beside them.
     Replay(ReplayArgs),
+    /// Detect plant-wide oscillations and diagnose their root cause (thesis
+    /// ch. 2–3): spectral envelope peaks, the χ² sets of oscillating tags,
+    /// OCI ranking, spectral PCA, bicoherence and pv–op stiction test per
+    /// loop, and the control-loop digraph.
+    ///
+    /// Prints the diagnosis in words; --json for the full findings, --rrd
+    /// for a Rerun recording of them.
+    Oscillation(OscillationArgs),
     /// Run a closed-loop simulation scenario and write the log, its plant
     /// file and its ground truth.
     Simulate(SimulateArgs),
 }
 
-/// Which part of a log to read, and how to put it on a grid.
+/// A log, which part of it to read, and how to put it on a grid.
 #[derive(Debug, Args, Clone)]
 pub struct LogArgs {
     /// The log: .mcap, .parquet or .csv (format detected from content).
     pub log: PathBuf,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub read: ReadArgs,
+}
+
+/// Which part of a log to read, and how to put it on a grid.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ReadArgs {
     /// Tags to read: exact names or globs, comma-separated or repeated
     /// (`--tags 'LC*.pv,FC1.op'`). Default: all.
     #[arg(long, value_delimiter = ',')]
@@ -167,6 +186,27 @@ pub struct ReplayArgs {
     /// Plant description (TOML): maps tags to loops and MPC apps.
     #[arg(long)]
     pub plant: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub rerun: RerunArgs,
+    /// Skip the diagnostics: replay the tags and operating periods only.
+    #[arg(long)]
+    pub no_diagnostics: bool,
+    /// Oscillation analysis window (samples or a duration such as 4h).
+    /// Default: the whole log as one window.
+    #[arg(long)]
+    pub window: Option<String>,
+    /// Step between windows (samples or duration). Default: half a window.
+    #[arg(long, requires = "window")]
+    pub step: Option<String>,
+    /// Print a JSON summary of the recording (schema: schemas/replay.schema.json).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where a Rerun recording goes.
+#[derive(Debug, Args, Clone, Default)]
+pub struct RerunArgs {
     /// Write the recording to this .rrd file.
     #[arg(long, conflicts_with_all = ["rerun", "connect"])]
     pub rrd: Option<PathBuf>,
@@ -178,9 +218,95 @@ pub struct ReplayArgs {
     /// (e.g. rerun+http://127.0.0.1:9876/proxy).
     #[arg(long)]
     pub connect: Option<String>,
-    /// Print a JSON summary of the recording (schema: schemas/replay.schema.json).
+}
+
+impl RerunArgs {
+    /// The destination asked for, if any.
+    pub fn target(&self) -> Option<crate::sink::rerun::RerunTarget> {
+        use crate::sink::rerun::RerunTarget;
+        match (&self.rrd, self.rerun, &self.connect) {
+            (Some(p), _, _) => Some(RerunTarget::Save(p.clone())),
+            (None, true, _) => Some(RerunTarget::Spawn),
+            (None, false, Some(addr)) => Some(RerunTarget::Connect(addr.clone())),
+            (None, false, None) => None,
+        }
+    }
+}
+
+/// `oscillation`.
+#[derive(Debug, Args)]
+pub struct OscillationArgs {
+    /// The log: .mcap, .parquet or .csv. Not needed with --no-data.
+    #[arg(required_unless_present = "no_data")]
+    pub log: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub read: ReadArgs,
+    /// Plant description (TOML): the loops (pv, op, sp) and their
+    /// interaction edges. Without it only the spectral part runs.
+    #[arg(long, required_if_eq("no_data", "true"))]
+    pub plant: Option<PathBuf>,
+    /// Analysis window (samples, or a duration such as 4h). Default: the
+    /// whole log as one window.
+    #[arg(long)]
+    pub window: Option<String>,
+    /// Step between window starts (samples or duration). Default: half a window.
+    #[arg(long, requires = "window")]
+    pub step: Option<String>,
+    /// Significance level α of the χ² test (Eq. 2.13). Default: 0.001
+    /// (limit 13.82).
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Envelope form: diagonal (Eq. 2.11, normalised tags, default) or full
+    /// (Eq. 2.9, needs a well-conditioned covariance).
+    #[arg(long, value_enum)]
+    pub form: Option<crate::diag::oscillation::Form>,
+    /// Conventions of the envelope: thesis (default) or astsa (R astsa's
+    /// specenv: no demeaning, padding, modified Daniell spans).
+    #[arg(long, value_enum)]
+    pub convention: Option<crate::diag::oscillation::Convention>,
+    /// Largest share of a window's samples that may be invalid and bridged
+    /// by straight lines; a tag with more is left out of the window.
+    /// Default: 0.05.
+    #[arg(long)]
+    pub max_fill: Option<f64>,
+    /// Every option of the analysis from a TOML file (sections
+    /// [oscillation.envelope], [oscillation.peaks], [oscillation.categorise],
+    /// [oci], [spca], [nonlinearity]; see docs/oscillation.md). Flags override it.
+    #[arg(long)]
+    pub options: Option<PathBuf>,
+    /// Use only the plant file's digraph: which loops can reach every
+    /// oscillating loop (§3.5), without reading any data.
+    #[arg(long)]
+    pub no_data: bool,
+    /// With --no-data: the loops seen oscillating (comma-separated).
+    /// Default: all loops.
+    #[arg(long, value_delimiter = ',', requires = "no_data")]
+    pub oscillating: Vec<String>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub rerun: RerunArgs,
+    /// Exit with code 1 when a finding of this kind is made: oscillation
+    /// (any significant peak), nonlinear (a loop judged nonlinear or
+    /// sticky), stiction (a loop judged sticky), root-cause (a root cause named).
+    #[arg(long, value_enum)]
+    pub fail_on: Option<FailOn>,
+    /// Print one JSON document (schema: schemas/oscillation.schema.json).
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--fail-on` of `oscillation`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FailOn {
+    /// Any oscillation found.
+    Oscillation,
+    /// Any loop nonlinear (stiction included).
+    Nonlinear,
+    /// Any loop with stiction.
+    Stiction,
+    /// A root cause named.
+    RootCause,
 }
 
 /// `simulate`.
@@ -213,7 +339,7 @@ mod tests {
         assert_eq!(e.kind(), clap::error::ErrorKind::ArgumentConflict);
         let ok = Cli::try_parse_from(["forensics", "replay", "x.mcap", "--tags", "LC*.pv,FC1.op", "--rrd", "a.rrd"]).unwrap();
         match ok.command {
-            Command::Replay(r) => assert_eq!(r.log.tags, ["LC*.pv", "FC1.op"]),
+            Command::Replay(r) => assert_eq!(r.log.read.tags, ["LC*.pv", "FC1.op"]),
             _ => unreachable!(),
         }
     }

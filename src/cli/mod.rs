@@ -7,6 +7,7 @@
 mod args;
 mod convert;
 mod info;
+mod oscillation;
 mod output;
 mod replay;
 mod segment;
@@ -46,6 +47,7 @@ pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
         Command::Convert(a) => convert::run(a, &cli.global),
         Command::Segment(a) => segment::run(a, &cli.global),
         Command::Replay(a) => replay::run(a, &cli.global),
+        Command::Oscillation(a) => oscillation::run(a, &cli.global),
         Command::Simulate(a) => simulate::run(a, &cli.global),
     }
 }

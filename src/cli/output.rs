@@ -5,8 +5,11 @@ use std::io::{IsTerminal, Write};
 
 use anyhow::Result;
 
-use super::args::{Global, LogArgs};
+use std::path::Path;
+
+use super::args::{Global, LogArgs, ReadArgs};
 use crate::error::Error;
+pub use crate::frame::human_duration;
 use crate::frame::{AlignOptions, RawLog, TagFrame, parse_rfc3339};
 use crate::segment::parse_duration_ns;
 use crate::source::{self, ReadOptions};
@@ -24,7 +27,7 @@ pub fn parse_time(option: &'static str, s: &Option<String>) -> Result<Option<i64
 }
 
 /// Read options from the log arguments.
-pub fn read_options(a: &LogArgs) -> Result<ReadOptions, Error> {
+pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
     let mut o = ReadOptions::default();
     o.tags = a.tags.clone();
     o.from_ns = parse_time("--from", &a.from)?;
@@ -36,17 +39,22 @@ pub fn read_options(a: &LogArgs) -> Result<ReadOptions, Error> {
 
 /// Read the log and put it on a grid, showing a spinner meanwhile.
 pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
+    load_path(&a.log, &a.read, g)
+}
+
+/// [`load`] with the path apart from the read options.
+pub fn load_path(path: &Path, a: &ReadArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
     let opts = read_options(a)?;
     let mut align = AlignOptions::default();
     align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
     align.hold_ns = a.hold.as_deref().map(|p| parse_duration_ns("--hold", p)).transpose()?.unwrap_or(0);
-    let sp = spinner(g, format!("reading {}", a.log.display()));
-    let log = source::read(&a.log, &opts)?;
+    let sp = spinner(g, format!("reading {}", path.display()));
+    let log = source::read(path, &opts)?;
     sp.set_message("aligning to the time grid");
-    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
+    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(path))?;
     sp.finish_and_clear();
     if let Some(s) = &log.source.salvage {
-        note(g, &format!("warning: {}: salvaged: {s}", a.log.display()));
+        note(g, &format!("warning: {}: salvaged: {s}", path.display()));
     }
     Ok((log, frame))
 }
@@ -81,17 +89,4 @@ pub fn print_json<T: serde::Serialize>(v: &T) -> Result<()> {
     serde_json::to_writer_pretty(&mut out, v)?;
     writeln!(out)?;
     Ok(())
-}
-
-/// `2 h 13 min`, `45 s`, `3 d 4 h`.
-pub fn human_duration(secs: f64) -> String {
-    let s = secs.round() as i64;
-    let (d, h, m, sec) = (s / 86_400, s % 86_400 / 3_600, s % 3_600 / 60, s % 60);
-    match (d, h, m) {
-        (0, 0, 0) if secs < 1.0 && secs > 0.0 => format!("{:.0} ms", secs * 1e3),
-        (0, 0, 0) => format!("{sec} s"),
-        (0, 0, _) => format!("{m} min {sec} s"),
-        (0, _, _) => format!("{h} h {m} min"),
-        _ => format!("{d} d {h} h"),
-    }
 }

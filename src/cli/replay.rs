@@ -1,13 +1,17 @@
-//! `forensics replay LOG [--plant P] (--rrd FILE | --rerun | --connect ADDR)`.
+//! `forensics replay LOG [--plant P] (--rrd FILE | --rerun | --connect ADDR)`:
+//! the tags, the operating periods and the diagnostics in one recording.
 
 use anyhow::{Result, bail};
 use serde::Serialize;
 
 use super::args::{Global, ReplayArgs};
+use super::oscillation::{analyse, app_id, selection};
 use super::output::{load, note, print_json, spinner};
 use super::segment::{SegmentReport, load_plant, report};
+use crate::diag::plantwide::{OscillationReport, PlantwideOptions};
 use crate::segment::{SegmentOptions, periods};
-use crate::sink::rerun::{RecordingSummary, RerunTarget, replay_to_rerun};
+use crate::sink::Sink;
+use crate::sink::rerun::{RecordingSummary, RerunOptions, RerunSink, RerunTarget};
 
 /// `replay --json` (schema: `schemas/replay.schema.json`).
 #[derive(Debug, Serialize)]
@@ -16,14 +20,17 @@ pub struct ReplayReport {
     pub recording: RecordingSummary,
     /// The operating periods logged as events.
     pub segments: SegmentReport,
+    /// The oscillation analysis logged beside the tags (absent with
+    /// `--no-diagnostics` or when it could not run; see `diagnostics_error`).
+    pub oscillation: Option<OscillationReport>,
+    /// Why a diagnostic could not run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diagnostics_error: Option<String>,
 }
 
 pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
-    let target = match (&a.rrd, a.rerun, &a.connect) {
-        (Some(p), _, _) => RerunTarget::Save(p.clone()),
-        (None, true, _) => RerunTarget::Spawn,
-        (None, false, Some(addr)) => RerunTarget::Connect(addr.clone()),
-        (None, false, None) => bail!("replay needs a destination: --rrd FILE, --rerun (spawn a viewer) or --connect ADDR"),
+    let Some(target) = a.rerun.target() else {
+        bail!("replay needs a destination: --rrd FILE, --rerun (spawn a viewer) or --connect ADDR")
     };
     let (_, frame) = load(&a.log, g)?;
     let plant = load_plant(a.plant.as_deref(), &frame, g)?;
@@ -31,21 +38,47 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         Some(p) => e.at_path(p),
         None => e,
     })?;
-    let app_id = plant
-        .as_ref()
-        .and_then(|p| p.file.name.clone())
-        .or_else(|| a.log.log.file_stem().map(|s| s.to_string_lossy().into_owned()))
-        .unwrap_or_else(|| "forensics".into());
+    let mut diagnostics_error = None;
+    let oscillation = if a.no_diagnostics {
+        None
+    } else {
+        let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
+        match analyse(&frame, plant.as_ref(), &sel, &PlantwideOptions::default(), g) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                note(g, &format!("warning: oscillation analysis skipped: {e}"));
+                diagnostics_error = Some(e.to_string());
+                None
+            }
+        }
+    };
     let sp = spinner(g, format!("logging {} tags × {} samples to Rerun", frame.tags.len(), frame.len));
-    let recording = replay_to_rerun(&frame, plant.as_ref(), &seg.periods, &target, &app_id)?;
+    let mut sink = RerunSink::open(&target, &app_id(plant.as_ref(), &a.log.log), &RerunOptions::default(), Some(frame.start_ns))?;
+    sink.write_frame(&frame, plant.as_ref())?;
+    sink.write_periods(&frame, &seg.periods)?;
+    if let Some(r) = &oscillation {
+        sink.write_oscillation(&frame, r)?;
+    }
+    let recording = sink.finish()?;
     sp.finish_and_clear();
     let segments = report(&a.log.log.display().to_string(), &frame, &seg);
     if a.json {
-        print_json(&ReplayReport { recording, segments })?;
+        print_json(&ReplayReport { recording, segments, oscillation, diagnostics_error })?;
     } else if !g.quiet {
         use std::io::Write;
         write!(std::io::stdout().lock(), "{recording}")?;
         note(g, &format!("{} operating periods logged as events", segments.periods.len()));
+        if let Some(r) = &oscillation {
+            let d: Vec<String> = r
+                .diagnosis
+                .iter()
+                .map(|d| match &d.root_cause {
+                    Some(rc) => format!("period {:.0} s, root cause {rc}", d.period_s),
+                    None => format!("period {:.0} s, root cause not determined", d.period_s),
+                })
+                .collect();
+            note(g, &format!("{} oscillation(s) diagnosed{}", d.len(), if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }));
+        }
         if let RerunTarget::Save(p) = &target {
             note(g, &format!("open it with: rerun {}", p.display()));
         }

@@ -2,4 +2,5 @@
 
 pub mod nonlinearity;
 pub mod oscillation;
+pub mod plantwide;
 pub mod topology;

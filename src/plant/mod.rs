@@ -156,6 +156,16 @@ pub enum Limit {
     Tag(String),
 }
 
+impl Limit {
+    /// The tag holding the limit, if it is one.
+    pub fn tag(&self) -> Option<&str> {
+        match self {
+            Limit::Tag(t) => Some(t),
+            Limit::Const(_) => None,
+        }
+    }
+}
+
 /// An MPC application (ch. 7).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -10,6 +10,7 @@
 
 pub mod rerun;
 
+use crate::diag::plantwide::OscillationReport;
 use crate::error::Result;
 use crate::frame::TagFrame;
 use crate::plant::Plant;
@@ -35,4 +36,10 @@ pub trait Sink {
     /// # Errors
     /// Whatever the destination reports (file, connection).
     fn write_periods(&mut self, frame: &TagFrame, periods: &[Period]) -> Result<()>;
+
+    /// Write the oscillation findings of `frame` (their windows index it).
+    ///
+    /// # Errors
+    /// Whatever the destination reports (file, connection).
+    fn write_oscillation(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()>;
 }

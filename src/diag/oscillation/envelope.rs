@@ -37,7 +37,7 @@
 //! near-null combinations such as sp − pv of a tight loop). Above it the
 //! full form returns [`Error::Singular`] with κ; the diagonal form
 //! (Eq. 2.11) needs only the variances and still works. A constant series
-//! (variance ≤ 1e-28 × its mean square) is singular for either form.
+//! (variance ≤ 1e-24 × its mean square) is singular for either form.
 //!
 //! # Conventions
 //!
@@ -61,7 +61,7 @@ use crate::dsp::{Detrend, Kernel, MultiDft, Padding, check_columns, detrend_in_p
 use crate::error::{Error, Result};
 
 /// Which normalisation matrix the envelope uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Form {
     /// V̂ = diag(V̂_X) (Eq. 2.11); what the thesis uses for categorisation (§2.3) and the case studies.
@@ -71,7 +71,7 @@ pub enum Form {
 }
 
 /// Numerical conventions (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Convention {
     /// The thesis: no padding, V̂ divisor n, complex Hermitian P̂, λ in Eq. 2.7 units.
@@ -437,7 +437,7 @@ pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions)
     let means: Vec<f64> = x.iter().map(|c| c.iter().sum::<f64>() / n as f64).collect();
     let var: Vec<f64> = x.iter().zip(&means).map(|(c, mu)| c.iter().map(|v| (v - mu).powi(2)).sum::<f64>() / div).collect();
     for (j, (&v, &ms)) in var.iter().zip(&mean_sq).enumerate() {
-        if !(v > 1e-28 * ms && v > 0.0) {
+        if !(v > 1e-24 * ms && v > 0.0) {
             return Err(Error::Singular {
                 what: format!("variance of column {j} (a constant series has no spectrum; leave it out)"),
                 condition: f64::INFINITY,

@@ -157,13 +157,21 @@ pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationO
     Ok(OscillationFindings { envelope, analysed, constant, period_s, threshold: cat.threshold, peaks, multi_frequency })
 }
 
-/// No variation beyond rounding (the envelope's own test, before detrending).
+/// No variation beyond rounding: every value equal to 1e-12 of the largest
+/// magnitude, or a variance below the envelope's own limit (1e-24 of the
+/// mean square). A set point held at 1.2 has a computed variance of ~1e-26
+/// from rounding alone; it must count as constant here, or the envelope
+/// refuses the window.
 fn is_constant(x: &[f64]) -> bool {
+    let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
+        return true;
+    }
     let n = x.len() as f64;
     let mean = x.iter().sum::<f64>() / n;
     let ms = x.iter().map(|v| v * v).sum::<f64>() / n;
     let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    !(var > 1e-28 * ms && var > 0.0)
+    !(var > 1e-24 * ms && var > 0.0)
 }
 
 #[cfg(test)]

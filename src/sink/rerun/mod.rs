@@ -81,6 +81,8 @@ use crate::plant::{Limit, Plant};
 use crate::segment::{Period, PeriodKind};
 use crate::sink::Sink;
 
+mod oscillation;
+
 /// Name of the timeline holding the log's own time (timestamps, ns).
 pub const TIME_TIMELINE: &str = "time";
 /// Name of the timeline holding the grid index `k` (sequence).
@@ -173,6 +175,66 @@ pub mod paths {
     /// that concern the whole log).
     pub fn quality(tag: Option<&str>) -> EntityPath {
         path(&["events", "quality", tag.unwrap_or("all-tags")])
+    }
+
+    /// `diag/oscillation/envelope`: the spectral envelope of each window.
+    pub fn osc_envelope() -> EntityPath {
+        path(&["diag", "oscillation", "envelope"])
+    }
+
+    /// `diag/oscillation/diagnosis`: one text entry per oscillation.
+    pub fn osc_diagnosis() -> EntityPath {
+        path(&["diag", "oscillation", "diagnosis"])
+    }
+
+    /// `diag/oscillation/osc<rank>`: one oscillation's series.
+    pub fn osc_root(rank: usize) -> EntityPath {
+        path(&["diag", "oscillation", &format!("osc{rank}")])
+    }
+
+    /// `diag/oscillation/osc<rank>/statistic`.
+    pub fn osc_statistic_root(rank: usize) -> EntityPath {
+        osc_root(rank).join(&path(&["statistic"]))
+    }
+
+    /// `diag/oscillation/osc<rank>/statistic/<tag>`: Eq. 2.13 per window.
+    pub fn osc_statistic(rank: usize, tag: &str) -> EntityPath {
+        osc_root(rank).join(&path(&["statistic", tag]))
+    }
+
+    /// `diag/oscillation/osc<rank>/limit`: χ²₂(α).
+    pub fn osc_limit(rank: usize) -> EntityPath {
+        osc_root(rank).join(&path(&["limit"]))
+    }
+
+    /// `diag/oscillation/osc<rank>/oci`.
+    pub fn osc_oci_root(rank: usize) -> EntityPath {
+        osc_root(rank).join(&path(&["oci"]))
+    }
+
+    /// `diag/oscillation/osc<rank>/oci/<tag>`: Eq. 3.1 per window.
+    pub fn osc_oci(rank: usize, tag: &str) -> EntityPath {
+        osc_root(rank).join(&path(&["oci", tag]))
+    }
+
+    /// `diag/oscillation/osc<rank>/oci_limit`: OCI = 1.
+    pub fn osc_oci_limit(rank: usize) -> EntityPath {
+        osc_root(rank).join(&path(&["oci_limit"]))
+    }
+
+    /// `diag/oscillation/osc<rank>/summary`: the diagnosis as markdown.
+    pub fn osc_summary(rank: usize) -> EntityPath {
+        osc_root(rank).join(&path(&["summary"]))
+    }
+
+    /// `diag/oscillation/loops/<loop>/<what>` (`bicoherence`, `pv_op`).
+    pub fn osc_loop(name: &str, what: &str) -> EntityPath {
+        path(&["diag", "oscillation", "loops", name, what])
+    }
+
+    /// `diag/oscillation/digraph/<what>` (`adjacency`, `reachability`, `table`).
+    pub fn osc_digraph(what: &str) -> EntityPath {
+        path(&["diag", "oscillation", "digraph", what])
     }
 }
 
@@ -293,6 +355,16 @@ pub enum EntityKind {
     TextLog,
     /// `StateChange` rows.
     State,
+    /// `BarChart` rows (a spectrum per window).
+    BarChart,
+    /// `Image` (a map or a matrix).
+    Image,
+    /// `Points2D` (values are points).
+    Points,
+    /// `LineStrips2D`.
+    Lines,
+    /// `TextDocument` (markdown).
+    TextDocument,
 }
 
 /// One entity of a recording and what was sent to it.
@@ -824,6 +896,8 @@ pub struct RerunSink {
     /// Longest frame written, and its period (for the plots' time axis).
     frame_len: usize,
     period_ns: i64,
+    /// What the oscillation findings added to the layout.
+    osc_layout: Option<oscillation::OscillationLayout>,
 }
 
 impl RerunSink {
@@ -872,7 +946,14 @@ impl RerunSink {
             period_events: false,
             frame_len: 0,
             period_ns: 1,
+            osc_layout: None,
         }
+    }
+
+    /// Open the layout on the diagnostics tab instead of the tags (for
+    /// single-diagnostic commands such as `oscillation --rrd`).
+    pub fn focus_diagnostics(&mut self) {
+        self.osc_layout.get_or_insert_with(Default::default).focus = true;
     }
 
     /// The underlying stream, to log more (diagnostics) into the same
@@ -1176,7 +1257,8 @@ impl RerunSink {
             rows.push(TextLogView::new("Events").with_origin(paths::periods()).into());
             shares.push(2.0);
         }
-        let bp = Blueprint::new(Vertical::new(rows).with_row_shares(shares))
+        let replay = Vertical::new(rows).with_row_shares(shares).with_name("Tags").into();
+        let bp = Blueprint::new(self.with_oscillation_tab(replay, &mut plots))
             .with_time_panel(
                 TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused).with_state(PanelState::Collapsed),
             )
@@ -1188,6 +1270,10 @@ impl RerunSink {
 }
 
 impl Sink for RerunSink {
+    fn write_oscillation(&mut self, frame: &TagFrame, report: &crate::diag::plantwide::OscillationReport) -> Result<()> {
+        self.write_oscillation_report(frame, report)
+    }
+
     fn write_frame(&mut self, frame: &TagFrame, plant: Option<&Plant>) -> Result<()> {
         let plan = plan(frame, plant);
         if frame.len > self.frame_len {

@@ -1,0 +1,278 @@
+//! `forensics oscillation LOG [--plant P] [--window N --step M] [--json] [--rrd FILE]`
+//! and `forensics oscillation --no-data --plant P [--oscillating L1,L2]`.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use super::args::{FailOn, Global, OscillationArgs};
+use super::output::{load_path, note, print_json, show_progress};
+use super::segment::load_plant;
+use crate::diag::nonlinearity::Verdict;
+use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions, Selection};
+use crate::error::Error;
+use crate::frame::{TagFrame, human_duration};
+use crate::plant::Plant;
+use crate::segment::{Window, WindowSpec, parse_samples, windows};
+use crate::sink::Sink;
+use crate::sink::rerun::{RerunOptions, RerunSink};
+
+pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
+    let opts = options(a)?;
+    if a.no_data {
+        let path = a.plant.as_deref().expect("clap requires --plant with --no-data");
+        let plant = Plant::load(path)?;
+        let report = plantwide::no_data(&plant, &a.oscillating).map_err(|e| e.at_path(path))?;
+        if a.json {
+            print_json(&report)?;
+        } else {
+            print_no_data(&report, &a.oscillating)?;
+        }
+        return Ok(fail_code(a.fail_on, &report));
+    }
+    let log = a.log.as_deref().expect("clap requires LOG without --no-data");
+    let (_, frame) = load_path(log, &a.read, g)?;
+    let plant = load_plant(a.plant.as_deref(), &frame, g)?;
+    let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
+    let report = analyse(&frame, plant.as_ref(), &sel, &opts, g).map_err(|e| e.at_path(log))?;
+    if let Some(target) = a.rerun.target() {
+        let app_id = app_id(plant.as_ref(), log);
+        let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
+        sink.write_frame(&frame, plant.as_ref())?;
+        sink.focus_diagnostics();
+        sink.write_oscillation(&frame, &report)?;
+        let summary = sink.finish()?;
+        note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
+    }
+    if a.json {
+        print_json(&report)?;
+    } else if !g.quiet {
+        print_report(&log.display().to_string(), &frame, &report)?;
+    }
+    Ok(fail_code(a.fail_on, &report))
+}
+
+/// The analysis options: the TOML file, then the flags on top.
+fn options(a: &OscillationArgs) -> Result<PlantwideOptions> {
+    let mut o = match &a.options {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| Error::Io(e).at_path(p))?;
+            toml::from_str::<PlantwideOptions>(&text)
+                .map_err(|e| Error::BadOption { option: "--options", detail: e.to_string() }.at_path(p))
+                .with_context(|| "see docs/oscillation.md for the option names")?
+        }
+        None => PlantwideOptions::default(),
+    };
+    if let Some(alpha) = a.alpha {
+        o.oscillation.categorise.alpha = alpha;
+    }
+    if let Some(f) = a.form {
+        o.oscillation.envelope.form = f;
+    }
+    if let Some(c) = a.convention {
+        o.oscillation.envelope.convention = c;
+    }
+    if let Some(m) = a.max_fill {
+        o.max_fill = m;
+    }
+    o.validate()?;
+    Ok(o)
+}
+
+/// The tags (default or `--tags`) and windows (`--window/--step` or the
+/// whole frame) of an analysis.
+pub(super) fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, step: Option<&str>) -> Result<Selection, Error> {
+    let windows = match window {
+        None => vec![Window { start: 0, end: frame.len, label: "0".into() }],
+        Some(w) => {
+            let length = parse_samples("--window", w, frame.period_ns)?;
+            let step = step.map(|s| parse_samples("--step", s, frame.period_ns)).transpose()?.unwrap_or((length / 2).max(1));
+            let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
+            if ws.is_empty() {
+                return Err(Error::BadOption {
+                    option: "--window",
+                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window", frame.len),
+                });
+            }
+            ws
+        }
+    };
+    Ok(Selection { columns: plantwide::default_columns(frame, plant), windows })
+}
+
+/// [`plantwide::analyse`] with a progress bar over the windows.
+pub(super) fn analyse(
+    frame: &TagFrame,
+    plant: Option<&Plant>,
+    sel: &Selection,
+    o: &PlantwideOptions,
+    g: &Global,
+) -> Result<OscillationReport, Error> {
+    let pb = if show_progress(g) && sel.windows.len() > 1 {
+        let pb = indicatif::ProgressBar::new(sel.windows.len() as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} windows [{elapsed}<{eta}]").expect("valid template"),
+        );
+        pb.set_message("oscillation analysis");
+        pb
+    } else {
+        super::output::spinner(g, format!("oscillation analysis of {} tags × {} samples", sel.columns.len(), frame.len))
+    };
+    let r = plantwide::analyse(frame, plant, sel, o, &mut |_| pb.inc(1));
+    pb.finish_and_clear();
+    r
+}
+
+pub(super) fn app_id(plant: Option<&Plant>, log: &Path) -> String {
+    plant
+        .and_then(|p| p.file.name.clone())
+        .or_else(|| log.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "forensics".into())
+}
+
+fn fail_code(fail_on: Option<FailOn>, r: &OscillationReport) -> u8 {
+    let hit = match fail_on {
+        None => false,
+        Some(FailOn::Oscillation) => r.windows.iter().any(|w| !w.peaks.is_empty()),
+        Some(FailOn::Nonlinear) => r.loops.iter().any(|l| matches!(l.verdict(), Verdict::Stiction | Verdict::Nonlinear)),
+        Some(FailOn::Stiction) => r.loops.iter().any(|l| l.verdict() == Verdict::Stiction),
+        Some(FailOn::RootCause) => r.diagnosis.iter().any(|d| d.root_cause.is_some()),
+    };
+    u8::from(hit)
+}
+
+fn verdict_name(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Stiction => "stiction",
+        Verdict::Nonlinear => "nonlinear",
+        Verdict::Linear => "linear",
+        Verdict::NotComputable => "not computable",
+    }
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.digits$}"))
+}
+
+fn print_report(file: &str, frame: &TagFrame, r: &OscillationReport) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    let samples = r.windows.first().map_or(0, |w| w.samples);
+    writeln!(
+        out,
+        "{file}: {} window{} of {} samples at {}, {} tags, χ² limit {:.2}",
+        r.windows.len(),
+        if r.windows.len() == 1 { "" } else { "s" },
+        samples,
+        human_duration(frame.period_secs()),
+        r.tags.len(),
+        r.threshold
+    )?;
+    let excluded: Vec<String> = r.windows.iter().flat_map(|w| w.excluded.iter().map(|e| format!("{} ({})", e.tag, e.reason))).collect();
+    if !excluded.is_empty() {
+        writeln!(out, "  left out: {}", dedup(excluded).join("; "))?;
+    }
+    let filled: Vec<String> = r.windows.iter().flat_map(|w| w.filled.iter().map(|f| f.tag.clone())).collect();
+    if !filled.is_empty() {
+        writeln!(out, "  invalid samples bridged in: {}", dedup(filled).join(", "))?;
+    }
+    for w in r.windows.iter().filter(|w| w.not_computable.is_some()) {
+        writeln!(out, "  window {} ({}): not computable: {}", w.label, w.start, w.not_computable.as_deref().unwrap_or_default())?;
+    }
+    if r.diagnosis.is_empty() {
+        writeln!(out, "\nNo oscillation found.")?;
+    }
+    for d in &r.diagnosis {
+        writeln!(
+            out,
+            "\nOscillation {}: period {} ({:.1} samples), {} tags, {} loops",
+            d.rank,
+            human_duration(d.period_s),
+            d.period_samples,
+            d.oscillating_tags.len(),
+            d.oscillating_loops.len()
+        )?;
+        if r.windows.len() > 1 {
+            writeln!(out, "  seen         {} of {} windows, {} .. {}", d.windows, r.windows.len(), d.first_seen, d.last_seen)?;
+        }
+        writeln!(out, "  tags         {}", d.oscillating_tags.join(" "))?;
+        let oci: Vec<String> = d.oci_ranking.iter().filter(|o| o.candidate).map(|o| format!("{} {:.2}", o.tag, o.oci)).collect();
+        if !oci.is_empty() {
+            writeln!(out, "  OCI above 1  {}", oci.join(", "))?;
+        }
+        if !d.digraph_candidates.is_empty() {
+            writeln!(out, "  digraph      {} can reach every oscillating loop", d.digraph_candidates.join(", "))?;
+        }
+        for (i, l) in d.ranking.iter().enumerate() {
+            writeln!(
+                out,
+                "  {:<12} {:<8} {:<14} {:<10} max OCI {:>5}{}",
+                if i == 0 { "ranking" } else { "" },
+                l.name,
+                verdict_name(l.verdict),
+                if l.digraph_candidate { "candidate" } else { "" },
+                opt(l.max_oci, 2),
+                match (l.verdict, l.apparent_stiction_pct) {
+                    (Verdict::Stiction, Some(s)) => format!("  apparent stiction {s:.1} %"),
+                    _ => String::new(),
+                }
+            )?;
+        }
+        match &d.root_cause {
+            Some(rc) => writeln!(out, "  root cause   {rc}")?,
+            None => writeln!(out, "  root cause   not determined")?,
+        }
+        writeln!(out, "  reasoning")?;
+        for s in &d.reasoning {
+            writeln!(out, "    - {s}")?;
+        }
+    }
+    if !r.loops.is_empty() {
+        writeln!(out, "\nLoops (bicoherence on sp − pv, pv–op ellipse; §3.2.1)")?;
+        writeln!(out, "  {:<8} {:<14} {:>8} {:>8} {:>10}", "loop", "verdict", "NGI", "NLI", "stiction %")?;
+        for l in &r.loops {
+            writeln!(
+                out,
+                "  {:<8} {:<14} {:>8} {:>8} {:>10}",
+                l.name,
+                verdict_name(l.verdict()),
+                opt(l.result.ngi, 4),
+                opt(l.result.nli, 4),
+                if l.verdict() == Verdict::Stiction { opt(l.result.apparent_stiction_pct, 1) } else { "-".into() }
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn dedup(mut v: Vec<String>) -> Vec<String> {
+    let mut seen = std::collections::BTreeSet::new();
+    v.retain(|x| seen.insert(x.clone()));
+    v
+}
+
+fn print_no_data(r: &OscillationReport, oscillating: &[String]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    let Some(reach) = &r.reachability else { return Ok(()) };
+    writeln!(out, "Reachability of the control-loop digraph (Eq. 3.4; row reaches column)")?;
+    let w = reach.nodes.iter().map(String::len).max().unwrap_or(4).max(4);
+    write!(out, "  {:w$}", "")?;
+    for n in &reach.nodes {
+        write!(out, " {n:>w$}")?;
+    }
+    writeln!(out)?;
+    for (n, row) in reach.nodes.iter().zip(&reach.matrix) {
+        write!(out, "  {n:<w$}")?;
+        for v in row {
+            write!(out, " {v:>w$}")?;
+        }
+        writeln!(out)?;
+    }
+    let seen = if oscillating.is_empty() { "every loop".to_string() } else { oscillating.join(", ") };
+    if r.root_cause_candidates.is_empty() {
+        writeln!(out, "\nNo single loop can reach {seen}: the oscillation has several sources or enters from outside.")?;
+    } else {
+        writeln!(out, "\nLoops that can reach {seen}: {}", r.root_cause_candidates.join(", "))?;
+    }
+    Ok(())
+}

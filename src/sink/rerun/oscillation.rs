@@ -1,0 +1,294 @@
+//! The oscillation findings in the recording (entity paths in
+//! [`super::paths`]):
+//!
+//! | entity | what | archetype |
+//! | --- | --- | --- |
+//! | `diag/oscillation/envelope` | λ̂(ω) of each window, at the window's last sample | `BarChart` |
+//! | `diag/oscillation/osc<r>/statistic/<tag>` | 2\|β̂\|²/σ per window (Eq. 2.13) | `Scalars` (points) |
+//! | `diag/oscillation/osc<r>/limit` | χ²₂(α) beside them | `Scalars` |
+//! | `diag/oscillation/osc<r>/oci/<tag>` | OCI per window (Eq. 3.1), with `oci_limit` | `Scalars` (points) |
+//! | `diag/oscillation/osc<r>/summary` | the diagnosis and the per-tag table | `TextDocument` (static) |
+//! | `diag/oscillation/diagnosis` | one entry per oscillation at its first window | `TextLog` |
+//! | `diag/oscillation/loops/<loop>/bicoherence` | bic²(f1, f2) map (Eq. 3.2) | `Image` (static) |
+//! | `diag/oscillation/loops/<loop>/pv_op` | band-passed (op, pv) points and the fitted `ellipse` | `Points2D`, `LineStrips2D` (static) |
+//! | `diag/oscillation/digraph/{adjacency,reachability}` | the matrices, oscillating loops tinted | `Image` (static) |
+//! | `diag/oscillation/digraph/table` | the same with names | `TextDocument` (static) |
+//!
+//! `osc<r>` is the oscillation's rank in the diagnosis (1 = strongest). The
+//! values are the report's; nothing is derived here but colours and the
+//! ellipse's outline points.
+
+use std::fmt::Write as _;
+
+use rerun::blueprint::{BarChartView, ContainerLike, Grid, Spatial2DView, Tabs, TextDocumentView, TextLogView, TimeSeriesView, Vertical};
+use rerun::components::TextLogLevel;
+use rerun::{BarChart, ColorModel, EntityPath, Image, LineStrips2D, Points2D, Scalars, SeriesLines, SeriesPoints, TextDocument, TextLog};
+
+use super::{RerunSink, SAMPLE_TIMELINE, TIME_TIMELINE, paths, rerun_err};
+use crate::diag::nonlinearity::Verdict;
+use crate::diag::plantwide::OscillationReport;
+use crate::error::Result;
+use crate::frame::TagFrame;
+
+/// What the oscillation tab of the layout shows.
+#[derive(Debug, Clone, Default)]
+pub(super) struct OscillationLayout {
+    pub ranks: usize,
+    pub loops: Vec<String>,
+    pub digraph: bool,
+    /// Open on the oscillation tab rather than the tags.
+    pub focus: bool,
+}
+
+/// Viridis, five stops (value in [0, 1] → RGB).
+fn viridis(v: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
+    let x = v.clamp(0.0, 1.0) * 4.0;
+    let i = (x.floor() as usize).min(3);
+    let t = x - i as f32;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    [0, 1, 2].map(|c| (a[c] + (b[c] - a[c]) * t).round() as u8)
+}
+
+/// A 0/1 matrix as an image, one 8 × 8 block per entry: ones dark, zeros
+/// light; rows and columns of `marked` nodes tinted orange.
+fn matrix_image(nodes: &[String], matrix: &[Vec<u8>], marked: &[String]) -> Image {
+    const CELL: usize = 8;
+    let n = nodes.len();
+    let side = n * CELL;
+    let mut rgb = vec![0u8; side * side * 3];
+    let is_marked: Vec<bool> = nodes.iter().map(|x| marked.contains(x)).collect();
+    for (i, row) in matrix.iter().enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            let tint = is_marked[i] || is_marked[j];
+            let c = match (v != 0, tint) {
+                (true, true) => [214, 96, 0],
+                (true, false) => [40, 40, 60],
+                (false, true) => [253, 219, 190],
+                (false, false) => [245, 245, 245],
+            };
+            for y in i * CELL..(i + 1) * CELL {
+                for x in j * CELL..(j + 1) * CELL {
+                    let edge = y % CELL == CELL - 1 || x % CELL == CELL - 1;
+                    let px = if edge { [200, 200, 200] } else { c };
+                    rgb[(y * side + x) * 3..(y * side + x) * 3 + 3].copy_from_slice(&px);
+                }
+            }
+        }
+    }
+    Image::from_elements(&rgb, [side as u32, side as u32], ColorModel::RGB)
+}
+
+fn matrix_markdown(title: &str, nodes: &[String], matrix: &[Vec<u8>], marked: &[String]) -> String {
+    let name = |n: &String| if marked.contains(n) { format!("**{n}**") } else { n.clone() };
+    let mut s = format!("### {title}\n\n| from \\ to |");
+    for n in nodes {
+        let _ = write!(s, " {} |", name(n));
+    }
+    s.push_str("\n|---|");
+    s.push_str(&"---|".repeat(nodes.len()));
+    for (n, row) in nodes.iter().zip(matrix) {
+        let _ = write!(s, "\n| {} |", name(n));
+        for v in row {
+            let _ = write!(s, " {v} |");
+        }
+    }
+    s.push('\n');
+    s
+}
+
+impl RerunSink {
+    fn at(&self, frame: &TagFrame, k: usize) {
+        self.rec.set_time_sequence(SAMPLE_TIMELINE, k as i64);
+        self.rec.set_timestamp_nanos_since_epoch(TIME_TIMELINE, frame.time_ns(k));
+    }
+
+    fn count(&mut self, path: &EntityPath, kind: super::EntityKind, values: usize) {
+        let e = self.entry(path, kind, None);
+        e.values += values;
+        e.chunks += 1;
+    }
+
+    /// Draw an [`OscillationReport`] (see the module docs for the paths).
+    ///
+    /// # Errors
+    /// [`crate::Error::Rerun`] when the recording refuses the data.
+    pub fn write_oscillation_report(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()> {
+        let rec = self.rec.clone();
+        let ranks = report.diagnosis.len();
+        // Series styles: statistic points per tag, limits as lines.
+        for r in 1..=ranks {
+            rec.log_static(paths::osc_limit(r), &SeriesLines::new().with_names(["χ²₂(α) limit"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
+                .map_err(rerun_err)?;
+            rec.log_static(paths::osc_oci_limit(r), &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
+                .map_err(rerun_err)?;
+        }
+        for w in &report.windows {
+            let k = w.first_sample + w.samples.saturating_sub(1);
+            self.at(frame, k.min(frame.len.saturating_sub(1)));
+            if !w.envelope.is_empty() {
+                let chart = BarChart::new(w.envelope.as_slice()).with_abscissa(w.frequencies.as_slice()).with_color([31, 119, 180]);
+                rec.log(paths::osc_envelope(), &chart).map_err(rerun_err)?;
+                self.count(&paths::osc_envelope(), super::EntityKind::BarChart, 1);
+            }
+            for p in w.peaks.iter().filter(|p| p.oscillation > 0) {
+                let r = p.oscillation;
+                rec.log(paths::osc_limit(r), &Scalars::single(report.threshold)).map_err(rerun_err)?;
+                rec.log(paths::osc_oci_limit(r), &Scalars::single(1.0)).map_err(rerun_err)?;
+                for t in &p.tags {
+                    rec.log(paths::osc_statistic(r, &t.tag), &Scalars::single(t.statistic)).map_err(rerun_err)?;
+                    if let Some(oci) = t.oci {
+                        rec.log(paths::osc_oci(r, &t.tag), &Scalars::single(oci)).map_err(rerun_err)?;
+                    }
+                }
+                self.count(&paths::osc_statistic_root(r), super::EntityKind::Scalars, p.tags.len());
+            }
+        }
+        // The statistics are one value per window: points, not lines, so a
+        // single window still shows.
+        for r in 1..=ranks {
+            let tags: std::collections::BTreeSet<&str> =
+                report.windows.iter().flat_map(|w| w.peaks.iter().filter(move |p| p.oscillation == r)).flat_map(|p| p.tags.iter().map(|t| t.tag.as_str())).collect();
+            for t in tags {
+                rec.log_static(paths::osc_statistic(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
+                rec.log_static(paths::osc_oci(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
+            }
+        }
+        for d in &report.diagnosis {
+            let first = report.windows.iter().find(|w| w.peaks.iter().any(|p| p.oscillation == d.rank));
+            if let Some(w) = first {
+                self.at(frame, w.first_sample);
+            }
+            let head = match &d.root_cause {
+                Some(rc) => format!("Oscillation {} (period {:.0} s): root cause {rc}", d.rank, d.period_s),
+                None => format!("Oscillation {} (period {:.0} s): root cause not determined", d.rank, d.period_s),
+            };
+            let level = if d.root_cause.is_some() { TextLogLevel::WARN } else { TextLogLevel::INFO };
+            let text = format!("{head}. {}", d.reasoning.join(" "));
+            rec.log(paths::osc_diagnosis(), &TextLog::new(text).with_level(level)).map_err(rerun_err)?;
+            self.count(&paths::osc_diagnosis(), super::EntityKind::TextLog, 1);
+            let mut md = format!("## {head}\n\n");
+            for s in &d.reasoning {
+                let _ = writeln!(md, "- {s}");
+            }
+            if let Some((w, p)) = report.windows.iter().find_map(|w| {
+                w.peaks.iter().find(|p| p.oscillation == d.rank && (p.envelope - d.envelope).abs() <= 0.0).map(|p| (w, p))
+            }) {
+                let _ = writeln!(md, "\n### Window {} ({} .. {})\n\n| tag | statistic | oscillating | OCI |\n|---|---|---|---|", w.label, w.start, w.end);
+                for t in &p.tags {
+                    let oci = t.oci.map_or_else(|| "–".into(), |o| format!("{o:.2}"));
+                    let _ = writeln!(md, "| {} | {:.1} | {} | {oci} |", t.tag, t.statistic, if t.significant { "yes" } else { "no" });
+                }
+            }
+            rec.log_static(paths::osc_summary(d.rank), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
+            self.count(&paths::osc_summary(d.rank), super::EntityKind::TextDocument, 1);
+        }
+        rec.reset_time();
+        for l in &report.loops {
+            let r = &l.result;
+            if let Some(b) = &r.bicoherence {
+                let max = b.max().2.max(1e-12);
+                let (w, h) = (b.f1.len(), b.f2.len());
+                // x = f1, y = f2 growing upwards; outside the principal domain white.
+                let mut rgb = Vec::with_capacity(w * h * 3);
+                for j in (0..h).rev() {
+                    for i in 0..w {
+                        let v = b.get(i, j).map_or([255, 255, 255], |v| viridis((v / max) as f32));
+                        rgb.extend_from_slice(&v);
+                    }
+                }
+                let path = paths::osc_loop(&l.name, "bicoherence");
+                rec.log_static(path.clone(), &Image::from_elements(&rgb, [w as u32, h as u32], ColorModel::RGB)).map_err(rerun_err)?;
+                self.count(&path, super::EntityKind::Image, 1);
+            }
+            if let Some((op, pv)) = &r.filtered {
+                let pts: Vec<(f32, f32)> = op.iter().zip(pv).map(|(&x, &y)| (x as f32, y as f32)).collect();
+                let colour = if r.verdict == Verdict::Stiction { [214, 39, 40] } else { [31, 119, 180] };
+                rec.log_static(paths::osc_loop(&l.name, "pv_op"), &Points2D::new(pts.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]))
+                    .map_err(rerun_err)?;
+                self.count(&paths::osc_loop(&l.name, "pv_op"), super::EntityKind::Points, pts.len());
+                if let Some(e) = &r.ellipse {
+                    let outline: Vec<(f32, f32)> = e.outline(128).into_iter().map(|(x, y)| (x as f32, y as f32)).collect();
+                    let path = paths::osc_loop(&l.name, "pv_op").join(&EntityPath::from_single_string("ellipse"));
+                    rec.log_static(path.clone(), &LineStrips2D::new([outline]).with_colors([[0, 0, 0]])).map_err(rerun_err)?;
+                    self.count(&path, super::EntityKind::Lines, 1);
+                }
+            }
+        }
+        let marked: Vec<String> = report.diagnosis.first().map(|d| d.oscillating_loops.clone()).unwrap_or_default();
+        let mut md = String::new();
+        let adjacency = report.adjacency.as_ref().map(|m| ("adjacency", "Adjacency X (§3.5)", &m.nodes, &m.matrix));
+        let reachability = report.reachability.as_ref().map(|m| ("reachability", "Reachability R (Eq. 3.4)", &m.nodes, &m.matrix));
+        for (what, title, nodes, matrix) in adjacency.into_iter().chain(reachability) {
+            rec.log_static(paths::osc_digraph(what), &matrix_image(nodes, matrix, &marked)).map_err(rerun_err)?;
+            self.count(&paths::osc_digraph(what), super::EntityKind::Image, 1);
+            md.push_str(&matrix_markdown(title, nodes, matrix, &marked));
+            md.push('\n');
+        }
+        if !md.is_empty() {
+            if !marked.is_empty() {
+                let _ = write!(md, "Oscillating loops (strongest oscillation) in **bold** and tinted in the images: {}.", marked.join(", "));
+            }
+            rec.log_static(paths::osc_digraph("table"), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
+            self.count(&paths::osc_digraph("table"), super::EntityKind::TextDocument, 1);
+        }
+        let layout = self.osc_layout.get_or_insert_with(OscillationLayout::default);
+        layout.ranks = ranks;
+        layout.loops = report.loops.iter().filter(|l| l.result.bicoherence.is_some() || l.result.filtered.is_some()).map(|l| l.name.clone()).collect();
+        layout.digraph = report.reachability.is_some();
+        Ok(())
+    }
+
+    /// The oscillation tab.
+    pub(super) fn oscillation_views(&self, plots: &mut Vec<(EntityPath, bool)>) -> Option<ContainerLike> {
+        let l = self.osc_layout.as_ref()?;
+        let mut top: Vec<ContainerLike> = vec![BarChartView::new("Spectral envelope").with_origin(paths::osc_envelope()).into()];
+        top.push(TextLogView::new("Diagnosis").with_origin(paths::osc_diagnosis()).into());
+        let mut rows: Vec<ContainerLike> = vec![Grid::new(top).with_grid_columns(2).into()];
+        for r in 1..=l.ranks.min(3) {
+            let root = paths::osc_root(r);
+            let stats = TimeSeriesView::new(format!("Oscillation {r}: χ² statistic per tag"))
+                .with_origin(root.clone())
+                .with_contents([format!("+ {}/**", paths::osc_statistic_root(r)), format!("+ {}", paths::osc_limit(r))]);
+            let oci = TimeSeriesView::new(format!("Oscillation {r}: OCI"))
+                .with_origin(root.clone())
+                .with_contents([format!("+ {}/**", paths::osc_oci_root(r)), format!("+ {}", paths::osc_oci_limit(r))]);
+            let summary = TextDocumentView::new(format!("Oscillation {r}")).with_origin(paths::osc_summary(r));
+            let (stats, oci) = (ContainerLike::from(stats), ContainerLike::from(oci));
+            for v in [&stats, &oci] {
+                if let ContainerLike::View(v) = v {
+                    plots.push((v.blueprint_path(), true));
+                }
+            }
+            rows.push(Grid::new([stats, oci, summary.into()]).with_grid_columns(3).into());
+        }
+        let mut loops: Vec<ContainerLike> = Vec::new();
+        for name in &l.loops {
+            let bic = Spatial2DView::new(format!("{name}: bicoherence")).with_origin(paths::osc_loop(name, "bicoherence"));
+            let pvop = Spatial2DView::new(format!("{name}: pv vs op")).with_origin(paths::osc_loop(name, "pv_op"));
+            loops.push(Vertical::new([bic.into(), pvop.into()]).into());
+        }
+        if !loops.is_empty() {
+            let cols = loops.len().clamp(1, 6) as u32;
+            rows.push(Grid::new(loops).with_grid_columns(cols).into());
+        }
+        if l.digraph {
+            let views: Vec<ContainerLike> = vec![
+                Spatial2DView::new("Adjacency").with_origin(paths::osc_digraph("adjacency")).into(),
+                Spatial2DView::new("Reachability").with_origin(paths::osc_digraph("reachability")).into(),
+                TextDocumentView::new("Digraph").with_origin(paths::osc_digraph("table")).into(),
+            ];
+            rows.push(Grid::new(views).with_grid_columns(3).into());
+        }
+        Some(Vertical::new(rows).with_name("Oscillation").into())
+    }
+
+    /// Put the oscillation tab beside the replay layout.
+    pub(super) fn with_oscillation_tab(&self, replay: ContainerLike, plots: &mut Vec<(EntityPath, bool)>) -> ContainerLike {
+        match (self.oscillation_views(plots), &self.osc_layout) {
+            (Some(osc), Some(l)) if l.focus => Tabs::new([osc, replay]).into(),
+            (Some(osc), _) => Tabs::new([replay, osc]).into(),
+            (None, _) => replay,
+        }
+    }
+}
