@@ -222,10 +222,13 @@ fn bad_input_is_one_clear_line_and_exit_two() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-/// Entity path → (temporal rows, static rows, texts).
-fn decode(path: &Path) -> (BTreeMap<String, (usize, usize, Vec<String>)>, usize) {
+/// Per entity path: (temporal rows, static rows, texts).
+type Entities = BTreeMap<String, (usize, usize, Vec<String>)>;
+
+/// The recording's entities, and how many blueprint messages it holds.
+fn decode(path: &Path) -> (Entities, usize) {
     let text = TextLog::descriptor_text().component;
-    let mut out: BTreeMap<String, (usize, usize, Vec<String>)> = BTreeMap::new();
+    let mut out = Entities::new();
     let mut blueprint = 0;
     for msg in DecoderApp::decode_lazy(BufReader::new(std::fs::File::open(path).unwrap())) {
         let msg = msg.expect("decodes");

@@ -3,7 +3,7 @@
 //!
 //! | entity | what | archetype |
 //! | --- | --- | --- |
-//! | `diag/oscillation/envelope` | λ̂(ω) of each window, at the window's last sample | `BarChart` |
+//! | `diag/oscillation/envelope` | λ̂(ω) of each window in dB above its smallest value, up to 5× the highest oscillation (≥ 0.05 cycles/sample), at the window's first sample | `BarChart` |
 //! | `diag/oscillation/osc<r>/statistic/<tag>` | 2\|β̂\|²/σ per window (Eq. 2.13) | `Scalars` (points) |
 //! | `diag/oscillation/osc<r>/limit` | χ²₂(α) beside them | `Scalars` |
 //! | `diag/oscillation/osc<r>/oci/<tag>` | OCI per window (Eq. 3.1), with `oci_limit` | `Scalars` (points) |
@@ -123,11 +123,28 @@ impl RerunSink {
             rec.log_static(paths::osc_oci_limit(r), &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
                 .map_err(rerun_err)?;
         }
+        let highest = report.diagnosis.iter().map(|d| d.cycles_per_sample).fold(0.0, f64::max);
+        let shown = (5.0 * highest).clamp(0.05, 0.5);
         for w in &report.windows {
-            let k = w.first_sample + w.samples.saturating_sub(1);
-            self.at(frame, k.min(frame.len.saturating_sub(1)));
+            // At the window's first sample: scrubbing shows the window that
+            // starts at the cursor, and a single window shows from the start.
+            self.at(frame, w.first_sample.min(frame.len.saturating_sub(1)));
             if !w.envelope.is_empty() {
-                let chart = BarChart::new(w.envelope.as_slice()).with_abscissa(w.frequencies.as_slice()).with_color([31, 119, 180]);
+                // One bar per Fourier frequency, as wide as the bin (the
+                // default width is 1 abscissa unit, i.e. the whole axis), up
+                // to 5× the highest oscillation found (at least 0.05 cycles
+                // per sample): the whole band hides the peaks in a sliver.
+                let n = w.frequencies.iter().take_while(|&&f| f <= shown).count().max(1).min(w.envelope.len());
+                let bin = w.frequencies.get(1).zip(w.frequencies.first()).map_or(1.0, |(b, a)| (b - a) as f32);
+                // In dB above the window's smallest value: the low-frequency
+                // ramp is often 20× the oscillation peak and would flatten it
+                // on a linear axis (the peaks' own values are in the JSON).
+                let floor = w.envelope.iter().copied().filter(|v| *v > 0.0).fold(f64::INFINITY, f64::min);
+                let db: Vec<f64> = w.envelope[..n].iter().map(|&v| if v > 0.0 { 10.0 * (v / floor).log10() } else { 0.0 }).collect();
+                let chart = BarChart::new(db.as_slice())
+                    .with_abscissa(&w.frequencies[..n])
+                    .with_widths(std::iter::repeat_n(bin, n))
+                    .with_color([31, 119, 180]);
                 rec.log(paths::osc_envelope(), &chart).map_err(rerun_err)?;
                 self.count(&paths::osc_envelope(), super::EntityKind::BarChart, 1);
             }
@@ -210,7 +227,10 @@ impl RerunSink {
                 if let Some(e) = &r.ellipse {
                     let outline: Vec<(f32, f32)> = e.outline(128).into_iter().map(|(x, y)| (x as f32, y as f32)).collect();
                     let path = paths::osc_loop(&l.name, "pv_op").join(&EntityPath::from_single_string("ellipse"));
-                    rec.log_static(path.clone(), &LineStrips2D::new([outline]).with_colors([[0, 0, 0]])).map_err(rerun_err)?;
+                    let strip = LineStrips2D::new([outline])
+                        .with_colors([[255, 200, 0]])
+                        .with_radii([rerun::components::Radius::new_ui_points(1.5)]);
+                    rec.log_static(path.clone(), &strip).map_err(rerun_err)?;
                     self.count(&path, super::EntityKind::Lines, 1);
                 }
             }
@@ -242,7 +262,8 @@ impl RerunSink {
     /// The oscillation tab.
     pub(super) fn oscillation_views(&self, plots: &mut Vec<(EntityPath, bool)>) -> Option<ContainerLike> {
         let l = self.osc_layout.as_ref()?;
-        let mut top: Vec<ContainerLike> = vec![BarChartView::new("Spectral envelope").with_origin(paths::osc_envelope()).into()];
+        let mut top: Vec<ContainerLike> =
+            vec![BarChartView::new("Spectral envelope (dB above its minimum) vs cycles/sample").with_origin(paths::osc_envelope()).into()];
         top.push(TextLogView::new("Diagnosis").with_origin(paths::osc_diagnosis()).into());
         let mut rows: Vec<ContainerLike> = vec![Grid::new(top).with_grid_columns(2).into()];
         for r in 1..=l.ranks.min(3) {
