@@ -310,12 +310,12 @@ impl TagFrame {
                 for k in 0..len {
                     if ok[k] {
                         last = Some(k);
-                    } else if dist[k] == i64::MAX {
-                        if let Some(l) = last.filter(|&l| k - l <= max_steps) {
-                            col[k] = col[l];
-                            ok[k] = true;
-                            st.held += 1;
-                        }
+                    } else if dist[k] == i64::MAX
+                        && let Some(l) = last.filter(|&l| k - l <= max_steps)
+                    {
+                        col[k] = col[l];
+                        ok[k] = true;
+                        st.held += 1;
                     }
                 }
             }

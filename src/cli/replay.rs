@@ -77,7 +77,14 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
                     None => format!("period {:.0} s, root cause not determined", d.period_s),
                 })
                 .collect();
-            note(g, &format!("{} oscillation(s) diagnosed{}", d.len(), if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }));
+            note(
+                g,
+                &format!(
+                    "{} oscillation(s) diagnosed{}",
+                    d.len(),
+                    if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }
+                ),
+            );
         }
         if let RerunTarget::Save(p) = &target {
             note(g, &format!("open it with: rerun {}", p.display()));

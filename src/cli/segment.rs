@@ -127,13 +127,10 @@ pub fn load_plant(path: Option<&std::path::Path>, frame: &TagFrame, g: &Global) 
     for w in &plant.warnings {
         note(g, &format!("note: {}: {}: {}", path.display(), w.key, w.detail));
     }
-    if let Some(p) = plant.file.period_s {
-        if (p - frame.period_secs()).abs() > 1e-9 * p.max(1.0) {
-            note(
-                g,
-                &format!("warning: {}: period_s = {p} but the log's period is {} s; using the log's", path.display(), frame.period_secs()),
-            );
-        }
+    if let Some(p) = plant.file.period_s
+        && (p - frame.period_secs()).abs() > 1e-9 * p.max(1.0)
+    {
+        note(g, &format!("warning: {}: period_s = {p} but the log's period is {} s; using the log's", path.display(), frame.period_secs()));
     }
     Ok(Some(plant))
 }

@@ -226,10 +226,10 @@ fn flatlines(c: &[f64], v: &[bool], min: usize) -> Vec<Range<usize>> {
     for k in 0..=c.len() {
         let continues = k < c.len() && v[k] && start.is_some_and(|s| c[k] == c[s]);
         if !continues {
-            if let Some(s) = start {
-                if k - s >= min.max(2) {
-                    out.push(s..k);
-                }
+            if let Some(s) = start
+                && k - s >= min.max(2)
+            {
+                out.push(s..k);
             }
             start = (k < c.len() && v[k]).then_some(k);
         }

@@ -212,15 +212,13 @@ impl<'f> Collector<'f> {
             })
             .collect();
         let decodable = self.kinds.values().any(|k| *k != ChannelKind::Unsupported);
-        if !decodable {
-            if let Some(info) = self.channels.values().next() {
-                let (what, found) = if info.message_encoding != "json" {
-                    ("message encoding", info.message_encoding.clone())
-                } else {
-                    ("schema encoding", info.schema_encoding.clone().unwrap_or_default())
-                };
-                return Err(Error::UnsupportedChannel { topic: info.topic.clone(), what, found });
-            }
+        if !decodable && let Some(info) = self.channels.values().next() {
+            let (what, found) = if info.message_encoding != "json" {
+                ("message encoding", info.message_encoding.clone())
+            } else {
+                ("schema encoding", info.schema_encoding.clone().unwrap_or_default())
+            };
+            return Err(Error::UnsupportedChannel { topic: info.topic.clone(), what, found });
         }
         source.format = "mcap".into();
         source.layout = kinds.into_iter().filter(|k| *k != "unsupported").collect::<Vec<_>>().join("+");

@@ -174,19 +174,19 @@ fn time_bound_expr(tcol: &str, dtype: &DataType, opts: &ReadOptions) -> Result<O
     };
     let c = || col(tcol).cast(DataType::Int64);
     let mut e: Option<Expr> = None;
-    if let Some(f) = opts.from_ns {
-        if let Some((v, _)) = to_unit(f, true) {
-            e = Some(c().gt_eq(v));
-        }
+    if let Some(f) = opts.from_ns
+        && let Some((v, _)) = to_unit(f, true)
+    {
+        e = Some(c().gt_eq(v));
     }
-    if let Some(t) = opts.to_ns {
-        if let Some((v, _)) = to_unit(t, true) {
-            let x = c().lt(v);
-            e = Some(match e {
-                Some(e) => e.and(x),
-                None => x,
-            });
-        }
+    if let Some(t) = opts.to_ns
+        && let Some((v, _)) = to_unit(t, true)
+    {
+        let x = c().lt(v);
+        e = Some(match e {
+            Some(e) => e.and(x),
+            None => x,
+        });
     }
     Ok(e)
 }

@@ -516,7 +516,10 @@ fn analyse_loops(
 /// [`Error::UnknownTag`] for a name in `oscillating` that is not a loop.
 pub fn no_data(plant: &Plant, oscillating: &[String]) -> Result<OscillationReport> {
     if plant.file.loops.is_empty() {
-        return Err(Error::EmptySelection { what: "the control-loop digraph".into(), hint: "describe the loops and edges in the plant file".into() });
+        return Err(Error::EmptySelection {
+            what: "the control-loop digraph".into(),
+            hint: "describe the loops and edges in the plant file".into(),
+        });
     }
     let g = Digraph::from_plant(&plant.file)?;
     let names: Vec<String> = plant.file.loops.iter().map(|l| l.name.clone()).collect();
@@ -526,7 +529,10 @@ pub fn no_data(plant: &Plant, oscillating: &[String]) -> Result<OscillationRepor
         oscillating
             .iter()
             .map(|o| {
-                names.iter().position(|n| n == o).ok_or_else(|| Error::UnknownTag { tag: o.clone(), near: crate::frame::near_names(o, &names) })
+                names
+                    .iter()
+                    .position(|n| n == o)
+                    .ok_or_else(|| Error::UnknownTag { tag: o.clone(), near: crate::frame::near_names(o, &names) })
             })
             .collect::<Result<_>>()?
     };

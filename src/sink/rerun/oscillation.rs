@@ -118,10 +118,16 @@ impl RerunSink {
         let ranks = report.diagnosis.len();
         // Series styles: statistic points per tag, limits as lines.
         for r in 1..=ranks {
-            rec.log_static(paths::osc_limit(r), &SeriesLines::new().with_names(["χ²₂(α) limit"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
-                .map_err(rerun_err)?;
-            rec.log_static(paths::osc_oci_limit(r), &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
-                .map_err(rerun_err)?;
+            rec.log_static(
+                paths::osc_limit(r),
+                &SeriesLines::new().with_names(["χ²₂(α) limit"]).with_colors([[200, 0, 0]]).with_widths([1.5]),
+            )
+            .map_err(rerun_err)?;
+            rec.log_static(
+                paths::osc_oci_limit(r),
+                &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]),
+            )
+            .map_err(rerun_err)?;
         }
         let highest = report.diagnosis.iter().map(|d| d.cycles_per_sample).fold(0.0, f64::max);
         let shown = (5.0 * highest).clamp(0.05, 0.5);
@@ -164,10 +170,15 @@ impl RerunSink {
         // The statistics are one value per window: points, not lines, so a
         // single window still shows.
         for r in 1..=ranks {
-            let tags: std::collections::BTreeSet<&str> =
-                report.windows.iter().flat_map(|w| w.peaks.iter().filter(move |p| p.oscillation == r)).flat_map(|p| p.tags.iter().map(|t| t.tag.as_str())).collect();
+            let tags: std::collections::BTreeSet<&str> = report
+                .windows
+                .iter()
+                .flat_map(|w| w.peaks.iter().filter(move |p| p.oscillation == r))
+                .flat_map(|p| p.tags.iter().map(|t| t.tag.as_str()))
+                .collect();
             for t in tags {
-                rec.log_static(paths::osc_statistic(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
+                rec.log_static(paths::osc_statistic(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0]))
+                    .map_err(rerun_err)?;
                 rec.log_static(paths::osc_oci(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
             }
         }
@@ -188,10 +199,16 @@ impl RerunSink {
             for s in &d.reasoning {
                 let _ = writeln!(md, "- {s}");
             }
-            if let Some((w, p)) = report.windows.iter().find_map(|w| {
-                w.peaks.iter().find(|p| p.oscillation == d.rank && (p.envelope - d.envelope).abs() <= 0.0).map(|p| (w, p))
-            }) {
-                let _ = writeln!(md, "\n### Window {} ({} .. {})\n\n| tag | statistic | oscillating | OCI |\n|---|---|---|---|", w.label, w.start, w.end);
+            if let Some((w, p)) = report
+                .windows
+                .iter()
+                .find_map(|w| w.peaks.iter().find(|p| p.oscillation == d.rank && (p.envelope - d.envelope).abs() <= 0.0).map(|p| (w, p)))
+            {
+                let _ = writeln!(
+                    md,
+                    "\n### Window {} ({} .. {})\n\n| tag | statistic | oscillating | OCI |\n|---|---|---|---|",
+                    w.label, w.start, w.end
+                );
                 for t in &p.tags {
                     let oci = t.oci.map_or_else(|| "–".into(), |o| format!("{o:.2}"));
                     let _ = writeln!(md, "| {} | {:.1} | {} | {oci} |", t.tag, t.statistic, if t.significant { "yes" } else { "no" });
@@ -221,8 +238,11 @@ impl RerunSink {
             if let Some((op, pv)) = &r.filtered {
                 let pts: Vec<(f32, f32)> = op.iter().zip(pv).map(|(&x, &y)| (x as f32, y as f32)).collect();
                 let colour = if r.verdict == Verdict::Stiction { [214, 39, 40] } else { [31, 119, 180] };
-                rec.log_static(paths::osc_loop(&l.name, "pv_op"), &Points2D::new(pts.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]))
-                    .map_err(rerun_err)?;
+                rec.log_static(
+                    paths::osc_loop(&l.name, "pv_op"),
+                    &Points2D::new(pts.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]),
+                )
+                .map_err(rerun_err)?;
                 self.count(&paths::osc_loop(&l.name, "pv_op"), super::EntityKind::Points, pts.len());
                 if let Some(e) = &r.ellipse {
                     let outline: Vec<(f32, f32)> = e.outline(128).into_iter().map(|(x, y)| (x as f32, y as f32)).collect();
@@ -247,14 +267,16 @@ impl RerunSink {
         }
         if !md.is_empty() {
             if !marked.is_empty() {
-                let _ = write!(md, "Oscillating loops (strongest oscillation) in **bold** and tinted in the images: {}.", marked.join(", "));
+                let _ =
+                    write!(md, "Oscillating loops (strongest oscillation) in **bold** and tinted in the images: {}.", marked.join(", "));
             }
             rec.log_static(paths::osc_digraph("table"), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
             self.count(&paths::osc_digraph("table"), super::EntityKind::TextDocument, 1);
         }
         let layout = self.osc_layout.get_or_insert_with(OscillationLayout::default);
         layout.ranks = ranks;
-        layout.loops = report.loops.iter().filter(|l| l.result.bicoherence.is_some() || l.result.filtered.is_some()).map(|l| l.name.clone()).collect();
+        layout.loops =
+            report.loops.iter().filter(|l| l.result.bicoherence.is_some() || l.result.filtered.is_some()).map(|l| l.name.clone()).collect();
         layout.digraph = report.reachability.is_some();
         Ok(())
     }
