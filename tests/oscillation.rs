@@ -107,7 +107,8 @@ fn sample_log_names_the_sticky_feed_valve() {
     }
     assert_eq!(r["diagnosis"][1]["harmonic_of"], 1, "the 2nd oscillation is the cycle's 2nd harmonic");
     // Per loop.
-    let by_loop: BTreeMap<String, &Value> = r["loops"].as_array().unwrap().iter().map(|l| (l["loop"].as_str().unwrap().to_string(), l)).collect();
+    let by_loop: BTreeMap<String, &Value> =
+        r["loops"].as_array().unwrap().iter().map(|l| (l["loop"].as_str().unwrap().to_string(), l)).collect();
     let fc1 = by_loop["FC1"];
     assert_eq!(fc1["verdict"], "stiction");
     let s = fc1["apparent_stiction_pct"].as_f64().unwrap();
