@@ -19,5 +19,7 @@ pub mod segment;
 pub mod sim;
 pub mod sink;
 pub mod source;
+#[cfg(test)]
+mod testing;
 
 pub use error::{Error, Result};

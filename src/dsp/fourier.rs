@@ -267,11 +267,7 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
-    fn noise(n: usize, seed: u64) -> Vec<f64> {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        (0..n).map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal)).collect()
-    }
+    use crate::testing::noise;
 
     #[test]
     fn sine_peaks_at_its_frequency() {

@@ -182,12 +182,8 @@ fn welch_impl(x: &[f64], y: Option<&[f64]>, opts: &WelchOptions) -> Result<Welch
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
 
-    fn noise(n: usize, seed: u64) -> Vec<f64> {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        (0..n).map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal)).collect()
-    }
+    use crate::testing::noise;
 
     #[test]
     fn white_noise_level_is_variance() {

@@ -598,9 +598,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use std::f64::consts::PI;
 
-    fn noise(n: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
-        (0..n).map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal)).collect()
-    }
+    use crate::testing::noise_from as noise;
 
     /// m series, the first `osc` with a common 0.1 oscillation (random phases), plus noise.
     fn data(m: usize, n: usize, osc: usize, seed: u64) -> Vec<Vec<f64>> {

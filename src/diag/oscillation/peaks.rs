@@ -253,12 +253,10 @@ fn median(v: &mut [f64]) -> f64 {
 mod tests {
     use super::*;
     use crate::diag::oscillation::{EnvelopeOptions, spectral_envelope};
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     use std::f64::consts::PI;
 
-    fn noise(n: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
-        (0..n).map(|_| rng.sample::<f64, _>(rand_distr::StandardNormal)).collect()
-    }
+    use crate::testing::noise_from as noise;
 
     /// AR(1) with pole `a`: a low-frequency "ramp" in the spectrum.
     fn ar1(n: usize, a: f64, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
