@@ -294,3 +294,30 @@ fn replay_carries_the_diagnosis_and_every_json_matches_its_schema() {
     validate("info.schema.json", &run_json(&["info", &log()]));
     validate("segment.schema.json", &run_json(&["segment", &log(), "--plant", &plant()]));
 }
+
+#[test]
+fn awkward_logs_give_answers_or_reasons_never_nan() {
+    let dir = tmp();
+    // Jitter, a gap, bad quality, a NaN, a 1e-300 tag with an odd name, an MPC flag.
+    let p = common::write(dir.path(), "small.mcap", &common::small_log(600), forensics::source::Format::Mcap);
+    let plant = dir.path().join("small.plant.toml");
+    std::fs::write(&plant, common::SMALL_PLANT).unwrap();
+    let r = run_json(&["oscillation", p.to_str().unwrap(), "--plant", plant.to_str().unwrap()]);
+    validate("oscillation.schema.json", &r);
+    let w = &r["windows"][0];
+    let filled: Vec<&str> = w["filled"].as_array().unwrap().iter().map(|f| f["tag"].as_str().unwrap()).collect();
+    assert!(filled.contains(&"unit 2/température °C"), "the NaN is bridged and said so: {w}");
+    assert!(!r["tags"].as_array().unwrap().iter().any(|t| t == "APP.on"), "the MPC status flag is not a process signal");
+    assert_eq!(r["loops"][0]["loop"], "LC1");
+    assert!(r["loops"][0]["verdict"] == "not_computable" || r["loops"][0]["ngi"].is_number(), "{}", r["loops"][0]);
+    assert!(!r["loops"][0]["reason"].as_str().unwrap().is_empty());
+    // Two samples: too few for any spectrum, said per window, exit 0.
+    let mut two = common::small_log(2);
+    two.series.retain(|s| s.tag == "LC1.op");
+    let p = common::write(dir.path(), "two.parquet", &two, forensics::source::Format::ParquetWide);
+    let out = bin().args(["oscillation", p.to_str().unwrap(), "--json"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    validate("oscillation.schema.json", &r);
+    assert!(r["windows"][0]["not_computable"].is_string(), "{r}");
+}
