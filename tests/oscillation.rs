@@ -126,6 +126,19 @@ fn sample_log_names_the_sticky_feed_valve() {
             assert_eq!(t["oci"].is_null(), !t["significant"].as_bool().unwrap() || p["oscillating"].as_array().unwrap().len() < 2);
         }
     }
+    // The spectral PCA baseline, side by side: shares sum to 1, and the
+    // sticky loop's pv and op have one spectral shape.
+    let ev: f64 = w["spca"]["explained_variance"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
+    assert!((ev - 1.0).abs() < 1e-9, "{ev}");
+    let clusters = w["spca"]["clusters"].as_array().unwrap();
+    assert!(
+        clusters.iter().any(|g| {
+            let g = strings(g);
+            g.contains(&"FC1.pv".into()) && g.contains(&"FC1.op".into())
+        }),
+        "{clusters:?}"
+    );
+    assert!(d["reasoning"].as_array().unwrap().iter().any(|s| s.as_str().unwrap().contains("spectral PCA baseline")));
     // The human report says the same.
     let out = bin().args(["oscillation", &log(), "--plant", &plant()]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);

@@ -268,7 +268,7 @@ pub(crate) fn diagnose(
                 reasoning: Vec::new(),
             };
             d.root_cause = root_cause(&d, has_edges);
-            d.reasoning = reasoning(&d, &tags, windows.len(), loops, has_edges);
+            d.reasoning = reasoning(&d, w0, &tags, windows.len(), loops, has_edges);
             d
         })
         .collect()
@@ -288,7 +288,14 @@ fn list(xs: &[String]) -> String {
     }
 }
 
-fn reasoning(d: &Diagnosis, tags: &[(String, usize)], n_windows: usize, loops: &[LoopReport], has_edges: bool) -> Vec<String> {
+fn reasoning(
+    d: &Diagnosis,
+    w0: &WindowReport,
+    tags: &[(String, usize)],
+    n_windows: usize,
+    loops: &[LoopReport],
+    has_edges: bool,
+) -> Vec<String> {
     let mut r = Vec::new();
     let seen = if n_windows > 1 {
         format!(" It is found in {} of {} windows, from {} to {}.", d.windows, n_windows, d.first_seen, d.last_seen)
@@ -316,6 +323,30 @@ fn reasoning(d: &Diagnosis, tags: &[(String, usize)], n_windows: usize, loops: &
             r.push("No tag stands out by its oscillation contribution (no OCI above the limit, Eq. 3.1).".into());
         } else {
             r.push(format!("The tags contributing most to the envelope peak (OCI above the limit, Eq. 3.1) are {}.", list(&top)));
+        }
+    }
+    if let Some(spca) = &w0.spca {
+        // Side by side with the baseline: the spectral PCA group holding most
+        // of the oscillating tags.
+        let overlap = |g: &Vec<String>| g.iter().filter(|t| d.oscillating_tags.contains(t)).count();
+        if let Some(g) = spca.clusters.iter().filter(|g| g.len() > 1).max_by_key(|g| (overlap(g), std::cmp::Reverse(g.len()))) {
+            let shared = overlap(g);
+            let extra: Vec<String> = g.iter().filter(|t| !d.oscillating_tags.contains(t)).cloned().collect();
+            if shared > 1 {
+                let mut s = format!(
+                    "The spectral PCA baseline (Thornhill et al. 2002) groups {shared} of the {} oscillating tags by their spectra",
+                    d.oscillating_tags.len()
+                );
+                if !extra.is_empty() {
+                    s.push_str(&format!(
+                        "; the same group holds {}, which the χ² test does not find oscillating here (the baseline compares \
+                         whole spectra, the test one frequency)",
+                        list(&extra)
+                    ));
+                }
+                s.push('.');
+                r.push(s);
+            }
         }
     }
     if d.oscillating_loops.is_empty() {

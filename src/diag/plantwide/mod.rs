@@ -44,6 +44,10 @@ pub struct PlantwideOptions {
     pub oci: OciOptions,
     /// Spectral PCA baseline.
     pub spca: SpcaOptions,
+    /// Tags whose spectral PCA score vectors lie within this angle are one
+    /// group (Thornhill et al. 2002 read groups off the score plot).
+    /// Default: 15°.
+    pub spca_cluster_deg: f64,
     /// Bicoherence and stiction (§3.2.1).
     pub nonlinearity: NonlinearityOptions,
     /// Largest share of a window's samples that may be invalid and bridged
@@ -63,6 +67,7 @@ impl Default for PlantwideOptions {
             oscillation: OscillationOptions::default(),
             oci: OciOptions::default(),
             spca: SpcaOptions::default(),
+            spca_cluster_deg: 15.0,
             nonlinearity: NonlinearityOptions::default(),
             max_fill: 0.05,
             same_frequency: 0.15,
@@ -80,6 +85,13 @@ impl PlantwideOptions {
         self.nonlinearity.validate()?;
         if !(0.0..=1.0).contains(&self.max_fill) {
             return Err(Error::BadOption { option: "--max-fill", detail: format!("{} is not a fraction in [0, 1]", self.max_fill) });
+        }
+        self.spca.validate()?;
+        if !(self.spca_cluster_deg > 0.0 && self.spca_cluster_deg < 90.0) {
+            return Err(Error::BadOption {
+                option: "spca_cluster_deg",
+                detail: format!("{} is not an angle in (0, 90) degrees", self.spca_cluster_deg),
+            });
         }
         if !(self.same_frequency > 0.0 && self.same_frequency < 1.0) {
             return Err(Error::BadOption {
@@ -160,13 +172,24 @@ pub struct WindowReport {
     pub frequencies: Vec<f64>,
 }
 
-/// The spectral PCA baseline of a window, with the tags its scores belong to.
+/// The spectral PCA baseline of a window, with the tags its scores belong
+/// to. The basis spectra (one value per Fourier frequency) stay out of the
+/// JSON; they are in `pca` for drawing.
 #[derive(Debug, Clone, Serialize)]
 pub struct WindowSpca {
     /// The tags of `scores`, in order (the window's non-constant tags).
     pub tags: Vec<String>,
-    /// Basis spectra, scores, explained variance.
-    #[serde(flatten)]
+    /// Tags with similar spectra: score vectors within `spca_cluster_deg`
+    /// of the group's strongest member, strongest group first.
+    pub clusters: Vec<Vec<String>>,
+    /// Share of the spectra's sum of squares per component, descending.
+    pub explained_variance: Vec<f64>,
+    /// Per tag, its coordinates on the kept components.
+    pub scores: Vec<Vec<f64>>,
+    /// Whether the spectra were mean-centred before the SVD.
+    pub centred: bool,
+    /// Everything, basis spectra included.
+    #[serde(skip)]
     pub pca: SpectralPca,
 }
 
@@ -402,7 +425,18 @@ fn analyse_window(frame: &TagFrame, loop_of: &LoopMap, columns: &[usize], w: &Wi
     rep.frequencies = f.envelope.frequencies();
     let analysed: Vec<&[f64]> = f.analysed.iter().map(|&j| cols[j].as_slice()).collect();
     match oscillation::spectral_pca(&analysed, &o.spca) {
-        Ok(pca) => rep.spca = Some(WindowSpca { tags: f.analysed.iter().map(|&j| names[j].to_string()).collect(), pca }),
+        Ok(pca) => {
+            let tags: Vec<String> = f.analysed.iter().map(|&j| names[j].to_string()).collect();
+            let clusters = pca.clusters(o.spca_cluster_deg).into_iter().map(|g| g.into_iter().map(|i| tags[i].clone()).collect()).collect();
+            rep.spca = Some(WindowSpca {
+                tags,
+                clusters,
+                explained_variance: pca.explained_variance.clone(),
+                scores: pca.scores.clone(),
+                centred: pca.centred,
+                pca,
+            });
+        }
         Err(e) => rep.spca_error = Some(e.to_string()),
     }
     for p in &f.peaks {

@@ -213,6 +213,17 @@ impl RerunSink {
                     let oci = t.oci.map_or_else(|| "–".into(), |o| format!("{o:.2}"));
                     let _ = writeln!(md, "| {} | {:.1} | {} | {oci} |", t.tag, t.statistic, if t.significant { "yes" } else { "no" });
                 }
+                if let Some(spca) = &w.spca {
+                    let ev: Vec<String> = spca.explained_variance.iter().take(5).map(|v| format!("{:.1} %", 100.0 * v)).collect();
+                    let groups: Vec<String> =
+                        spca.clusters.iter().filter(|g| g.len() > 1).map(|g| format!("{{{}}}", g.join(", "))).collect();
+                    let _ = writeln!(
+                        md,
+                        "\n### Spectral PCA baseline (Thornhill et al. 2002)\n\nExplained: {}. Groups of similar spectra: {}.",
+                        ev.join(", "),
+                        if groups.is_empty() { "none".into() } else { groups.join(" ") }
+                    );
+                }
             }
             rec.log_static(paths::osc_summary(d.rank), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
             self.count(&paths::osc_summary(d.rank), super::EntityKind::TextDocument, 1);
