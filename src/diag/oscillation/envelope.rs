@@ -405,6 +405,18 @@ fn fix_phase(v: &mut [c64]) {
 /// [`Error::Singular`] for a constant series, or (full form) a correlation
 /// matrix with condition number above `max_condition`.
 pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions) -> Result<SpectralEnvelope> {
+    envelope_impl(columns, opts, None)
+}
+
+/// [`spectral_envelope`] solved only at the Fourier indices `only` (λ, β and
+/// the statistics are 0 elsewhere): the χ² test needs the eigenpairs at the
+/// peaks alone, so a second kernel for it costs one DFT, not a second
+/// envelope.
+pub(crate) fn spectral_envelope_at<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: &[usize]) -> Result<SpectralEnvelope> {
+    envelope_impl(columns, opts, Some(only))
+}
+
+fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: Option<&[usize]>) -> Result<SpectralEnvelope> {
     opts.validate()?;
     let n = check_columns(columns, 2)?;
     let m = columns.len();
@@ -499,6 +511,14 @@ pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions)
     let mut raw_stat = if want_stat { Vec::with_capacity(n_freqs * m) } else { Vec::new() };
     let mut b = vec![c64::new(0.0, 0.0); m];
     for k in 1..=n_freqs {
+        if only.is_some_and(|ks| !ks.contains(&k)) {
+            lambda.push(0.0);
+            beta.extend(std::iter::repeat_n(c64::new(0.0, 0.0), m));
+            if want_stat {
+                raw_stat.extend(std::iter::repeat_n(0.0, m));
+            }
+            continue;
+        }
         let terms = smoothing_terms(k, n_fft, &opts.kernel);
         let mut p = 0;
         for &(bin, w) in &terms {

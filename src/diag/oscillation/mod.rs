@@ -132,16 +132,16 @@ pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationO
     let cols: Vec<&[f64]> = analysed.iter().map(|&j| columns[j].as_ref()).collect();
     let envelope = spectral_envelope(&cols, &options.envelope)?;
     let cat_kernel = options.categorise.kernel.as_ref().unwrap_or(&options.envelope.kernel);
+    let peaks = find_peaks(&envelope, period_s, &options.peaks)?;
+    let indices: Vec<usize> = peaks.iter().map(|p| p.index).collect();
     let diag_env;
     let cat_env = if envelope.form() == Form::Diagonal && envelope.kernel() == cat_kernel {
         &envelope
     } else {
         let o = options.envelope.clone().with_form(Form::Diagonal).with_kernel(cat_kernel.clone());
-        diag_env = spectral_envelope(&cols, &o)?;
+        diag_env = envelope::spectral_envelope_at(&cols, &o, &indices)?;
         &diag_env
     };
-    let peaks = find_peaks(&envelope, period_s, &options.peaks)?;
-    let indices: Vec<usize> = peaks.iter().map(|p| p.index).collect();
     let cat = categorise(cat_env, &indices, &options.categorise)?;
     let to_input = |t: &TagStatistic| TagStatistic { tag: analysed[t.tag], ..t.clone() };
     let peaks = peaks

@@ -126,6 +126,13 @@ pub struct Diagnosis {
     /// Loops whose reachability row covers every oscillating loop (§3.5.4);
     /// empty without a plant file or when no loop oscillates.
     pub digraph_candidates: Vec<String>,
+    /// When no loop reaches every oscillating loop: the loops that reach the
+    /// most of them (at least two). One weakly flagged loop (a noise tag
+    /// passing the χ² test) must not hide the source.
+    pub partial_candidates: Vec<String>,
+    /// The oscillating loops the first partial candidate cannot reach: a
+    /// second source, or a weak or false detection.
+    pub unexplained_loops: Vec<String>,
     /// Every oscillating or digraph-candidate loop, most likely root cause first.
     pub ranking: Vec<LoopRank>,
     /// The loop named as the root cause, when the evidence allows it.
@@ -153,7 +160,8 @@ pub struct LoopRank {
     pub name: String,
     /// It oscillates (one of its tags is in the χ² set).
     pub oscillating: bool,
-    /// The digraph allows it as the single root cause.
+    /// The digraph allows it as the single root cause: it reaches every
+    /// oscillating loop, or, when no loop does, as many as any loop.
     pub digraph_candidate: bool,
     /// Its nonlinearity verdict.
     pub verdict: Verdict,
@@ -165,9 +173,10 @@ pub struct LoopRank {
 
 impl Diagnosis {
     /// The loops the report offers as root-cause candidates: the ranking,
-    /// restricted to digraph candidates when the digraph gave any.
+    /// restricted to digraph candidates (full or partial) when there are any.
     pub(crate) fn candidates(&self) -> Vec<String> {
-        let allowed = |r: &&LoopRank| self.digraph_candidates.is_empty() || r.digraph_candidate;
+        let any = !self.digraph_candidates.is_empty() || !self.partial_candidates.is_empty();
+        let allowed = |r: &&LoopRank| !any || r.digraph_candidate;
         self.ranking.iter().filter(allowed).map(|r| r.name.clone()).collect()
     }
 }
@@ -213,8 +222,13 @@ pub(crate) fn diagnose(
                 Some(d) if !idx.is_empty() => d.root_cause_candidates(&idx).into_iter().map(|i| names[i].clone()).collect(),
                 _ => Vec::new(),
             };
+            let (partial_candidates, unexplained_loops) = match digraph {
+                Some(d) if digraph_candidates.is_empty() && idx.len() > 2 => partial_cover(d, &idx, &names),
+                _ => (Vec::new(), Vec::new()),
+            };
+            let allowed: &[String] = if digraph_candidates.is_empty() { &partial_candidates } else { &digraph_candidates };
             let mut considered: Vec<String> = osc_loops.clone();
-            considered.extend(digraph_candidates.iter().filter(|c| !osc_loops.contains(c)).cloned());
+            considered.extend(allowed.iter().filter(|c| !osc_loops.contains(c)).cloned());
             let mut ranking: Vec<LoopRank> = considered
                 .iter()
                 .map(|name| {
@@ -223,7 +237,7 @@ pub(crate) fn diagnose(
                     LoopRank {
                         name: name.clone(),
                         oscillating: osc_loops.contains(name),
-                        digraph_candidate: digraph_candidates.contains(name),
+                        digraph_candidate: allowed.contains(name),
                         verdict: lr.map_or(Verdict::NotComputable, LoopReport::verdict),
                         apparent_stiction_pct: lr.and_then(|l| l.result.apparent_stiction_pct),
                         max_oci,
@@ -263,6 +277,8 @@ pub(crate) fn diagnose(
                 oscillating_loops: osc_loops,
                 oci_ranking: oci,
                 digraph_candidates,
+                partial_candidates,
+                unexplained_loops,
                 ranking,
                 root_cause: None,
                 reasoning: Vec::new(),
@@ -272,6 +288,22 @@ pub(crate) fn diagnose(
             d
         })
         .collect()
+}
+
+/// The loops reaching the most of the oscillating loops `idx` (at least two
+/// of them, else none), by name, and the oscillating loops the first cannot
+/// reach.
+fn partial_cover(d: &Digraph, idx: &[usize], names: &[String]) -> (Vec<String>, Vec<String>) {
+    let cover = |i: usize| idx.iter().filter(|&&j| i == j || d.reaches(i, j)).count();
+    let best = (0..names.len()).map(cover).max().unwrap_or(0);
+    if best < 2 {
+        return (Vec::new(), Vec::new());
+    }
+    let mut partial: Vec<usize> = (0..names.len()).filter(|&i| cover(i) == best).collect();
+    partial.sort_by(|&a, &b| names[a].cmp(&names[b]));
+    let first = partial[0];
+    let unexplained = idx.iter().filter(|&&j| !(first == j || d.reaches(first, j))).map(|&j| names[j].clone()).collect();
+    (partial.into_iter().map(|i| names[i].clone()).collect(), unexplained)
 }
 
 fn root_cause(d: &Diagnosis, has_edges: bool) -> Option<String> {
@@ -355,7 +387,20 @@ fn reasoning(
     }
     r.push(format!("The oscillating loops are {}.", list(&d.oscillating_loops)));
     if has_edges {
-        if d.digraph_candidates.is_empty() {
+        if d.digraph_candidates.is_empty() && !d.partial_candidates.is_empty() {
+            r.push(format!(
+                "No single loop can reach all of them in the control-loop digraph (§3.5); {} reach{} all but {}. Either {} \
+                 a second source, or {} found oscillating only weakly (look at {} statistics): the ranking below takes {} as \
+                 the candidates.",
+                list(&d.partial_candidates),
+                if d.partial_candidates.len() == 1 { "es" } else { "" },
+                list(&d.unexplained_loops),
+                if d.unexplained_loops.len() == 1 { "that loop has" } else { "those loops have" },
+                if d.unexplained_loops.len() == 1 { "it was" } else { "they were" },
+                if d.unexplained_loops.len() == 1 { "its" } else { "their" },
+                if d.partial_candidates.len() == 1 { "it" } else { "them" },
+            ));
+        } else if d.digraph_candidates.is_empty() {
             r.push(
                 "No single loop can reach all of them in the control-loop digraph (§3.5): either the oscillation has several \
                  sources, enters from outside the loops described, or the plant file misses an interaction."
@@ -372,7 +417,8 @@ fn reasoning(
     } else {
         r.push("The plant file has no interaction edges, so the digraph cannot narrow the candidates down.".into());
     }
-    for lr in d.ranking.iter().filter(|l| l.digraph_candidate || d.digraph_candidates.is_empty()) {
+    let any = !d.digraph_candidates.is_empty() || !d.partial_candidates.is_empty();
+    for lr in d.ranking.iter().filter(|l| l.digraph_candidate || !any) {
         if let Some(l) = loops.iter().find(|l| l.name == lr.name) {
             r.push(format!("{}: {}", l.name, l.result.reason));
         }

@@ -40,6 +40,9 @@ use prepare::{Prepared, prepare};
 pub struct PlantwideOptions {
     /// Envelope, peaks and χ² test (ch. 2).
     pub oscillation: OscillationOptions,
+    /// The χ² test's kernel when `oscillation.categorise.kernel` is unset.
+    /// Default: [`TestKernel::Scaled`].
+    pub test_kernel: TestKernel,
     /// OCI rule (Eq. 3.1).
     pub oci: OciOptions,
     /// Spectral PCA baseline.
@@ -65,6 +68,7 @@ impl Default for PlantwideOptions {
     fn default() -> Self {
         PlantwideOptions {
             oscillation: OscillationOptions::default(),
+            test_kernel: TestKernel::Scaled,
             oci: OciOptions::default(),
             spca: SpcaOptions::default(),
             spca_cluster_deg: 15.0,
@@ -100,6 +104,37 @@ impl PlantwideOptions {
             });
         }
         Ok(())
+    }
+}
+
+/// Which smoothing kernel the χ² test of a window uses (Eq. 2.13), unless
+/// `oscillation.categorise.kernel` names one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TestKernel {
+    /// The detection kernel, as the thesis does (triangular r = 1: 3
+    /// ordinates, so a noise-only tag passes χ²₂(0.001) in ≈ 19 % of tests).
+    Thesis,
+    /// Daniell of half-width m = max(r, round(√n / 15)) for a window of n
+    /// samples (m = 10, 21 ordinates, for 6 h at 1 s; m = 2 for 1 024
+    /// samples). The test's χ²₂ approximation needs many averaged ordinates;
+    /// one false flag removes the true source from the digraph's candidates
+    /// (it must reach *every* oscillating loop). Growing m as √n keeps the
+    /// bandwidth m/n shrinking. Detection (envelope, peaks) is unchanged.
+    Scaled,
+}
+
+impl TestKernel {
+    /// The χ² test's kernel for a window of `n` samples, or `None` for the
+    /// detection kernel.
+    pub fn kernel(self, n: usize, detection: &crate::dsp::Kernel) -> Option<crate::dsp::Kernel> {
+        match self {
+            TestKernel::Thesis => None,
+            TestKernel::Scaled => {
+                let m = ((n as f64).sqrt() / 15.0).round() as usize;
+                (m > detection.half_width()).then(|| crate::dsp::Kernel::daniell(m))
+            }
+        }
     }
 }
 
@@ -413,7 +448,11 @@ fn analyse_window(frame: &TagFrame, loop_of: &LoopMap, columns: &[usize], w: &Wi
         rep.not_computable = Some("no tag has enough valid samples in the window".into());
         return rep;
     }
-    let f = match oscillation::run(&cols, frame.period_secs(), &o.oscillation) {
+    let mut osc = o.oscillation.clone();
+    if osc.categorise.kernel.is_none() {
+        osc.categorise.kernel = o.test_kernel.kernel(w.end - w.start, &osc.envelope.kernel);
+    }
+    let f = match oscillation::run(&cols, frame.period_secs(), &osc) {
         Ok(f) => f,
         Err(e) => {
             rep.not_computable = Some(e.to_string());
