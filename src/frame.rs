@@ -174,8 +174,43 @@ pub struct SourceInfo {
     /// Messages or rows skipped because they were outside the selection.
     pub skipped: u64,
     /// Set when the file was damaged and only part of it was read
-    /// (`--salvage`): what was lost.
+    /// (`--salvage`): what was lost, in words.
     pub salvage: Option<String>,
+    /// With `--salvage`: each stretch of the file that could not be read,
+    /// with its time span and channels (empty when nothing was lost, e.g. a
+    /// damaged summary over an intact data section).
+    pub lost: Vec<LostSpan>,
+}
+
+/// One damaged stretch of an MCAP file that `--salvage` skipped: the
+/// messages of `channels` with log times in `from_ns ..= to_ns` that it held
+/// are lost (messages of the same times in neighbouring, intact chunks are
+/// kept). Nothing is filled in for them: on the grid they are gaps.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LostSpan {
+    /// First log time the damaged record covered, ns since the epoch.
+    pub from_ns: i64,
+    /// Last log time it covered (inclusive); `None` when the file is cut
+    /// there and everything after `from_ns` is missing.
+    pub to_ns: Option<i64>,
+    /// `from_ns` as RFC 3339.
+    pub from: String,
+    /// `to_ns` as RFC 3339.
+    pub to: Option<String>,
+    /// Topics of the channels that lost messages there.
+    pub channels: Vec<String>,
+    /// Tags of those channels (for `forensics.TagSample` channels, the topic).
+    pub tags: Vec<String>,
+    /// Whether `channels` is exact (from the chunk's message index, or the
+    /// summary's per-channel message counts) rather than every channel that
+    /// may have had messages there.
+    pub channels_exact: bool,
+    /// Messages lost, when the summary's statistics tell.
+    pub messages: Option<u64>,
+    /// Byte offset of the damaged record in the file.
+    pub offset: u64,
+    /// What was wrong with it.
+    pub cause: String,
 }
 
 /// All samples read from one log, per tag, unaligned.

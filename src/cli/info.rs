@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use super::args::{Global, InfoArgs};
 use super::output::{human_duration, load, print_json};
-use crate::frame::{ChannelInfo, rfc3339};
+use crate::frame::{ChannelInfo, LostSpan, rfc3339};
 
 /// `info --json` (schema: `schemas/info.schema.json`). Field names are stable.
 #[derive(Debug, Serialize)]
@@ -36,6 +36,8 @@ pub struct InfoReport {
     pub indexed: bool,
     /// What a salvaged read lost, if anything.
     pub salvage: Option<String>,
+    /// With `--salvage`: the damaged stretches skipped (time span, channels).
+    pub lost: Vec<LostSpan>,
 }
 
 /// One tag of [`InfoReport`].
@@ -97,6 +99,7 @@ pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
         compression: log.source.compression.clone(),
         indexed: log.source.indexed,
         salvage: log.source.salvage.clone(),
+        lost: log.source.lost.clone(),
     };
     if a.json {
         print_json(&report)?;
@@ -123,6 +126,17 @@ fn print_text(r: &InfoReport) -> std::io::Result<()> {
     }
     if let Some(s) = &r.salvage {
         writeln!(out, "  SALVAGED: {s}")?;
+    }
+    for l in &r.lost {
+        writeln!(
+            out,
+            "  LOST    {} .. {}  {} channel(s){}: {}",
+            l.from,
+            l.to.as_deref().unwrap_or("(end of file missing)"),
+            l.channels.len(),
+            l.messages.map(|m| format!(", {m} messages")).unwrap_or_default(),
+            l.cause
+        )?;
     }
     let w = r.tags.iter().map(|t| t.tag.chars().count()).max().unwrap_or(3).max(3);
     writeln!(out, "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", "samples", "valid", "bad", "gaps", "longest")?;

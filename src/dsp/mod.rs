@@ -31,3 +31,16 @@ pub use fourier::{MultiDft, Padding, fourier_frequencies, next_fast_len};
 pub(crate) use fourier::{check_columns, smoothing_terms};
 pub use kernel::{Kernel, KernelSpec};
 pub use welch::{WelchOptions, WelchSpectrum, Window, welch_auto, welch_cross};
+
+/// A power of two that brings the largest magnitude of `x` into [0.5, 1)
+/// (1 for an all-zero or non-finite column). Multiplying by it is exact, so
+/// scale-free results (normalised series, their spectra) are unchanged,
+/// while 1e300 no longer overflows a sum of squares nor 1e-300 underflows it.
+pub fn unit_scale(x: &[f64]) -> f64 {
+    let m = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(m > 0.0 && m.is_finite()) {
+        return 1.0;
+    }
+    let e = (m.log2().floor() as i64 + 1).clamp(-1000, 1000);
+    f64::from_bits(((1023 - e) as u64) << 52)
+}

@@ -81,6 +81,8 @@ struct Collector<'f> {
     all_tags: BTreeSet<String>,
     messages: u64,
     skipped: u64,
+    /// Damaged stretches (salvage), resolved to topics in `finish`.
+    lost: Vec<Lost>,
 }
 
 impl<'f> Collector<'f> {
@@ -95,6 +97,7 @@ impl<'f> Collector<'f> {
             all_tags: BTreeSet::new(),
             messages: 0,
             skipped: 0,
+            lost: Vec::new(),
         }
     }
 
@@ -220,6 +223,38 @@ impl<'f> Collector<'f> {
             };
             return Err(Error::UnsupportedChannel { topic: info.topic.clone(), what, found });
         }
+        source.lost = self
+            .lost
+            .iter()
+            .map(|l| {
+                // Every selected, decodable channel when the damage does not say.
+                let selected = |id: &u16, c: &ChannelInfo| match self.kinds.get(id) {
+                    Some(ChannelKind::TagSample) => self.filter.matches(&c.topic),
+                    Some(ChannelKind::JsonFields) => true,
+                    _ => false,
+                };
+                let infos: Vec<(&u16, &ChannelInfo)> = match &l.channels {
+                    Some(ids) => ids.iter().filter_map(|id| self.channels.get_key_value(id)).collect(),
+                    None => self.channels.iter().filter(|(id, c)| selected(id, c)).collect(),
+                };
+                let tags_of = |id: &u16, c: &ChannelInfo| -> Vec<String> {
+                    if self.kinds.get(id) == Some(&ChannelKind::TagSample) { vec![c.topic.clone()] } else { c.tags.clone() }
+                };
+                let infos: Vec<(&u16, &ChannelInfo)> = infos.into_iter().filter(|(id, c)| selected(id, c)).collect();
+                crate::frame::LostSpan {
+                    from_ns: l.from_ns,
+                    to_ns: l.to_ns,
+                    from: crate::frame::rfc3339(l.from_ns),
+                    to: l.to_ns.map(crate::frame::rfc3339),
+                    channels: infos.iter().map(|(_, c)| c.topic.clone()).collect(),
+                    tags: infos.iter().flat_map(|(id, c)| tags_of(id, c)).collect(),
+                    channels_exact: l.channels_exact,
+                    messages: l.messages,
+                    offset: l.offset,
+                    cause: l.cause.clone(),
+                }
+            })
+            .collect();
         source.format = "mcap".into();
         source.layout = kinds.into_iter().filter(|k| *k != "unsupported").collect::<Vec<_>>().join("+");
         source.channels = self.channels.into_values().collect();
@@ -290,8 +325,43 @@ pub fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, f64)>
     }
 }
 
-fn corrupt(messages_read: u64, e: &::mcap::McapError) -> Error {
-    Error::CorruptMcap { messages_read, detail: e.to_string() }
+fn corrupt(messages_read: u64, detail: String) -> Error {
+    Error::CorruptMcap { messages_read, detail }
+}
+
+/// Damage found while reading; an error unless salvaging.
+#[derive(Default)]
+struct Damage {
+    /// Damaged stretches of the data section (channel ids resolved later).
+    lost: Vec<Lost>,
+    /// Damage outside the data (footer, summary): nothing lost by itself.
+    structural: Vec<String>,
+    /// Messages read before the first damage in the data section.
+    messages_before: Option<u64>,
+}
+
+struct Lost {
+    from_ns: i64,
+    to_ns: Option<i64>,
+    /// Channel ids that may have lost messages; `None` = every channel.
+    channels: Option<BTreeSet<u16>>,
+    channels_exact: bool,
+    messages: Option<u64>,
+    offset: u64,
+    cause: String,
+}
+
+impl Damage {
+    fn lose(&mut self, col: &Collector<'_>, lost: Lost) {
+        self.messages_before.get_or_insert(col.messages);
+        self.lost.push(lost);
+    }
+
+    /// The error to give without `--salvage`, if any.
+    fn error(&self, messages: u64) -> Option<Error> {
+        let first = self.lost.first().map(|l| format!("{} at byte {}", l.cause, l.offset)).or_else(|| self.structural.first().cloned())?;
+        Some(corrupt(self.messages_before.unwrap_or(messages), first))
+    }
 }
 
 /// Read an MCAP log.
@@ -304,15 +374,32 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
 }
 
 /// Read an MCAP log from memory (the file's bytes).
+///
+/// Damage of any kind (no footer, a summary whose CRC or records are bad, a
+/// chunk that does not decompress or fails its CRC, a torn record) is
+/// [`Error::CorruptMcap`] unless [`ReadOptions::salvage`] is set; then every
+/// intact chunk is read, and [`SourceInfo::lost`] lists what was not. A
+/// chunk's messages are used only once the whole chunk has decoded and
+/// passed its CRC, so damage never yields invented values.
 pub fn read_bytes(buf: &[u8], opts: &ReadOptions) -> Result<RawLog> {
     let filter = TagFilter::new(&opts.tags)?;
     let mut col = Collector::new(opts, &filter);
     let mut source = SourceInfo::default();
-    // A summary that cannot be read is no reason to refuse the file: the
-    // data section may be intact (a torn write loses the summary first).
-    let summary = match ::mcap::Summary::read(buf) {
-        Ok(Some(s)) if !s.chunk_indexes.is_empty() => Some(s),
-        _ => None,
+    let mut dmg = Damage::default();
+    let summary = match ::mcap::read::footer(buf) {
+        Err(e) => {
+            dmg.structural.push(format!("no footer ({e}): the file is truncated and its summary lost"));
+            None
+        }
+        Ok(f) if f.summary_start == 0 => None,
+        Ok(f) => match check_summary_crc(buf, &f).and_then(|()| ::mcap::Summary::read(buf).map_err(|e| e.to_string())) {
+            Ok(Some(s)) if !s.chunk_indexes.is_empty() => Some(s),
+            Ok(_) => None,
+            Err(e) => {
+                dmg.structural.push(format!("summary section damaged ({e}); the data section was scanned instead"));
+                None
+            }
+        },
     };
     let compression: BTreeSet<String>;
     if let Some(summary) = summary {
@@ -322,115 +409,352 @@ pub fn read_bytes(buf: &[u8], opts: &ReadOptions) -> Result<RawLog> {
             .iter()
             .map(|c| if c.compression.is_empty() { "none".to_string() } else { c.compression.clone() })
             .collect();
-        read_indexed(buf, &summary, opts, &mut col, &mut source)?;
+        read_indexed(buf, &summary, opts, &mut col, &mut dmg)?;
     } else {
-        compression = linear_compressions(buf);
-        read_linear(buf, opts, &mut col, &mut source)?;
+        compression = read_linear(buf, &mut col, &mut dmg)?;
     }
     source.compression = compression.into_iter().collect();
+    if !opts.salvage
+        && let Some(e) = dmg.error(col.messages)
+    {
+        return Err(e);
+    }
+    if !dmg.lost.is_empty() || !dmg.structural.is_empty() {
+        let mut words: Vec<String> = dmg.structural.clone();
+        if dmg.lost.is_empty() {
+            words.push(format!("every message of the data section was read ({})", col.messages));
+        } else {
+            words.push(format!("lost {} damaged stretch(es), listed in `lost`; {} intact messages read", dmg.lost.len(), col.messages));
+        }
+        source.salvage = Some(words.join("; "));
+    }
+    col.lost = dmg.lost;
     col.finish(opts, source)
 }
 
-fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: &mut Collector<'_>, source: &mut SourceInfo) -> Result<()> {
+/// Check the summary section's CRC (footer field; 0 = not written).
+fn check_summary_crc(buf: &[u8], f: &::mcap::records::Footer) -> std::result::Result<(), String> {
+    if f.summary_crc == 0 {
+        return Ok(());
+    }
+    // From the summary start through the footer's summary_offset_start field.
+    let end = buf.len().saturating_sub(::mcap::MAGIC.len() + 4);
+    let start = usize::try_from(f.summary_start).unwrap_or(usize::MAX);
+    if start >= end {
+        return Err(format!("summary start {start} beyond the footer"));
+    }
+    let calculated = crc32(&buf[start..end]);
+    if calculated != f.summary_crc {
+        return Err(format!("summary CRC {calculated:08x}, footer says {:08x}", f.summary_crc));
+    }
+    Ok(())
+}
+
+/// CRC-32 (IEEE 802.3, as MCAP uses), bitwise: only the summary section
+/// (kilobytes) is checked here; the mcap crate checks chunks.
+fn crc32(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = (crc >> 1) ^ (0xEDB8_8320 & (crc & 1).wrapping_neg());
+        }
+    }
+    !crc
+}
+
+fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: &mut Collector<'_>, dmg: &mut Damage) -> Result<()> {
     let wanted: BTreeSet<u16> = {
         let mut ids: Vec<(u16, Arc<::mcap::Channel<'static>>)> = summary.channels.iter().map(|(id, c)| (*id, c.clone())).collect();
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
     // Every channel is listed by `info`.
-    for c in summary.channels.values() {
+    let mut all: Vec<&Arc<::mcap::Channel<'static>>> = summary.channels.values().collect();
+    all.sort_by_key(|c| c.id);
+    for c in all {
         col.info(c);
     }
     let mut chunks: Vec<&::mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
     chunks.sort_by_key(|c| c.chunk_start_offset);
-    let mut lost = Vec::new();
+    let mut every_chunk = true;
+    let mut msgs = Vec::new();
     for ci in chunks {
         let (lo, hi) = (ci.message_start_time as i64, ci.message_end_time as i64);
         let overlaps = opts.from_ns.is_none_or(|f| hi >= f) && opts.to_ns.is_none_or(|e| lo < e);
         let has_wanted = ci.message_index_offsets.is_empty() || ci.message_index_offsets.keys().any(|id| wanted.contains(id));
         if !overlaps || !has_wanted {
+            every_chunk = false;
             continue;
         }
-        let read_before = col.messages;
-        let result = summary.stream_chunk(buf, ci).and_then(|msgs| {
-            for m in msgs {
+        // The whole chunk first: the mcap crate checks its CRC only after
+        // the last record, and a damaged chunk must contribute nothing.
+        msgs.clear();
+        let result = summary.stream_chunk(buf, ci).and_then(|it| {
+            for m in it {
                 let m = m?;
                 if wanted.contains(&m.channel.id) {
-                    // Decoding errors are the data's fault, not the chunk's.
-                    if let Err(e) = col.message(&m) {
-                        return Ok(Err(e));
+                    msgs.push(m);
+                }
+            }
+            Ok(())
+        });
+        match result {
+            Ok(()) => {
+                for m in &msgs {
+                    col.message(m)?;
+                }
+            }
+            Err(e) => {
+                let indexed = !ci.message_index_offsets.is_empty();
+                let channels = indexed.then(|| ci.message_index_offsets.keys().copied().filter(|id| wanted.contains(id)).collect());
+                let lost = Lost {
+                    from_ns: lo,
+                    to_ns: Some(hi),
+                    channels,
+                    channels_exact: indexed,
+                    messages: None,
+                    offset: ci.chunk_start_offset,
+                    cause: format!("chunk damaged: {e}"),
+                };
+                dmg.lose(col, lost);
+            }
+        }
+    }
+    // The summary's statistics say how many messages each channel has: the
+    // shortfall names exactly the channels that lost messages.
+    if let Some(stats) = summary.stats.as_ref().filter(|_| every_chunk && !dmg.lost.is_empty()) {
+        let short: BTreeMap<u16, u64> = wanted
+            .iter()
+            .map(|id| {
+                let expected = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+                let read = col.channels.get(id).map_or(0, |c| c.messages);
+                (*id, expected.saturating_sub(read))
+            })
+            .filter(|(_, n)| *n > 0)
+            .collect();
+        if !stats.channel_message_counts.is_empty() {
+            let single = dmg.lost.len() == 1;
+            for l in &mut dmg.lost {
+                let ids: BTreeSet<u16> = short.keys().copied().filter(|id| l.channels.as_ref().is_none_or(|c| c.contains(id))).collect();
+                l.channels = Some(ids);
+                if single {
+                    l.channels_exact = true;
+                    l.messages = Some(short.values().sum());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Scan the file record by record (no usable summary). Chunks that fail
+/// are skipped whole and the scan goes on with the next record; a torn
+/// record (the file cut inside it) ends the scan. Returns the chunk
+/// compressions seen.
+fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<BTreeSet<String>> {
+    use ::mcap::records::{Record, op};
+    let mut compression = BTreeSet::new();
+    if !buf.starts_with(::mcap::MAGIC) {
+        return Err(corrupt(0, "bad start magic".into()));
+    }
+    let mut chans: ::mcap::read::ChannelAccumulator<'static> = ::mcap::read::ChannelAccumulator::default();
+    let mut pos = ::mcap::MAGIC.len();
+    let mut last_t: Option<u64> = None;
+    let mut data_end = false;
+    while pos < buf.len() {
+        let offset = pos as u64;
+        let rest = &buf[pos..];
+        let len = rest.get(1..9).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+        let end = len.and_then(|l| usize::try_from(l).ok()).and_then(|l| (pos + 9).checked_add(l)).filter(|&e| e <= buf.len());
+        let Some(end) = end else {
+            // The file ends inside this record: everything from here on is
+            // missing. A torn chunk's intact prefix still decodes (the bytes
+            // are the ones written, only the end is missing): its complete
+            // records are used.
+            let mut recovered = 0u64;
+            let mut span = None;
+            if rest[0] == op::CHUNK
+                && let Some((header, data)) = torn_chunk(&rest[9.min(rest.len())..])
+            {
+                span = Some((header.message_start_time, header.message_end_time));
+                if let Ok(reader) = ::mcap::read::ChunkReader::new(header, data) {
+                    for r in reader {
+                        let Ok(r) = r else { break };
+                        match r {
+                            Record::Schema { header, data } => {
+                                let _ = chans.add_schema_from_slice(header, &data);
+                            }
+                            Record::Channel(c) => {
+                                let _ = chans.add_channel(c);
+                            }
+                            Record::Message { header, data } => {
+                                let Some(channel) = chans.get(header.channel_id) else { break };
+                                let m = ::mcap::Message {
+                                    channel,
+                                    sequence: header.sequence,
+                                    log_time: header.log_time,
+                                    publish_time: header.publish_time,
+                                    data,
+                                };
+                                last_t = Some(m.log_time);
+                                deliver(col, &m)?;
+                                recovered += 1;
+                            }
+                            _ => {}
+                        }
                     }
                 }
             }
-            Ok(Ok(()))
-        });
-        match result {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(e),
-            Err(e) if opts.salvage => {
-                let topics: Vec<&str> =
-                    ci.message_index_offsets.keys().filter_map(|id| summary.channels.get(id).map(|c| c.topic.as_str())).collect();
-                lost.push(format!(
-                    "chunk at byte {} ({e}): {} .. {} on [{}]",
-                    ci.chunk_start_offset,
-                    crate::frame::rfc3339(lo),
-                    crate::frame::rfc3339(hi),
-                    topics.join(", ")
-                ));
-            }
-            Err(e) => return Err(corrupt(read_before, &e)),
-        }
-    }
-    if !lost.is_empty() {
-        source.salvage = Some(format!("lost {} damaged chunk(s): {}", lost.len(), lost.join("; ")));
-    }
-    Ok(())
-}
-
-fn read_linear(buf: &[u8], opts: &ReadOptions, col: &mut Collector<'_>, source: &mut SourceInfo) -> Result<()> {
-    // A torn file has no end magic; read up to the damage either way.
-    let stream = ::mcap::MessageStream::new_with_options(buf, ::mcap::read::Options::IgnoreEndMagic.into()).map_err(|e| corrupt(0, &e))?;
-    let mut last_t: Option<u64> = None;
-    for m in stream {
-        match m {
-            Ok(m) => {
-                last_t = Some(m.log_time);
-                if col.wants(&m.channel.clone()) {
-                    col.message(&m)?;
-                } else {
-                    col.messages += 1;
-                    col.info(&m.channel.clone()).messages += 1;
+            let from = last_t.or(span.map(|s| s.0)).unwrap_or(0);
+            let cause = match span {
+                Some((lo, hi)) => format!(
+                    "torn chunk: the file ends {} bytes into it; it covered {} .. {}, {recovered} messages recovered from its intact part, the rest and everything after it missing",
+                    rest.len(),
+                    crate::frame::rfc3339(lo as i64),
+                    crate::frame::rfc3339(hi as i64)
+                ),
+                None => format!(
+                    "torn record (opcode 0x{:02x}): the file ends {} bytes into it, everything after it missing",
+                    rest[0],
+                    rest.len()
+                ),
+            };
+            // Messages before the damage include the recovered ones.
+            dmg.lose(col, Lost { from_ns: from as i64, to_ns: None, channels: None, channels_exact: false, messages: None, offset, cause });
+            return Ok(compression);
+        };
+        let record = ::mcap::parse_record(rest[0], &buf[pos + 9..end]);
+        pos = end;
+        match record {
+            Ok(Record::Schema { header, data }) => {
+                if let Err(e) = chans.add_schema_from_slice(header, &data) {
+                    dmg.structural.push(format!("schema record at byte {offset}: {e}"));
                 }
             }
-            Err(e) if opts.salvage => {
-                source.salvage = Some(format!(
-                    "file damaged after {} messages ({e}); everything after log time {} is lost",
-                    col.messages,
-                    last_t.map(|t| crate::frame::rfc3339(t as i64)).unwrap_or_else(|| "(start)".into())
-                ));
+            Ok(Record::Channel(c)) => {
+                if let Err(e) = chans.add_channel(c) {
+                    dmg.structural.push(format!("channel record at byte {offset}: {e}"));
+                }
+            }
+            Ok(Record::Message { header, data }) => match chans.get(header.channel_id) {
+                Some(channel) => {
+                    last_t = Some(header.log_time);
+                    let m = ::mcap::Message {
+                        channel,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        data,
+                    };
+                    deliver(col, &m)?;
+                }
+                None => {
+                    let t = header.log_time as i64;
+                    let cause = format!("message on unknown channel {}", header.channel_id);
+                    let lost = Lost { from_ns: t, to_ns: Some(t), channels: None, channels_exact: false, messages: Some(1), offset, cause };
+                    dmg.lose(col, lost);
+                }
+            },
+            Ok(Record::Chunk { header, data }) => {
+                compression.insert(if header.compression.is_empty() { "none".to_string() } else { header.compression.clone() });
+                let (lo, hi) = (header.message_start_time, header.message_end_time);
+                // Decode the whole chunk (CRC checked at its end) before
+                // using any of it.
+                let records: std::result::Result<Vec<Record<'static>>, ::mcap::McapError> =
+                    ::mcap::read::ChunkReader::new(header, data.as_ref()).and_then(|r| r.map(|x| x.map(Record::into_owned)).collect());
+                let applied = records.map_err(|e| e.to_string()).and_then(|records| {
+                    let mut staged = Vec::new();
+                    for r in records {
+                        match r {
+                            Record::Schema { header, data } => chans.add_schema(header, data).map_err(|e| e.to_string())?,
+                            Record::Channel(c) => chans.add_channel(c).map_err(|e| e.to_string())?,
+                            Record::Message { header, data } => {
+                                let channel = chans
+                                    .get(header.channel_id)
+                                    .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
+                                staged.push(::mcap::Message {
+                                    channel,
+                                    sequence: header.sequence,
+                                    log_time: header.log_time,
+                                    publish_time: header.publish_time,
+                                    data,
+                                });
+                            }
+                            _ => {}
+                        }
+                    }
+                    Ok(staged)
+                });
+                match applied {
+                    Ok(staged) => {
+                        for m in &staged {
+                            last_t = Some(m.log_time);
+                            deliver(col, m)?;
+                        }
+                    }
+                    Err(e) => {
+                        let cause = format!("chunk damaged: {e}");
+                        let lost = Lost {
+                            from_ns: lo as i64,
+                            to_ns: Some(hi as i64),
+                            channels: None,
+                            channels_exact: false,
+                            messages: None,
+                            offset,
+                            cause,
+                        };
+                        dmg.lose(col, lost);
+                    }
+                }
+            }
+            Ok(Record::DataEnd(_)) => {
+                data_end = true;
                 break;
             }
-            Err(e) => return Err(corrupt(col.messages, &e)),
+            Ok(Record::Footer(_)) => break,
+            Ok(_) => {}
+            Err(e) => dmg.structural.push(format!("record at byte {offset} (opcode 0x{:02x}) undecodable: {e}", buf[offset as usize])),
         }
     }
-    Ok(())
+    if !data_end && !dmg.lost.iter().any(|l| l.to_ns.is_none()) {
+        // Cut exactly between two records: what came after is unknown.
+        let from = last_t.unwrap_or(0) as i64;
+        let cause = "the file ends without a data-end record".to_string();
+        dmg.lose(
+            col,
+            Lost { from_ns: from, to_ns: None, channels: None, channels_exact: false, messages: None, offset: buf.len() as u64, cause },
+        );
+    }
+    Ok(compression)
 }
 
-/// Compressions of the chunks of a file without a usable summary.
-fn linear_compressions(buf: &[u8]) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
-    if let Ok(reader) = ::mcap::read::LinearReader::new(buf) {
-        for rec in reader {
-            match rec {
-                Ok(::mcap::records::Record::Chunk { header, .. }) => {
-                    out.insert(if header.compression.is_empty() { "none".into() } else { header.compression });
-                }
-                Ok(_) => {}
-                Err(_) => break,
-            }
-        }
+/// The header and available compressed bytes of a chunk record cut short.
+fn torn_chunk(body: &[u8]) -> Option<(::mcap::records::ChunkHeader, &[u8])> {
+    let u64_at = |i: usize| body.get(i..i + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+    let name_len = body.get(28..32).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)?;
+    let compression = std::str::from_utf8(body.get(32..32usize.checked_add(name_len)?)?).ok()?.to_string();
+    let data_at = 32 + name_len + 8;
+    let header = ::mcap::records::ChunkHeader {
+        message_start_time: u64_at(0)?,
+        message_end_time: u64_at(8)?,
+        uncompressed_size: u64_at(16)?,
+        uncompressed_crc: body.get(24..28).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))?,
+        compression,
+        compressed_size: u64_at(32 + name_len)?,
+    };
+    Some((header, body.get(data_at..)?))
+}
+
+/// Count a message; decode it when its channel is wanted.
+fn deliver(col: &mut Collector<'_>, m: &::mcap::Message<'_>) -> Result<()> {
+    if col.wants(&m.channel) {
+        col.message(m)
+    } else {
+        col.messages += 1;
+        col.info(&m.channel).messages += 1;
+        Ok(())
     }
-    out
 }
 
 /// Write `log` as MCAP, one `forensics.TagSample` channel per tag, messages

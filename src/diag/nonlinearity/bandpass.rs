@@ -50,15 +50,25 @@ pub(crate) fn dominant_frequency(x: &[f64]) -> Option<f64> {
         return None;
     }
     let l = (1usize << (usize::BITS - 1 - (n / 4).leading_zeros())).clamp(64, 4096);
-    let s = welch_auto(x, &WelchOptions::new(l, l / 2, Window::Hann, Detrend::Linear)).ok()?;
+    // The peak's place does not depend on the scale: work at unit scale so
+    // that 1e300 does not overflow the spectrum nor 1e-300 underflow it.
+    let scale = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(scale > 0.0 && scale.is_finite()) {
+        return None;
+    }
+    let unit: Vec<f64> = x.iter().map(|v| v / scale).collect();
+    let s = welch_auto(&unit, &WelchOptions::new(l, l / 2, Window::Hann, Detrend::Linear)).ok()?;
     let p: Vec<f64> = s.values.iter().map(|v| v.re).collect();
     let (k, &pk) = p.iter().enumerate().skip(2).take(p.len().saturating_sub(3)).max_by(|a, b| a.1.total_cmp(b.1))?;
     if !(pk > 0.0 && pk.is_finite()) {
         return None;
     }
-    let (a, b, c) = (p[k - 1].max(pk * 1e-300).ln(), pk.ln(), p[k + 1].max(pk * 1e-300).ln());
+    // Neighbours floored above zero (ln 0 = −∞ would make the parabola NaN).
+    let floor = (pk * 1e-300).max(f64::MIN_POSITIVE);
+    let (a, b, c) = (p[k - 1].max(floor).ln(), pk.ln(), p[k + 1].max(floor).ln());
     let den = a - 2.0 * b + c;
     let delta = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
+    let delta = if delta.is_finite() { delta } else { 0.0 };
     Some((k as f64 + delta) / l as f64)
 }
 

@@ -437,7 +437,16 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: O
     }
 
     // Detrend, then the covariance (centred; divisor by convention).
-    let mut x: Vec<Vec<f64>> = columns.iter().map(|c| c.as_ref().to_vec()).collect();
+    // Eq. 2.11 normalises every series, so it is scale-free: work at unit
+    // scale (exact, see `unit_scale`) and 1e300 and 1e-300 tags normalise
+    // like any other. The full form's β̂ is in the series' own units: as is.
+    let mut x: Vec<Vec<f64>> = columns
+        .iter()
+        .map(|c| {
+            let s = if opts.form == Form::Diagonal { crate::dsp::unit_scale(c.as_ref()) } else { 1.0 };
+            c.as_ref().iter().map(|v| v * s).collect()
+        })
+        .collect();
     let mean_sq: Vec<f64> = x.iter().map(|c| c.iter().map(|v| v * v).sum::<f64>() / n as f64).collect();
     for c in x.iter_mut() {
         detrend_in_place(c, opts.detrend);

@@ -167,6 +167,9 @@ fn is_constant(x: &[f64]) -> bool {
     if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
         return true;
     }
+    // At unit scale (exact), so 1e300 does not overflow nor 1e-300 underflow.
+    let s = crate::dsp::unit_scale(x);
+    let x: Vec<f64> = x.iter().map(|v| v * s).collect();
     let n = x.len() as f64;
     let mean = x.iter().sum::<f64>() / n;
     let ms = x.iter().map(|v| v * v).sum::<f64>() / n;

@@ -134,16 +134,22 @@ pub fn oci(tags: &[TagStatistic], oscillating: &[usize], opts: &OciOptions) -> R
         entries.push(OciEntry { tag: j, scaling: t.scaling, oci: None, candidate: false, three_sigma: false });
     }
     let n = entries.len();
-    let mean_scaling = (n > 0).then(|| entries.iter().map(|e| e.scaling).sum::<f64>() / n as f64);
-    let sigma = mean_scaling.filter(|_| n >= 2).and_then(|m| {
-        let s = (entries.iter().map(|e| (e.scaling - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
-        let max = entries.iter().map(|e| e.scaling).fold(0.0, f64::max);
+    // Mean and σ of the scalings relative to the largest one, so that huge
+    // scalings (up to f64::MAX) cannot overflow the sums; OCI is a ratio
+    // and does not depend on the scale.
+    let max = entries.iter().map(|e| e.scaling).fold(0.0, f64::max);
+    let unit = |x: f64| if max > 0.0 { x / max } else { 0.0 };
+    let mean_unit = (n > 0).then(|| entries.iter().map(|e| unit(e.scaling)).sum::<f64>() / n as f64);
+    let mean_scaling = mean_unit.map(|m| m * max);
+    let sigma_unit = mean_unit.filter(|_| n >= 2).and_then(|m| {
+        let s = (entries.iter().map(|e| (unit(e.scaling) - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
         // All scalings equal up to rounding: σ is zero and Eq. 3.1 undefined.
-        (s > 1e-12 * max).then_some(s)
+        (s > 1e-12).then_some(s)
     });
-    if let Some(s) = sigma {
+    let sigma = sigma_unit.map(|s| s * max);
+    if let Some(s) = sigma_unit {
         for e in &mut entries {
-            let v = e.scaling / (2.0 * s);
+            let v = unit(e.scaling) / (2.0 * s);
             e.oci = Some(v);
             e.candidate = v > opts.rule.threshold();
             e.three_sigma = v > OciRule::ThreeSigma.threshold();

@@ -117,6 +117,28 @@ impl SpcaOptions {
     }
 }
 
+/// U, S, V of a thin SVD.
+type ThinSvd = (Mat<f64>, faer::diag::Diag<f64>, Mat<f64>);
+
+/// Thin SVD on one thread. faer's `thin_svd` follows the global (rayon)
+/// parallelism, and its block splits change the last bits of the singular
+/// values with the thread count; reports must be byte-identical whatever
+/// the machine (tests/determinism.rs).
+fn thin_svd_seq(a: faer::MatRef<'_, f64>) -> std::result::Result<ThinSvd, faer::linalg::svd::SvdError> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::svd::ComputeSvdVectors;
+    let (m, n) = a.shape();
+    let size = m.min(n);
+    let mut u = Mat::zeros(m, size);
+    let mut v = Mat::zeros(n, size);
+    let mut s = faer::diag::Diag::zeros(size);
+    let par = faer::Par::Seq;
+    let thin = ComputeSvdVectors::Thin;
+    let mut mem = MemBuffer::new(faer::linalg::svd::svd_scratch::<f64>(m, n, thin, thin, par, Default::default()));
+    faer::linalg::svd::svd(a, s.as_mut(), Some(u.as_mut()), Some(v.as_mut()), par, MemStack::new(&mut mem), Default::default())?;
+    Ok((u, s, v))
+}
+
 /// The spectral PCA of one window (Thornhill et al. 2002).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SpectralPca {
@@ -214,12 +236,12 @@ pub fn spectral_pca<C: AsRef<[f64]>>(columns: &[C], opts: &SpcaOptions) -> Resul
             }
         }
     }
-    let svd = y.thin_svd().map_err(|_| Error::Singular {
+    let (u, s, v) = thin_svd_seq(y.as_ref()).map_err(|_| Error::Singular {
         what: format!("spectral PCA matrix ({m} tags × {nf} frequencies; SVD did not converge)"),
         condition: f64::INFINITY,
     })?;
-    let s = svd.S().column_vector();
-    let (u, v) = (svd.U(), svd.V());
+    let s = s.column_vector();
+    let (u, v) = (u.as_ref(), v.as_ref());
     let r = m.min(nf);
     let ss: f64 = (0..r).map(|i| s[i] * s[i]).sum();
     if ss <= 0.0 {
