@@ -105,7 +105,6 @@ fn odd_tag_names_survive_every_format_through_convert() {
 /// doubled from a wide CSV (the header is written CSV-escaped, `"a""b"`, and
 /// read back without unescaping). MCAP, Parquet and long CSV keep it.
 #[test]
-#[ignore = "known bug: a double quote in a wide-CSV header reads back doubled"]
 fn double_quote_in_a_wide_csv_header() {
     let d = tmp();
     let mut s = TagSeries::new("quote\"inside");

@@ -41,12 +41,45 @@ pub fn read_parquet(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
 
 /// Read a CSV log.
 pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
-    let df = CsvReadOptions::default()
+    let mut df = CsvReadOptions::default()
         .with_has_header(true)
         .with_infer_schema_length(Some(10_000))
         .try_into_reader_with_file_path(Some(path.to_path_buf()))?
         .finish()?;
+    // polars keeps a quoted header's doubled quotes (`"a""b"` → `a""b`):
+    // take the names from our own RFC 4180 parse of the header line.
+    if let Some(names) = csv_header(path)
+        && names.len() == df.width()
+        && names.iter().zip(df.get_column_names()).any(|(a, b)| a.as_str() != b.as_str())
+    {
+        df.set_column_names(&names.iter().map(String::as_str).collect::<Vec<_>>())?;
+    }
     read_lazy(df.lazy(), opts, "csv")
+}
+
+/// The fields of a CSV file's first record (RFC 4180: quoted fields may
+/// hold commas, newlines and doubled quotes); `None` if it cannot be read.
+fn csv_header(path: &Path) -> Option<Vec<String>> {
+    use std::io::Read;
+    let mut buf = Vec::new();
+    std::fs::File::open(path).ok()?.take(1 << 20).read_to_end(&mut buf).ok()?;
+    let text = String::from_utf8_lossy(&buf);
+    let (mut fields, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, text.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            ('"', true) => quoted = false,
+            ('"', false) if field.is_empty() => quoted = true,
+            (',', false) => fields.push(std::mem::take(&mut field)),
+            ('\n' | '\r', false) => break,
+            (c, _) => field.push(c),
+        }
+    }
+    fields.push(field);
+    Some(fields)
 }
 
 fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawLog> {
