@@ -490,7 +490,7 @@ fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: 
         // The whole chunk first: the mcap crate checks its CRC only after
         // the last record, and a damaged chunk must contribute nothing.
         msgs.clear();
-        let result = summary.stream_chunk(buf, ci).and_then(|it| {
+        let result = chunk_messages(buf, summary, ci).and_then(|it| {
             for m in it {
                 let m = m?;
                 if wanted.contains(&m.channel.id) {
@@ -578,7 +578,7 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
                 && let Some((header, data)) = torn_chunk(&rest[9.min(rest.len())..])
             {
                 span = Some((header.message_start_time, header.message_end_time));
-                if let Ok(reader) = ::mcap::read::ChunkReader::new(header, data) {
+                if let Ok(reader) = bounded_chunk(header, data, record_limit(buf)) {
                     for r in reader {
                         let Ok(r) = r else { break };
                         match r {
@@ -624,7 +624,7 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
             dmg.lose(col, Lost { from_ns: from as i64, to_ns: None, channels: None, channels_exact: false, messages: None, offset, cause });
             return Ok(compression);
         };
-        let record = ::mcap::parse_record(rest[0], &buf[pos + 9..end]);
+        let record = parse_record(rest[0], &buf[pos + 9..end]);
         pos = end;
         match record {
             Ok(Record::Schema { header, data }) => {
@@ -662,7 +662,7 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
                 // Decode the whole chunk (CRC checked at its end) before
                 // using any of it.
                 let records: std::result::Result<Vec<Record<'static>>, ::mcap::McapError> =
-                    ::mcap::read::ChunkReader::new(header, data.as_ref()).and_then(|r| r.map(|x| x.map(Record::into_owned)).collect());
+                    bounded_chunk(header, data.as_ref(), record_limit(buf)).and_then(|r| r.map(|x| x.map(Record::into_owned)).collect());
                 let applied = records.map_err(|e| e.to_string()).and_then(|records| {
                     let mut staged = Vec::new();
                     for r in records {
@@ -727,6 +727,144 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
         );
     }
     Ok(compression)
+}
+
+/// `mcap::parse_record`, except that an attachment too short for its own
+/// header, length and CRC is an error: the crate slices
+/// `body[header_len..body.len() - 4]` unchecked and panicked (found by
+/// fuzzing; `tests/fuzz_regressions.rs`).
+fn parse_record(opcode: u8, body: &[u8]) -> ::mcap::McapResult<::mcap::records::Record<'_>> {
+    if opcode == ::mcap::records::op::ATTACHMENT {
+        // log_time, create_time, name, media_type, data length; CRC after the data.
+        let str_end = |at: usize| -> Option<usize> {
+            let len = u32::from_le_bytes(body.get(at..at.checked_add(4)?)?.try_into().ok()?);
+            at.checked_add(4)?.checked_add(usize::try_from(len).ok()?)
+        };
+        let header_len = str_end(16).and_then(str_end).and_then(|e| e.checked_add(8));
+        if header_len.and_then(|h| h.checked_add(4)).is_none_or(|min| body.len() < min) {
+            return Err(::mcap::McapError::UnexpectedEof);
+        }
+    }
+    ::mcap::parse_record(opcode, body)
+}
+
+/// Longest record accepted: the file's size, or 256 MiB for small files (a
+/// record inside a compressed chunk may be longer than the chunk). The mcap
+/// crate's chunk readers (`read::ChunkReader`, `Summary::stream_chunk`)
+/// trust the 64-bit length of a record inside a chunk and reserve that much
+/// memory before decompressing it: one damaged byte asked for terabytes and
+/// aborted the process (found by fuzzing; `tests/fuzz_regressions.rs`).
+fn record_limit(buf: &[u8]) -> usize {
+    buf.len().max(256 << 20)
+}
+
+/// The records of one chunk (header and compressed bytes, possibly torn),
+/// like `mcap::read::ChunkReader` (uncompressed CRC checked at the end) but
+/// with a record length limit: a longer record is `McapError::RecordTooLarge`.
+fn bounded_chunk<'a>(header: ::mcap::records::ChunkHeader, data: &'a [u8], limit: usize) -> ::mcap::McapResult<BoundedRecords<'a>> {
+    // The chunk again as a record for the sans-io reader, which applies its
+    // record length limit inside chunks too. A torn chunk's compressed size
+    // is cut to the bytes there are.
+    let compressed = header.compressed_size.min(data.len() as u64);
+    let mut head = Vec::with_capacity(9 + 40 + header.compression.len());
+    let compression_len = u32::try_from(header.compression.len()).map_err(|_| ::mcap::McapError::BadIndex)?;
+    let body_len = 8 + 8 + 8 + 4 + 4 + u64::from(compression_len) + 8 + compressed;
+    head.push(::mcap::records::op::CHUNK);
+    head.extend_from_slice(&body_len.to_le_bytes());
+    head.extend_from_slice(&header.message_start_time.to_le_bytes());
+    head.extend_from_slice(&header.message_end_time.to_le_bytes());
+    head.extend_from_slice(&header.uncompressed_size.to_le_bytes());
+    head.extend_from_slice(&header.uncompressed_crc.to_le_bytes());
+    head.extend_from_slice(&compression_len.to_le_bytes());
+    head.extend_from_slice(header.compression.as_bytes());
+    head.extend_from_slice(&compressed.to_le_bytes());
+    let options = ::mcap::sans_io::LinearReaderOptions::default()
+        .with_record_length_limit(limit)
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_validate_chunk_crcs(true);
+    Ok(BoundedRecords {
+        reader: ::mcap::sans_io::LinearReader::new_with_options(options),
+        head,
+        head_pos: 0,
+        rest: &data[..compressed as usize],
+    })
+}
+
+/// Records out of the mcap crate's sans-io reader, fed `head` then `rest`.
+struct BoundedRecords<'a> {
+    reader: ::mcap::sans_io::LinearReader,
+    head: Vec<u8>,
+    head_pos: usize,
+    rest: &'a [u8],
+}
+
+impl Iterator for BoundedRecords<'_> {
+    type Item = ::mcap::McapResult<::mcap::records::Record<'static>>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(::mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                    if self.head_pos < self.head.len() {
+                        let n = need.min(self.head.len() - self.head_pos);
+                        self.reader.insert(n).copy_from_slice(&self.head[self.head_pos..self.head_pos + n]);
+                        self.reader.notify_read(n);
+                        self.head_pos += n;
+                    } else {
+                        let n = need.min(self.rest.len());
+                        self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                        self.reader.notify_read(n);
+                        self.rest = &self.rest[n..];
+                    }
+                }
+                Ok(::mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                    return Some(parse_record(opcode, data).map(::mcap::records::Record::into_owned));
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
+    }
+}
+
+/// Messages of one indexed chunk, like `Summary::stream_chunk`, with
+/// [`record_limit`].
+fn chunk_messages<'a>(
+    buf: &'a [u8],
+    summary: &'a ::mcap::Summary,
+    ci: &::mcap::records::ChunkIndex,
+) -> ::mcap::McapResult<impl Iterator<Item = ::mcap::McapResult<::mcap::Message<'static>>> + 'a> {
+    use ::mcap::records::Record;
+    let start = usize::try_from(ci.chunk_start_offset).map_err(|_| ::mcap::McapError::BadIndex)?;
+    let end = ci
+        .chunk_start_offset
+        .checked_add(ci.chunk_length)
+        .and_then(|e| usize::try_from(e).ok())
+        .filter(|&e| e <= buf.len() && e >= start.saturating_add(9))
+        .ok_or(::mcap::McapError::BadIndex)?;
+    let (header, data) = match ::mcap::parse_record(::mcap::records::op::CHUNK, &buf[start + 9..end])? {
+        Record::Chunk { header, data } => (header, data),
+        _ => return Err(::mcap::McapError::BadIndex),
+    };
+    let data: &'a [u8] = match data {
+        std::borrow::Cow::Borrowed(b) => b,
+        std::borrow::Cow::Owned(_) => return Err(::mcap::McapError::BadIndex),
+    };
+    Ok(bounded_chunk(header, data, record_limit(buf))?.filter_map(move |r| match r {
+        Ok(Record::Message { header, data }) => Some(match summary.channels.get(&header.channel_id) {
+            Some(c) => Ok(::mcap::Message {
+                channel: c.clone(),
+                sequence: header.sequence,
+                log_time: header.log_time,
+                publish_time: header.publish_time,
+                data,
+            }),
+            None => Err(::mcap::McapError::UnknownChannel(header.sequence, header.channel_id)),
+        }),
+        Ok(_) => None,
+        Err(e) => Some(Err(e)),
+    }))
 }
 
 /// The header and available compressed bytes of a chunk record cut short.

@@ -34,9 +34,182 @@ const ROW: &str = "__forensics_row";
 /// Read a Parquet log; only the selected columns (wide) and the requested
 /// time range are materialised.
 pub fn read_parquet(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
-    let p = PlRefPath::try_from_path(path)?;
-    let lf = LazyFrame::scan_parquet(p, ScanArgsParquet::default())?;
-    read_lazy(lf, opts, "parquet")
+    no_panic("Parquet", || {
+        check_parquet_ranges(path)?;
+        let p = PlRefPath::try_from_path(path)?;
+        let lf = LazyFrame::scan_parquet(p, ScanArgsParquet::default())?;
+        read_lazy(lf, opts, "parquet")
+    })
+}
+
+thread_local! {
+    static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Run a polars read, turning a panic on this thread into an error. polars
+/// panics on some malformed files (its Parquet footer decoder `expect`s
+/// well-formed thrift: "thrift bool field", found by fuzzing;
+/// `tests/fuzz_regressions.rs`). The panic message is kept off stderr (the
+/// CLI prints the one error line); panics elsewhere are reported as usual.
+fn no_panic<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET_PANICS.with(std::cell::Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = QUIET_PANICS.with(|q| q.replace(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET_PANICS.with(|q| q.set(was));
+    result.unwrap_or_else(|panic| {
+        let msg = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        Err(Error::Polars(format!("corrupt {what} file: polars could not decode it ({msg})")))
+    })
+}
+
+/// Refuse a Parquet footer whose thrift lists, maps or strings declare more
+/// elements than there are bytes left. polars' footer decoder reserves the
+/// declared count up front: 39 GB asked for by a damaged byte aborted the
+/// process (found by fuzzing; `tests/fuzz_regressions.rs`). Every element
+/// takes at least one byte in the compact protocol, so this never refuses a
+/// well-formed footer.
+fn check_parquet_footer(path: &Path) -> Result<()> {
+    use std::io::{Read, Seek, SeekFrom};
+    let bad = |detail: &str| Error::Polars(format!("corrupt Parquet: footer {detail}"));
+    let mut f = std::fs::File::open(path)?;
+    let len = f.metadata()?.len();
+    if len < 12 {
+        return Err(bad("missing (file shorter than 12 bytes)"));
+    }
+    let mut tail = [0u8; 8];
+    f.seek(SeekFrom::End(-8))?;
+    f.read_exact(&mut tail)?;
+    let meta_len = u64::from(u32::from_le_bytes(tail[..4].try_into().expect("4 bytes")));
+    if &tail[4..] != b"PAR1" || meta_len + 8 > len - 4 {
+        return Err(bad(&format!("length {meta_len} does not fit a {len}-byte file")));
+    }
+    let mut meta = vec![0u8; meta_len as usize];
+    f.seek(SeekFrom::End(-8 - meta_len as i64))?;
+    f.read_exact(&mut meta)?;
+    let mut pos = 0usize;
+    thrift_skip(&meta, &mut pos, 12, 0).map_err(|at| bad(&format!("thrift is malformed at byte {at} of {meta_len}")))
+}
+
+/// Skip one compact-protocol thrift value of type `ty` at `buf[*pos..]`,
+/// checking declared sizes against the bytes left; `Err(position)` if not.
+fn thrift_skip(buf: &[u8], pos: &mut usize, ty: u8, depth: u32) -> std::result::Result<(), usize> {
+    fn byte(buf: &[u8], pos: &mut usize) -> std::result::Result<u8, usize> {
+        let b = *buf.get(*pos).ok_or(*pos)?;
+        *pos += 1;
+        Ok(b)
+    }
+    fn varint(buf: &[u8], pos: &mut usize) -> std::result::Result<u64, usize> {
+        let mut v = 0u64;
+        for shift in (0..70).step_by(7) {
+            let b = byte(buf, pos)?;
+            v |= u64::from(b & 0x7f) << shift.min(63);
+            if b & 0x80 == 0 {
+                return Ok(v);
+            }
+        }
+        Err(*pos)
+    }
+    let left = |pos: usize| (buf.len() - pos) as u64;
+    if depth > 64 {
+        return Err(*pos);
+    }
+    match ty {
+        1 | 2 => {}
+        3 => {
+            byte(buf, pos)?;
+        }
+        4..=6 => {
+            varint(buf, pos)?;
+        }
+        7 => {
+            if left(*pos) < 8 {
+                return Err(*pos);
+            }
+            *pos += 8;
+        }
+        8 => {
+            let n = varint(buf, pos)?;
+            if n > left(*pos) {
+                return Err(*pos);
+            }
+            *pos += n as usize;
+        }
+        9 | 10 => {
+            let h = byte(buf, pos)?;
+            let n = if h >> 4 == 15 { varint(buf, pos)? } else { u64::from(h >> 4) };
+            if n > left(*pos) {
+                return Err(*pos);
+            }
+            let elem = h & 0x0f;
+            for _ in 0..n {
+                if matches!(elem, 1 | 2) {
+                    byte(buf, pos)?; // a bool element is one byte in a list
+                } else {
+                    thrift_skip(buf, pos, elem, depth + 1)?;
+                }
+            }
+        }
+        11 => {
+            let n = varint(buf, pos)?;
+            if n > left(*pos) {
+                return Err(*pos);
+            }
+            if n > 0 {
+                let kv = byte(buf, pos)?;
+                for _ in 0..n {
+                    thrift_skip(buf, pos, kv >> 4, depth + 1)?;
+                    thrift_skip(buf, pos, kv & 0x0f, depth + 1)?;
+                }
+            }
+        }
+        12 => loop {
+            let h = byte(buf, pos)?;
+            if h == 0 {
+                break;
+            }
+            if h >> 4 == 0 {
+                varint(buf, pos)?; // long-form field id
+            }
+            thrift_skip(buf, pos, h & 0x0f, depth + 1)?;
+        },
+        _ => return Err(*pos),
+    }
+    Ok(())
+}
+
+/// Refuse a Parquet footer whose row groups or column chunks point past the
+/// end of the file. polars' scan trusts these ranges: it slices the mapped
+/// file with `get_unchecked`, undefined behaviour that aborts the process
+/// where UB checks are on (found by fuzzing; `tests/fuzz_regressions.rs`).
+fn check_parquet_ranges(path: &Path) -> Result<()> {
+    check_parquet_footer(path)?;
+    let len = std::fs::metadata(path)?.len();
+    let mut reader = ParquetReader::new(std::fs::File::open(path)?);
+    let md = reader.get_metadata()?;
+    for (i, rg) in md.row_groups.iter().enumerate() {
+        let ranges = std::iter::once(rg.full_byte_range()).chain(rg.parquet_columns().iter().map(|c| c.byte_range()));
+        for r in ranges {
+            if r.start > r.end || r.end > len {
+                return Err(Error::Polars(format!(
+                    "corrupt Parquet: row group {i} points at bytes {}..{} of a {len}-byte file",
+                    r.start, r.end
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Read a CSV log.
