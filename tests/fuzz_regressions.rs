@@ -123,3 +123,20 @@ fn fuzz_parquet_huge_thrift_list() {
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     assert!(stderr.contains(name) && !stderr.contains("panicked"), "{stderr}");
 }
+
+/// `table_read`: a Parquet page whose dictionary indices do not match the
+/// row count. polars-parquet asserts (`assert_eq!` in its dictionary
+/// decoder) on an async worker thread and re-raises the panic on ours.
+/// `no_panic` turns it into an error, and its hook keeps the worker's panic
+/// text off stderr while a read runs: one error line, exit 2.
+#[test]
+fn fuzz_parquet_dictionary_assert_worker() {
+    let name = "parquet-dictionary-assert-worker.parquet";
+    let p = data(name);
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains(name) && e.contains("corrupt Parquet file: polars could not decode it"), "{e}");
+    let out = bin().arg("info").arg(&p).assert().code(2);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+}

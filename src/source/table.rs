@@ -46,23 +46,37 @@ thread_local! {
     static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Run a polars read, turning a panic on this thread into an error. polars
-/// panics on some malformed files (its Parquet footer decoder `expect`s
-/// well-formed thrift: "thrift bool field", found by fuzzing;
-/// `tests/fuzz_regressions.rs`). The panic message is kept off stderr (the
-/// CLI prints the one error line); panics elsewhere are reported as usual.
+/// Reads under [`no_panic`] now running (polars' worker threads have no
+/// thread-local flag).
+static QUIET_READS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Run a polars read, turning a panic into an error. polars panics on some
+/// malformed files, on this thread (its Parquet footer decoder `expect`s
+/// well-formed thrift) or on its async worker threads, whose panics it
+/// re-raises here (a page decoder's `assert_eq!`; both found by fuzzing,
+/// `tests/fuzz_regressions.rs`). Their messages are kept off stderr (the
+/// CLI prints the one error line); other panics are reported as usual.
 fn no_panic<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    use std::sync::atomic::Ordering;
     static HOOK: std::sync::Once = std::sync::Once::new();
     HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            if !QUIET_PANICS.with(std::cell::Cell::get) {
+            let polars_worker = || {
+                let t = std::thread::current();
+                let name = t.name().unwrap_or("");
+                ["async-executor", "tokio-rt-worker", "polars"].iter().any(|p| name.starts_with(p))
+            };
+            let quiet = QUIET_PANICS.with(std::cell::Cell::get) || (QUIET_READS.load(Ordering::SeqCst) > 0 && polars_worker());
+            if !quiet {
                 previous(info);
             }
         }));
     });
     let was = QUIET_PANICS.with(|q| q.replace(true));
+    QUIET_READS.fetch_add(1, Ordering::SeqCst);
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET_READS.fetch_sub(1, Ordering::SeqCst);
     QUIET_PANICS.with(|q| q.set(was));
     result.unwrap_or_else(|panic| {
         let msg = panic
