@@ -14,7 +14,10 @@
 #
 # Environment: FUZZ_SANITIZER (default none: the ASan build of polars and
 # rerun is very slow; `address` works too), FUZZ_MAX_LEN (default 65536),
-# FUZZ_RSS_MB (default 2048), FUZZ_TIMEOUT (seconds per input, default 30).
+# FUZZ_RSS_MB (default 2048), FUZZ_TIMEOUT (seconds per input, default 30),
+# FUZZ_NO_BUILD=1 (run the binaries already in fuzz/target as they are: for a
+# long run while the crate is being edited, so that each target does not
+# rebuild against half-finished sources).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -43,7 +46,11 @@ run_one() {
     [[ -d $seeds ]] && dirs+=("$seeds")
     echo "== $t: ${secs}s, sanitizer $SAN, max_len $MAX_LEN, rss limit ${RSS} MB; log $log"
     local rc=0
-    (cd "$ROOT/fuzz" && cargo +nightly fuzz run -s "$SAN" "$t" "${dirs[@]}" -- \
+    local run=(cargo +nightly fuzz run -s "$SAN" "$t" "${dirs[@]}" --)
+    if [[ ${FUZZ_NO_BUILD:-0} == 1 ]]; then
+        run=("$ROOT/fuzz/target/x86_64-unknown-linux-gnu/release/$t" -artifact_prefix="$ROOT/fuzz/artifacts/$t/" "${dirs[@]}")
+    fi
+    (cd "$ROOT/fuzz" && "${run[@]}" \
         -max_total_time="$secs" -rss_limit_mb="$RSS" -malloc_limit_mb="$RSS" -max_len="$MAX_LEN" \
         -timeout="$TIMEOUT" -print_final_stats=1) >"$log" 2>&1 || rc=$?
     local execs files bytes

@@ -1,10 +1,11 @@
 //! Linear models: transfer functions G(q), N(q) and C(q), state space, their
-//! poles and zeros; chapter 4–7 code lands here (simulation and k-step
-//! prediction, Eqs. 7.2–7.6; frequency response; identification).
+//! poles and zeros, frequency responses, closed-loop quantities and
+//! identification, shared by the model-validation (ch. 4–6) and MPC-audit
+//! (ch. 7) diagnostics.
 //!
-//! So far: [`poly`], polynomial roots and the poles and zeros the plant file
-//! validation needs (stability of G, C and N, invertibility of N for the
-//! predictor of Eqs. 7.3 and 7.6).
+//! - [`poly`]: polynomial roots, poles and zeros, stability.
+//! - [`tf`]: discrete transfer functions in q⁻¹ as values: algebra, S, T and
+//!   the IMC controller Q (Eqs. 6.2–6.5), frequency response, filtering.
 //!
 //! ```
 //! use forensics::model::poly;
@@ -14,3 +15,4 @@
 //! ```
 
 pub mod poly;
+pub mod tf;
