@@ -1,5 +1,6 @@
 //! Diagnostics: pure functions from windows (and the plant) to findings.
 
+pub mod alarm;
 pub mod nonlinearity;
 pub mod oscillation;
 pub mod plantwide;
