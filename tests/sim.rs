@@ -336,3 +336,58 @@ fn bad_scenarios_are_refused_with_the_key() {
     let e = Scenario::load(std::path::Path::new("no/such.scenario.toml")).unwrap_err().to_string();
     assert!(e.starts_with("no/such.scenario.toml: "), "{e}");
 }
+
+/// A scenario with one open loop (manual, op fixed) so that pv shows the
+/// process alone: a model change and an RBS set point.
+fn open_loop_scenario(changes: &str, rbs: &str) -> Scenario {
+    let text = format!(
+        r#"
+name = "t"
+seed = 3
+start = "2024-01-01T00:00:00Z"
+period_s = 1.0
+samples = 2000
+decimals = 9
+[[loops]]
+name = "L"
+pv0 = 10.0
+op0 = 50.0
+model = {{ type = "fopdt", gain = 0.5, tau_s = 20.0, dead_s = 2.0 }}
+pid = {{ kc = 1.0, ti_s = 30.0 }}
+mode_changes = [{{ at_s = 0.0, mode = "manual" }}, {{ at_s = 200.0, mode = "manual", op = 60.0 }}]
+{changes}
+{rbs}
+"#
+    );
+    Scenario::parse(&text).unwrap()
+}
+
+#[test]
+fn a_model_change_leaves_the_past_alone_and_sets_the_new_gain() {
+    let plain = open_loop_scenario("", "");
+    let changed = open_loop_scenario(r#"model_changes = [{ at_s = 1000.0, model = { type = "fopdt", gain = 1.5, tau_s = 20.0, dead_s = 2.0 } }]"#, "");
+    let (a, b) = (run(&plain).unwrap(), run(&changed).unwrap());
+    let pv = |o: &SimOutput| series(&o.log, "L.pv").value.clone();
+    let (pa, pb) = (pv(&a), pv(&b));
+    // Identical before the change.
+    assert_eq!(pa[..1000], pb[..1000]);
+    // The op step of +10 % at 200 s: pv deviates by 0.5·10 before, 1.5·10 after.
+    assert!((pa[1999] - 15.0).abs() < 1e-6, "{}", pa[1999]);
+    assert!((pb[1999] - 25.0).abs() < 1e-6, "{}", pb[1999]);
+    // Ground truth says so.
+    assert_eq!(b.truth.model_changes.len(), 1);
+    assert!((b.truth.model_changes[0].gain_after - 1.5).abs() < 1e-12);
+}
+
+#[test]
+fn the_rbs_set_point_is_binary_and_switches_only_on_its_clock() {
+    let s = open_loop_scenario("", r#"sp_rbs = { amplitude = 2.0, clock_s = 10.0, from_s = 100.0 }"#);
+    let o = run(&s).unwrap();
+    let sp = &series(&o.log, "L.sp").value;
+    assert!(sp[..100].iter().all(|&v| v == 10.0));
+    assert!(sp[100..].iter().all(|&v| v == 8.0 || v == 12.0));
+    let switches: Vec<usize> = (101..sp.len()).filter(|&k| sp[k] != sp[k - 1]).collect();
+    assert!(switches.iter().all(|k| k % 10 == 0), "{switches:?}");
+    // About half of the 190 clock ticks flip the sign.
+    assert!((60..130).contains(&switches.len()), "{}", switches.len());
+}

@@ -27,6 +27,7 @@ use super::tf::DiscreteTf;
 pub(crate) const STREAM_JITTER: u64 = 1;
 pub(crate) const STREAM_SCHEDULE: u64 = 100;
 pub(crate) const STREAM_DISTURBANCE: u64 = 1000;
+pub(crate) const STREAM_RBS: u64 = 5000;
 
 /// Where a coupling takes its input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -105,6 +106,37 @@ struct LoopState {
     next_mode: usize,
     sp_events: Vec<(f64, f64)>,
     mode_events: Vec<(f64, Mode, Option<f64>)>,
+    /// The operator's set point; the RBS moves `sp` around it.
+    sp_base: f64,
+    rbs: Option<Rbs>,
+    /// Later process models: (from time, model, its steady-state output at op0).
+    changes: Vec<(f64, DiscreteTf, f64)>,
+}
+
+/// State of a random binary set-point signal.
+struct Rbs {
+    spec: super::scenario::SpRbs,
+    rng: rand_chacha::ChaCha8Rng,
+    sign: f64,
+    next_s: f64,
+}
+
+impl Rbs {
+    /// The excitation at time t (0 outside its window).
+    fn value(&mut self, t: f64) -> f64 {
+        use rand::Rng;
+        let active = t + 1e-9 >= self.spec.from_s && self.spec.to_s.is_none_or(|e| t < e);
+        if !active {
+            return 0.0;
+        }
+        while t + 1e-9 >= self.next_s {
+            if self.rng.random_bool(0.5) {
+                self.sign = -self.sign;
+            }
+            self.next_s += self.spec.clock_s;
+        }
+        self.sign * self.spec.amplitude
+    }
 }
 
 struct App {
@@ -205,7 +237,8 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
     let mut ls: Vec<LoopState> = s
         .loops
         .iter()
-        .map(|l| {
+        .enumerate()
+        .map(|(i, l)| {
             let mut sp_events: Vec<(f64, f64)> = l.sp_changes.iter().map(|c| (c.at_s, c.value)).collect();
             sp_events.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut mode_events: Vec<(f64, Mode, Option<f64>)> = l.mode_changes.iter().map(|c| (c.at_s, c.mode, c.op)).collect();
@@ -214,7 +247,28 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
                 .stiction
                 .as_ref()
                 .map(|st| if st.from_s <= 0.0 { Stiction::new(st.s, st.j, l.op0) } else { Stiction::inactive(st.s, st.j, l.op0) });
+            let rbs = l.sp_rbs.as_ref().map(|spec| {
+                use rand::SeedableRng;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s.seed);
+                rng.set_stream(STREAM_RBS + i as u64);
+                Rbs { spec: spec.clone(), rng, sign: 1.0, next_s: spec.from_s }
+            });
+            let u0 = l.op0.clamp(0.0, 100.0);
+            let mut changes: Vec<(f64, DiscreteTf, f64)> = l
+                .model_changes
+                .iter()
+                .map(|c| {
+                    let mut g = c.model.discretise(h).without_one_delay();
+                    g.reset(u0);
+                    let y0 = g.dc_gain() * u0;
+                    (c.at_s, g, y0)
+                })
+                .collect();
+            changes.sort_by(|a, b| a.0.total_cmp(&b.0));
             LoopState {
+                sp_base: l.pv0,
+                rbs,
+                changes,
                 pid: Pid::new(l.pid.clone(), h, l.op0),
                 valve,
                 stiction_from_s: l.stiction.as_ref().map_or(0.0, |st| st.from_s),
@@ -290,17 +344,39 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
     let mut m_meas: Vec<f64> = m0.clone();
     let mut acc_l = vec![0.0; nl];
     let mut acc_m = vec![0.0; nm];
+    let mut own_y = vec![0.0; nl];
 
     for k in 0..steps {
         let t = k as f64 * h;
         // 1. Outputs from the previous inputs.
         acc_l.copy_from_slice(&base_l);
         acc_m.copy_from_slice(&base_m);
-        for (src, dst, g) in net.iter_mut() {
+        for (n, (src, dst, g)) in net.iter_mut().enumerate() {
             let y = g.step(value_of(*src, &valve, &pv_true, &m_true));
+            if n < nl {
+                own_y[n] = y - g.dc_gain() * valve0[n];
+            }
             match *dst {
                 Dst::Loop(i) => acc_l[i] += y,
                 Dst::Meas(i) => acc_m[i] += y,
+            }
+        }
+        // Changed processes: every model runs on the same valve input; the
+        // active one replaces the loop's own link (net[i], links() puts the
+        // loops first), each taken relative to its own steady state at op0.
+        for (i, l) in ls.iter_mut().enumerate() {
+            if l.changes.is_empty() {
+                continue;
+            }
+            let mut out: Option<f64> = None;
+            for (at, g, y0) in l.changes.iter_mut() {
+                let y = g.step(valve[i]) - *y0;
+                if t + 1e-9 >= *at {
+                    out = Some(y);
+                }
+            }
+            if let Some(y) = out {
+                acc_l[i] += y - own_y[i];
             }
         }
         for i in 0..nl {
@@ -322,9 +398,16 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
         for l in ls.iter_mut() {
             while l.next_sp < l.sp_events.len() && l.sp_events[l.next_sp].0 <= t + 1e-9 {
                 if l.mode != Mode::Cascade {
-                    l.sp = l.sp_events[l.next_sp].1;
+                    l.sp_base = l.sp_events[l.next_sp].1;
+                    l.sp = l.sp_base;
                 }
                 l.next_sp += 1;
+            }
+            if let Some(r) = l.rbs.as_mut() {
+                let v = r.value(t);
+                if l.mode != Mode::Cascade {
+                    l.sp = l.sp_base + v;
+                }
             }
             while l.next_mode < l.mode_events.len() && l.mode_events[l.next_mode].0 <= t + 1e-9 {
                 let (_, mode, op) = l.mode_events[l.next_mode];

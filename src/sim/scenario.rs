@@ -252,6 +252,44 @@ pub struct LoopSpec {
     /// Operator mode changes.
     #[serde(default)]
     pub mode_changes: Vec<ModeChange>,
+    /// Changes of the process itself (the plant drifting away from the
+    /// model the controller was tuned on, thesis ch. 4–6).
+    #[serde(default)]
+    pub model_changes: Vec<ModelChange>,
+    /// A random binary set-point excitation (the RBS of §5.6 and §6.4.1).
+    #[serde(default)]
+    pub sp_rbs: Option<SpRbs>,
+}
+
+/// From `at_s` on, the loop's process is `model` instead of the one before.
+/// Both run from the start on the same valve input; at the switch the output
+/// follows the new one, offset so that both agree at the initial steady
+/// state (a change of the dynamics, not a step in pv).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelChange {
+    /// Time of the change, s from the start.
+    pub at_s: f64,
+    /// The process from then on.
+    pub model: ProcessModel,
+}
+
+/// A random binary set point sp = base ± amplitude, where base is the set
+/// point the operator last gave (pv0 at the start). At every `clock_s` the
+/// sign flips with probability ½ (a random binary signal with clock `clock_s`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpRbs {
+    /// Amplitude, pv units.
+    pub amplitude: f64,
+    /// Clock period, s (> 0).
+    pub clock_s: f64,
+    /// Start, s. Default 0.
+    #[serde(default)]
+    pub from_s: f64,
+    /// End, s. Default: the end.
+    #[serde(default)]
+    pub to_s: Option<f64>,
 }
 
 /// Valve stiction parameters (Choudhury et al. 2005, see [`super::stiction`]).
@@ -604,6 +642,19 @@ impl Scenario {
                 if !ch.value.is_finite() {
                     return Err(bad(format!("{key}.sp_changes[{c}].value"), "must be finite"));
                 }
+            }
+            for (c, ch) in l.model_changes.iter().enumerate() {
+                check_time(ch.at_s, &format!("{key}.model_changes[{c}].at_s"))?;
+                ch.model.check().map_err(|e| bad(format!("{key}.model_changes[{c}].model"), e))?;
+            }
+            if let Some(r) = &l.sp_rbs {
+                if !(r.amplitude.is_finite() && r.amplitude >= 0.0) {
+                    return Err(bad(format!("{key}.sp_rbs.amplitude"), format!("must be finite and ≥ 0, got {}", r.amplitude)));
+                }
+                if !(r.clock_s.is_finite() && r.clock_s > 0.0) {
+                    return Err(bad(format!("{key}.sp_rbs.clock_s"), format!("must be > 0 s, got {}", r.clock_s)));
+                }
+                check_time(r.from_s, &format!("{key}.sp_rbs.from_s"))?;
             }
             for (c, ch) in l.mode_changes.iter().enumerate() {
                 check_time(ch.at_s, &format!("{key}.mode_changes[{c}].at_s"))?;

@@ -117,6 +117,23 @@ pub struct StepTruth {
     pub span: Span,
 }
 
+/// A change of a loop's process (model-plant mismatch from then on).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelChangeTruth {
+    /// Loop whose process changed.
+    pub loop_name: String,
+    /// When, RFC 3339.
+    pub at: String,
+    /// When, s from the log start.
+    pub at_s: f64,
+    /// Steady-state gain before (the model in the plant file).
+    pub gain_before: f64,
+    /// Steady-state gain after.
+    pub gain_after: f64,
+    /// The process from then on, as in the scenario.
+    pub model: crate::sim::scenario::ProcessModel,
+}
+
 /// MV LP-target limit activation while the MPC is on (Table 7.7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MvTruth {
@@ -221,6 +238,9 @@ pub struct GroundTruth {
     pub sinusoids: Vec<SineTruth>,
     /// Step disturbances (load changes).
     pub steps: Vec<StepTruth>,
+    /// Process changes.
+    #[serde(default)]
+    pub model_changes: Vec<ModelChangeTruth>,
     /// MPC applications.
     pub mpc: Vec<MpcTruth>,
     /// Sensor decalibrations.
@@ -341,6 +361,24 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
             }
         }
     }
+    let mut model_changes = Vec::new();
+    for l in &s.loops {
+        let mut before = l.model.discretise(s.step_s()).dc_gain();
+        let mut changes: Vec<_> = l.model_changes.iter().collect();
+        changes.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        for c in changes {
+            let after = c.model.discretise(s.step_s()).dc_gain();
+            model_changes.push(ModelChangeTruth {
+                loop_name: l.name.clone(),
+                at: rfc3339(start_ns + (c.at_s * 1e9).round() as i64),
+                at_s: c.at_s,
+                gain_before: before,
+                gain_after: after,
+                model: c.model.clone(),
+            });
+            before = after;
+        }
+    }
     let mut mpc = Vec::new();
     for (a, app) in s.mpc.iter().enumerate() {
         let spans = &rec.mpc_spans[a];
@@ -444,6 +482,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
         stiction,
         sinusoids,
         steps,
+        model_changes,
         mpc,
         decalibrations,
         faults,
@@ -573,6 +612,15 @@ impl GroundTruth {
         }
         for s in &self.steps {
             p.push(format!("A step of {}{} acts on {} ({}).", num(s.size), unit(&s.unit), s.signal, s.span.clock()));
+        }
+        for c in &self.model_changes {
+            p.push(format!(
+                "The {} process changes at {} (steady-state gain {} → {}): the plant file's model is the one before.",
+                c.loop_name,
+                short(&c.at),
+                num(c.gain_before),
+                num(c.gain_after)
+            ));
         }
         for m in &self.mpc {
             let on: Vec<String> = m.on.iter().map(Span::clock).collect();
