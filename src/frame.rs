@@ -361,6 +361,23 @@ impl TagFrame {
         Ok(TagFrame { start_ns: lo, period_ns, len, tags: log.series.iter().map(|s| s.tag.clone()).collect(), columns, valid, stats })
     }
 
+    /// The samples `range` of every column, as a frame of their own (sample 0
+    /// of the result is sample `range.start` of this one). The range is
+    /// clipped to the frame.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> TagFrame {
+        let end = range.end.min(self.len);
+        let start = range.start.min(end);
+        TagFrame {
+            start_ns: self.time_ns(start),
+            period_ns: self.period_ns,
+            len: end - start,
+            tags: self.tags.clone(),
+            columns: self.columns.iter().map(|c| c[start..end].to_vec()).collect(),
+            valid: self.valid.iter().map(|c| c[start..end].to_vec()).collect(),
+            stats: self.stats.clone(),
+        }
+    }
+
     /// Grid period in seconds.
     pub fn period_secs(&self) -> f64 {
         self.period_ns as f64 / 1e9
@@ -498,12 +515,50 @@ pub fn parse_rfc3339(s: &str) -> Option<i64> {
     chrono::DateTime::parse_from_rfc3339(s).ok()?.timestamp_nanos_opt()
 }
 
+/// Column `x` with its invalid samples bridged by straight lines between the
+/// valid neighbours (held flat before the first and after the last valid
+/// sample), and how many samples were bridged; `None` when none is valid.
+/// For diagnostics that need a gap-free signal and report what they filled.
+pub fn bridge_gaps(x: &[f64], valid: &[bool]) -> Option<(Vec<f64>, usize)> {
+    let first = valid.iter().position(|&v| v)?;
+    let mut out = x.to_vec();
+    let mut filled = first;
+    out[..first].fill(x[first]);
+    let mut last = first;
+    for k in first + 1..x.len() {
+        if valid[k] {
+            if k > last + 1 {
+                let (a, b) = (x[last], x[k]);
+                for (j, o) in out.iter_mut().enumerate().take(k).skip(last + 1) {
+                    *o = a + (b - a) * (j - last) as f64 / (k - last) as f64;
+                }
+                filled += k - last - 1;
+            }
+            last = k;
+        }
+    }
+    filled += x.len() - last - 1;
+    let tail = x[last];
+    out[last + 1..].fill(tail);
+    Some((out, filled))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn series(tag: &str, t: &[i64], v: &[f64]) -> TagSeries {
         TagSeries { tag: tag.into(), t_ns: t.to_vec(), value: v.to_vec(), quality: vec![Quality::Good; t.len()] }
+    }
+
+    #[test]
+    fn gaps_are_bridged_by_straight_lines_and_counted() {
+        let x = [f64::NAN, 1.0, f64::NAN, f64::NAN, 4.0, f64::NAN];
+        let v = [false, true, false, false, true, false];
+        let (y, n) = bridge_gaps(&x, &v).unwrap();
+        assert_eq!(y, vec![1.0, 1.0, 2.0, 3.0, 4.0, 4.0]);
+        assert_eq!(n, 4);
+        assert!(bridge_gaps(&x, &[false; 6]).is_none());
     }
 
     #[test]

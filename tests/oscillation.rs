@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use common::{assert_bad_input, bin, json, tmp};
+use common::{assert_bad_input, bin, json, tmp, validate_schema as validate};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 use rerun::{StoreKind, TextLog};
@@ -36,37 +36,6 @@ fn run_json(args: &[&str]) -> Value {
     let out = bin().args(args).arg("--json").output().expect("runs");
     assert!(matches!(out.status.code(), Some(0 | 1)), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     json(&out)
-}
-
-/// Validate `doc` against `schemas/<schema>` with Python's `jsonschema`
-/// (Draft 2020-12); skipped outside CI when it is not installed.
-fn validate(schema: &str, doc: &Value) {
-    let dir = tmp();
-    let p = dir.path().join("doc.json");
-    std::fs::write(&p, serde_json::to_vec(doc).unwrap()).unwrap();
-    // Every schema is registered under its $id, so cross-file $refs resolve.
-    let script = "import glob, json, os, sys, jsonschema\n\
-        from referencing import Registry, Resource\n\
-        schema = json.load(open(sys.argv[1])); doc = json.load(open(sys.argv[2]))\n\
-        res = [(s['$id'], Resource.from_contents(s)) for s in (json.load(open(f)) for f in glob.glob(os.path.join(os.path.dirname(sys.argv[1]), '*.json')))]\n\
-        v = jsonschema.Draft202012Validator(schema, registry=Registry().with_resources(res))\n\
-        errs = sorted(v.iter_errors(doc), key=lambda e: list(e.path))\n\
-        [print('/'.join(map(str, e.path)), e.message) for e in errs[:10]]\n\
-        sys.exit(1 if errs else 0)\n";
-    let schema_path = root().join("schemas").join(schema);
-    let probe = std::process::Command::new("python3").args(["-c", "import jsonschema"]).output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        if std::env::var_os("CI").is_some() {
-            panic!("python3 with jsonschema is required under CI (pip install -r scripts/requirements-ci.txt)");
-        }
-        eprintln!("SKIPPED: jsonschema not installed");
-        return;
-    }
-    let out = std::process::Command::new("python3")
-        .args(["-c", script, &schema_path.display().to_string(), &p.display().to_string()])
-        .output()
-        .expect("python runs");
-    assert!(out.status.success(), "{schema}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
 }
 
 fn strings(v: &Value) -> Vec<String> {

@@ -68,9 +68,179 @@ pub enum Command {
     /// Prints the diagnosis in words; --json for the full findings, --rrd
     /// for a Rerun recording of them.
     Oscillation(OscillationArgs),
+    /// Validate loop models against the data, closed loop (thesis ch. 5–6):
+    /// two-model divergence with CUSUM (divergence), robust-stability
+    /// propositions 6.4.1–6.4.3 (robust), the FM modelling-error index and
+    /// RMQI (fm), or all three.
+    ///
+    /// Each loop needs its tags (pv, sp, op), its model and controller in
+    /// the plant file. The reference period (--reference, default the first
+    /// quarter of the log) is the stretch the model is trusted on: M̂0 is
+    /// fitted there, Φ_d estimated there, the FM benchmark taken there.
+    #[command(after_help = "Examples:\n  \
+        forensics validate all sample-logs/loop-validation.mcap --plant sample-logs/loop-validation.plant.toml\n  \
+        forensics validate divergence sample-logs/loop-validation.mcap --plant sample-logs/loop-validation.plant.toml --loop TC1 --reference 0..1h\n  \
+        forensics validate robust run.mcap --plant p.toml --window 1024 --gamma 0.5 --json")]
+    Validate(ValidateArgs),
+    /// Detect and isolate model-plant mismatch of an MPC application in the
+    /// parity space (thesis ch. 4): η_ABC (mismatch in A, B or C), η_AC
+    /// (A or C, with B's effect projected out) and η_C, against χ² limits,
+    /// and the isolation logic of Table 4.1 over time.
+    ///
+    /// Inputs are the application's MV set points then its FF tags, outputs
+    /// its CVs. The model is the application's `state_space` model in the
+    /// plant file, or with --identify one identified by N4SID on the
+    /// reference period (default: the first quarter of the log), which is
+    /// also where the residual covariance is estimated.
+    #[command(after_help = "Examples:\n  \
+        forensics mismatch run.mcap --plant plant.toml --app UNIT\n  \
+        forensics mismatch sample-logs/mpc-unit.parquet --plant sample-logs/mpc-unit.plant.toml --identify --reference 0..12h --json")]
+    Mismatch(MismatchArgs),
     /// Run a closed-loop simulation scenario and write the log, its plant
     /// file and its ground truth.
     Simulate(SimulateArgs),
+}
+
+/// `validate`.
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// Which test: divergence (ch. 5), robust (§6.4), fm (§6.5) or all.
+    #[arg(value_enum)]
+    pub method: ValidateMethod,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub log: LogArgs,
+    /// Plant description (TOML) with the loops' tags, models, noise models
+    /// and controllers.
+    #[arg(long)]
+    pub plant: PathBuf,
+    /// Loops to validate (comma-separated or repeated). Default: every loop
+    /// with a model.
+    #[arg(long = "loop", value_delimiter = ',')]
+    pub loops: Vec<String>,
+    /// Analyse only this stretch, FROM..TO (RFC 3339 times, durations from
+    /// the log start such as 2h, or sample indices; either end may be
+    /// empty). Sample indices in the output count from its start.
+    #[arg(long)]
+    pub span: Option<String>,
+    /// Reference period the model is trusted on, FROM..TO as --span
+    /// (relative to it). Default: the first quarter.
+    #[arg(long)]
+    pub reference: Option<String>,
+    /// Divergence: where σ of the statistics is estimated (the CUSUM starts
+    /// after it). Default: the fifth of the log after the reference period.
+    #[arg(long)]
+    pub sigma_reference: Option<String>,
+    /// Divergence: forgetting factor λ of the recursive model M̂1, in (0, 1].
+    /// Default: 0.97 (§5.6).
+    #[arg(long)]
+    pub lambda: Option<f64>,
+    /// Robust: γ of propositions 6.4.1 and 6.4.3, 0 < γ < 1. Default: 0.5.
+    #[arg(long)]
+    pub gamma: Option<f64>,
+    /// Robust: window length (samples or a duration). Default: 1024 samples.
+    #[arg(long)]
+    pub window: Option<String>,
+    /// Robust: step between windows (samples or a duration). Default: 256.
+    #[arg(long)]
+    pub step: Option<String>,
+    /// Largest share of invalid samples per tag bridged by straight lines;
+    /// a loop with more is skipped (say why). Default: 0.05.
+    #[arg(long)]
+    pub max_fill: Option<f64>,
+    /// Every option from a TOML file (sections [divergence], [robust], [fm];
+    /// see docs/validation.md). Flags override it.
+    #[arg(long)]
+    pub options: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub rerun: RerunArgs,
+    /// Exit with code 1 when any test raises an alarm.
+    #[arg(long, value_enum)]
+    pub fail_on: Option<ValidateFailOn>,
+    /// Print one JSON document (schema: schemas/validate.schema.json).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `mismatch`.
+#[derive(Debug, Args)]
+pub struct MismatchArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub log: LogArgs,
+    /// Plant description (TOML) with the MPC application.
+    #[arg(long)]
+    pub plant: PathBuf,
+    /// The MPC application. Default: the only one.
+    #[arg(long)]
+    pub app: Option<String>,
+    /// Analyse only this stretch, FROM..TO (RFC 3339 times, durations from
+    /// the log start such as 2h, or sample indices). Sample indices in the
+    /// output count from its start.
+    #[arg(long)]
+    pub span: Option<String>,
+    /// Fault-free reference period, FROM..TO as --span (relative to it):
+    /// residual covariance, centring and, with --identify, the model.
+    /// Default: the first quarter.
+    #[arg(long)]
+    pub reference: Option<String>,
+    /// Identify the nominal model by N4SID on the reference period when the
+    /// plant file has no state_space model for the application.
+    #[arg(long)]
+    pub identify: bool,
+    /// Model order for --identify. Default: from the singular values.
+    #[arg(long, requires = "identify")]
+    pub order: Option<usize>,
+    /// Significance level α of the χ² limits. Default: 0.01 (§4.4).
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Where η_AC starts (k_f of Eq. 4.14: a time, a duration from the
+    /// start or a sample). Default: s + 1 samples after the first η_ABC alarm.
+    #[arg(long)]
+    pub kf: Option<String>,
+    /// Largest share of invalid samples per tag bridged by straight lines.
+    /// Default: 0.05.
+    #[arg(long)]
+    pub max_fill: Option<f64>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub rerun: RerunArgs,
+    /// Exit with code 1 when η_ABC raises an alarm.
+    #[arg(long, value_enum)]
+    pub fail_on: Option<MismatchFailOn>,
+    /// Print one JSON document (schema: schemas/mismatch.schema.json).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--fail-on` of `mismatch`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MismatchFailOn {
+    /// Any η_ABC alarm (mismatch somewhere in A, B, C).
+    Mismatch,
+}
+
+/// The tests of `validate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ValidateMethod {
+    /// Two-model divergence, algorithms 1 and 2, with CUSUM (ch. 5).
+    Divergence,
+    /// Robust-stability propositions 6.4.1–6.4.3 (§6.4).
+    Robust,
+    /// FM modelling-error index and RMQI (§6.5).
+    Fm,
+    /// All three.
+    All,
+}
+
+/// `--fail-on` of `validate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ValidateFailOn {
+    /// Any alarm of any test.
+    Alarm,
+    /// A plant change (both divergence algorithms alarm).
+    PlantChange,
 }
 
 /// A log, which part of it to read, and how to put it on a grid.

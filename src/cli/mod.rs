@@ -7,11 +7,13 @@
 mod args;
 mod convert;
 mod info;
+mod mismatch;
 mod oscillation;
 mod output;
 mod replay;
 mod segment;
 mod simulate;
+mod validate;
 
 pub use args::{Cli, Command};
 
@@ -49,6 +51,8 @@ pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
         Command::Replay(a) => replay::run(a, &cli.global),
         Command::Oscillation(a) => oscillation::run(a, &cli.global),
         Command::Simulate(a) => simulate::run(a, &cli.global),
+        Command::Validate(a) => validate::run(a, &cli.global),
+        Command::Mismatch(a) => mismatch::run(a, &cli.global),
     }
 }
 

@@ -90,3 +90,21 @@ pub fn print_json<T: serde::Serialize>(v: &T) -> Result<()> {
     writeln!(out)?;
     Ok(())
 }
+
+/// Give every `{"start_sample", "end_sample"}` object of a JSON document the
+/// log times of those samples as `"start"` and `"end"` (RFC 3339), so that
+/// scripts and people need not convert sample indices.
+pub fn annotate_times(v: &mut serde_json::Value, frame: &TagFrame) {
+    use serde_json::Value;
+    match v {
+        Value::Object(m) => {
+            if let (Some(a), Some(b)) = (m.get("start_sample").and_then(Value::as_u64), m.get("end_sample").and_then(Value::as_u64)) {
+                m.entry("start").or_insert_with(|| Value::String(crate::frame::rfc3339(frame.time_ns(a as usize))));
+                m.entry("end").or_insert_with(|| Value::String(crate::frame::rfc3339(frame.time_ns(b as usize))));
+            }
+            m.values_mut().for_each(|x| annotate_times(x, frame));
+        }
+        Value::Array(a) => a.iter_mut().for_each(|x| annotate_times(x, frame)),
+        _ => {}
+    }
+}

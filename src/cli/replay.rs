@@ -26,6 +26,17 @@ pub struct ReplayReport {
     /// Why a diagnostic could not run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub diagnostics_error: Option<String>,
+    /// Loop-model validation (ch. 5–6) of every loop with a model, as
+    /// `validate all --json` prints it (absent without such loops).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation: Option<serde_json::Value>,
+    /// Parity-space mismatch (ch. 4) of every MPC application with a
+    /// `state_space` model, as `mismatch --json` prints it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub mismatch: Vec<serde_json::Value>,
+    /// Why validation or the mismatch test could not run, per item.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub model_errors: Vec<String>,
 }
 
 pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
@@ -52,6 +63,32 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             }
         }
     };
+    // Model validation and mismatch wherever the plant file has the models.
+    let mut model_errors = Vec::new();
+    let mut validation = None;
+    let mut mismatch = Vec::new();
+    if let (false, Some(p)) = (a.no_diagnostics, plant.as_ref()) {
+        if !crate::diag::validation::loops::default_loops(p).is_empty() {
+            let sp = spinner(g, "validating loop models".into());
+            match crate::diag::validation::loops::validate(&frame, p, &[], &crate::diag::validation::loops::Method::ALL, &Default::default()) {
+                Ok(r) => validation = Some(r),
+                Err(e) => {
+                    note(g, &format!("warning: loop validation skipped: {e}"));
+                    model_errors.push(format!("validation: {e}"));
+                }
+            }
+            sp.finish_and_clear();
+        }
+        for app in p.file.mpc.iter().filter(|a| a.state_space.is_some()) {
+            match crate::diag::mismatch::app::analyse(&frame, p, app, &Default::default()) {
+                Ok(r) => mismatch.push(r),
+                Err(e) => {
+                    note(g, &format!("warning: mismatch test of {} skipped: {e}", app.name));
+                    model_errors.push(format!("mismatch {}: {e}", app.name));
+                }
+            }
+        }
+    }
     let sp = spinner(g, format!("logging {} tags × {} samples to Rerun", frame.tags.len(), frame.len));
     let mut sink = RerunSink::open(&target, &app_id(plant.as_ref(), &a.log.log), &RerunOptions::default(), Some(frame.start_ns))?;
     sink.write_frame(&frame, plant.as_ref())?;
@@ -59,11 +96,20 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     if let Some(r) = &oscillation {
         sink.write_oscillation(&frame, r)?;
     }
+    if let Some(r) = &validation {
+        sink.write_validation(&frame, r)?;
+    }
+    for r in &mismatch {
+        sink.write_mismatch(&frame, r)?;
+    }
     let recording = sink.finish()?;
     sp.finish_and_clear();
     let segments = report(&a.log.log.display().to_string(), &frame, &seg);
     if a.json {
-        print_json(&ReplayReport { recording, segments, oscillation, diagnostics_error })?;
+        let log = a.log.log.display().to_string();
+        let validation = validation.as_ref().map(|r| super::validate::document(&log, &frame, r)).transpose()?;
+        let mismatch = mismatch.iter().map(|r| super::mismatch::document(&log, &frame, r)).collect::<Result<Vec<_>>>()?;
+        print_json(&ReplayReport { recording, segments, oscillation, diagnostics_error, validation, mismatch, model_errors })?;
     } else if !g.quiet {
         use std::io::Write;
         write!(std::io::stdout().lock(), "{recording}")?;
@@ -85,6 +131,13 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
                     if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }
                 ),
             );
+        }
+        if let Some(r) = &validation {
+            let alarmed: Vec<&str> = r.loops.iter().filter(|l| l.alarmed()).map(|l| l.loop_name.as_str()).collect();
+            note(g, &format!("{} loop model(s) validated; alarms on: {}", r.loops.len(), if alarmed.is_empty() { "none".into() } else { alarmed.join(", ") }));
+        }
+        for r in &mismatch {
+            note(g, &format!("mismatch test of {}: {}", r.app, r.report.verdict_reason));
         }
         if let RerunTarget::Save(p) = &target {
             note(g, &format!("open it with: rerun {}", p.display()));

@@ -6,6 +6,13 @@
 //! - [`poly`]: polynomial roots, poles and zeros, stability.
 //! - [`tf`]: discrete transfer functions in q⁻¹ as values: algebra, S, T and
 //!   the IMC controller Q (Eqs. 6.2–6.5), frequency response, filtering.
+//! - [`continuous`]: continuous G(s) e^{−θs}: exact zero-order-hold (and
+//!   triangle-hold) discretisation with fractional dead time, G(jω), and the
+//!   plant file's models and PID controllers as [`tf::Tf`].
+//! - [`freq`]: frequency grids up to Nyquist, H∞ norms with the peak
+//!   frequency, magnitude curves.
+//! - [`ident`]: batch identification (ARX, ARMAX/OE/BJ by prediction error,
+//!   order selection, closed-loop Ŝ and N̂, N4SID).
 //!
 //! ```
 //! use forensics::model::poly;
@@ -14,5 +21,8 @@
 //! assert!((p[0].re - 0.5).abs() < 1e-12);
 //! ```
 
+pub mod continuous;
+pub mod freq;
+pub mod ident;
 pub mod poly;
 pub mod tf;

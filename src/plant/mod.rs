@@ -190,6 +190,11 @@ pub struct MpcApp {
     /// Model matrix entries: which model maps which MV/FF to which CV.
     #[serde(default)]
     pub models: Vec<ModelEntry>,
+    /// A multivariable `state_space` model of the whole application (for
+    /// the parity-space mismatch test, ch. 4): inputs are the MV set points
+    /// then the FF tags, in the order given; outputs the CV tags, in order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state_space: Option<String>,
 }
 
 /// MV cost action: the direction the LP pushes it.

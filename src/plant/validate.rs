@@ -661,6 +661,28 @@ fn check_model_uses(file: &PlantFile) -> Result<()> {
         for (i, e) in app.models.iter().enumerate() {
             siso(&format!("mpc[{a}].models[{i}].model"), &e.model, &file.models[&e.model])?;
         }
+        if let Some(name) = &app.state_space {
+            let key = format!("mpc[{a}].state_space");
+            match file.models.get(name) {
+                None => return Err(err(&key, format!("no model '{name}' under [models]; add it (type = \"state_space\") or remove the reference"))),
+                Some(Model::StateSpace { b, c, .. }) => {
+                    let (inputs, outputs) = (app.mv.len() + app.ff.len(), app.cv.len());
+                    let (m, p) = (b.first().map_or(0, Vec::len), c.len());
+                    if (m, p) != (inputs, outputs) {
+                        return Err(err(
+                            &key,
+                            format!(
+                                "model '{name}' has {m} inputs and {p} outputs, but {} has {} MVs + {} FFs and {outputs} CVs; the inputs are the MVs then the FFs, the outputs the CVs, in the plant file's order",
+                                app.name,
+                                app.mv.len(),
+                                app.ff.len()
+                            ),
+                        ));
+                    }
+                }
+                Some(_) => return Err(err(&key, format!("model '{name}' must be of type state_space (the parity-space test needs A, B, C)"))),
+            }
+        }
     }
     for name in noise {
         check_noise_model(&format!("models.{}", seg(name)), &file.models[name])?;

@@ -372,6 +372,56 @@ pub fn parse_samples(option: &'static str, s: &str, period_ns: i64) -> Result<us
     Ok(((ns as f64 / period_ns as f64).round() as usize).max(1))
 }
 
+/// Parse a stretch of a frame, `FROM..TO`, into a half-open sample range.
+/// Each end is an RFC 3339 time (`2024-06-10T09:00:00Z`), a duration from the
+/// frame's start (`90min`, `1h`) or a sample index (`1000`); an empty end is
+/// the frame's start or end (`..1h`, `2h..`). The range is clipped to the
+/// frame and must not be empty.
+///
+/// # Errors
+/// [`Error::BadOption`] naming `option`, for syntax, an end before its start,
+/// or a range outside the frame.
+pub fn parse_span(option: &'static str, s: &str, frame: &TagFrame) -> Result<std::ops::Range<usize>> {
+    let Some((a, b)) = s.split_once("..") else {
+        return Err(Error::BadOption {
+            option,
+            detail: format!("'{s}' is not FROM..TO (times, durations from the start such as 1h, or sample indices)"),
+        });
+    };
+    let start = if a.trim().is_empty() { 0 } else { parse_instant(option, a, frame)? };
+    let end = if b.trim().is_empty() { frame.len } else { parse_instant(option, b, frame)? };
+    if start >= end {
+        return Err(Error::BadOption {
+            option,
+            detail: format!(
+                "'{s}' selects no samples of the log ({} samples from {}); give FROM before TO inside the log",
+                frame.len,
+                crate::frame::rfc3339(frame.start_ns)
+            ),
+        });
+    }
+    Ok(start..end)
+}
+
+/// Parse one instant of a frame as a sample index: an RFC 3339 time, a
+/// duration from the frame's start (`90min`) or a sample index (`1000`),
+/// clipped to `0..=len`.
+///
+/// # Errors
+/// [`Error::BadOption`] naming `option` when it is none of these.
+pub fn parse_instant(option: &'static str, t: &str, frame: &TagFrame) -> Result<usize> {
+    let t = t.trim();
+    if let Ok(k) = t.parse::<usize>() {
+        return Ok(k.min(frame.len));
+    }
+    if let Some(ns) = crate::frame::parse_rfc3339(t) {
+        let k = (ns - frame.start_ns) as f64 / frame.period_ns as f64;
+        return Ok(k.round().clamp(0.0, frame.len as f64) as usize);
+    }
+    let ns = parse_duration_ns(option, t)?;
+    Ok(((ns as f64 / frame.period_ns as f64).round() as usize).min(frame.len))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

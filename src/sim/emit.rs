@@ -220,6 +220,7 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             cv,
             ff,
             models: entries,
+            state_space: None,
         });
     }
     let edges = edges(s).into_iter().map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() }).collect();

@@ -42,4 +42,17 @@ pub trait Sink {
     /// # Errors
     /// Whatever the destination reports (file, connection).
     fn write_oscillation(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()>;
+
+    /// Write the loop-validation findings of `frame` (ch. 5–6; their sample
+    /// indices index it).
+    ///
+    /// # Errors
+    /// Whatever the destination reports (file, connection).
+    fn write_validation(&mut self, frame: &TagFrame, report: &crate::diag::validation::loops::ValidationReport) -> Result<()>;
+
+    /// Write the parity-space findings of one MPC application (ch. 4).
+    ///
+    /// # Errors
+    /// Whatever the destination reports (file, connection).
+    fn write_mismatch(&mut self, frame: &TagFrame, report: &crate::diag::mismatch::app::AppMismatch) -> Result<()>;
 }

@@ -106,3 +106,34 @@ pub fn python(modules: &[&str], script: &str, args: &[&str]) -> Option<std::proc
 pub fn json(out: &std::process::Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
+
+/// Validate `doc` against `schemas/<schema>` with Python's `jsonschema`
+/// (Draft 2020-12); skipped outside CI when it is not installed.
+pub fn validate_schema(schema: &str, doc: &serde_json::Value) {
+    let dir = tmp();
+    let p = dir.path().join("doc.json");
+    std::fs::write(&p, serde_json::to_vec(doc).unwrap()).unwrap();
+    // Every schema is registered under its $id, so cross-file $refs resolve.
+    let script = "import glob, json, os, sys, jsonschema\n\
+        from referencing import Registry, Resource\n\
+        schema = json.load(open(sys.argv[1])); doc = json.load(open(sys.argv[2]))\n\
+        res = [(s['$id'], Resource.from_contents(s)) for s in (json.load(open(f)) for f in glob.glob(os.path.join(os.path.dirname(sys.argv[1]), '*.json')))]\n\
+        v = jsonschema.Draft202012Validator(schema, registry=Registry().with_resources(res))\n\
+        errs = sorted(v.iter_errors(doc), key=lambda e: list(e.path))\n\
+        [print('/'.join(map(str, e.path)), e.message) for e in errs[:10]]\n\
+        sys.exit(1 if errs else 0)\n";
+    let schema_path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("schemas").join(schema);
+    let probe = std::process::Command::new("python3").args(["-c", "import jsonschema"]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        if std::env::var_os("CI").is_some() {
+            panic!("python3 with jsonschema is required under CI (pip install -r scripts/requirements-ci.txt)");
+        }
+        eprintln!("SKIPPED: jsonschema not installed");
+        return;
+    }
+    let out = std::process::Command::new("python3")
+        .args(["-c", script, &schema_path.display().to_string(), &p.display().to_string()])
+        .output()
+        .expect("python runs");
+    assert!(out.status.success(), "{schema}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}

@@ -82,6 +82,7 @@ use crate::segment::{Period, PeriodKind};
 use crate::sink::Sink;
 
 mod oscillation;
+pub mod validation;
 
 /// Name of the timeline holding the log's own time (timestamps, ns).
 pub const TIME_TIMELINE: &str = "time";
@@ -898,6 +899,10 @@ pub struct RerunSink {
     period_ns: i64,
     /// What the oscillation findings added to the layout.
     osc_layout: Option<oscillation::OscillationLayout>,
+    /// What the validation findings added to the layout.
+    val_layout: Option<validation::ValidationLayout>,
+    /// Open on the diagnostics tabs rather than the tags.
+    diag_focus: bool,
 }
 
 impl RerunSink {
@@ -947,13 +952,15 @@ impl RerunSink {
             frame_len: 0,
             period_ns: 1,
             osc_layout: None,
+            val_layout: None,
+            diag_focus: false,
         }
     }
 
     /// Open the layout on the diagnostics tab instead of the tags (for
     /// single-diagnostic commands such as `oscillation --rrd`).
     pub fn focus_diagnostics(&mut self) {
-        self.osc_layout.get_or_insert_with(Default::default).focus = true;
+        self.diag_focus = true;
     }
 
     /// The underlying stream, to log more (diagnostics) into the same
@@ -1258,7 +1265,7 @@ impl RerunSink {
             shares.push(2.0);
         }
         let replay = Vertical::new(rows).with_row_shares(shares).with_name("Tags").into();
-        let bp = Blueprint::new(self.with_oscillation_tab(replay, &mut plots))
+        let bp = Blueprint::new(self.with_diagnostics_tabs(replay, &mut plots))
             .with_time_panel(
                 TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused).with_state(PanelState::Collapsed),
             )
@@ -1272,6 +1279,14 @@ impl RerunSink {
 impl Sink for RerunSink {
     fn write_oscillation(&mut self, frame: &TagFrame, report: &crate::diag::plantwide::OscillationReport) -> Result<()> {
         self.write_oscillation_report(frame, report)
+    }
+
+    fn write_validation(&mut self, frame: &TagFrame, report: &crate::diag::validation::loops::ValidationReport) -> Result<()> {
+        self.write_validation_report(frame, report)
+    }
+
+    fn write_mismatch(&mut self, frame: &TagFrame, report: &crate::diag::mismatch::app::AppMismatch) -> Result<()> {
+        self.write_mismatch_report(frame, report)
     }
 
     fn write_frame(&mut self, frame: &TagFrame, plant: Option<&Plant>) -> Result<()> {

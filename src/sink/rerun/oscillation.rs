@@ -36,8 +36,6 @@ pub(super) struct OscillationLayout {
     pub ranks: usize,
     pub loops: Vec<String>,
     pub digraph: bool,
-    /// Open on the oscillation tab rather than the tags.
-    pub focus: bool,
 }
 
 /// Viridis, five stops (value in [0, 1] → RGB).
@@ -337,12 +335,20 @@ impl RerunSink {
         Some(Vertical::new(rows).with_name("Oscillation").into())
     }
 
-    /// Put the oscillation tab beside the replay layout.
-    pub(super) fn with_oscillation_tab(&self, replay: ContainerLike, plots: &mut Vec<(EntityPath, bool)>) -> ContainerLike {
-        match (self.oscillation_views(plots), &self.osc_layout) {
-            (Some(osc), Some(l)) if l.focus => Tabs::new([osc, replay]).into(),
-            (Some(osc), _) => Tabs::new([replay, osc]).into(),
-            (None, _) => replay,
+    /// Put the diagnostics tabs (oscillation, validation) beside the replay
+    /// layout; first when the sink was asked to focus on them.
+    pub(super) fn with_diagnostics_tabs(&self, replay: ContainerLike, plots: &mut Vec<(EntityPath, bool)>) -> ContainerLike {
+        let mut tabs: Vec<ContainerLike> = Vec::new();
+        tabs.extend(self.oscillation_views(plots));
+        tabs.extend(self.validation_views(plots));
+        if tabs.is_empty() {
+            return replay;
         }
+        if self.diag_focus {
+            tabs.push(replay);
+        } else {
+            tabs.insert(0, replay);
+        }
+        Tabs::new(tabs).into()
     }
 }

@@ -1,0 +1,115 @@
+//! `forensics mismatch LOG --plant P [--app A] [--reference A..B]
+//! [--identify] [--json] [--rrd FILE]`.
+
+use std::io::Write;
+
+use anyhow::Result;
+
+use super::args::{Global, MismatchArgs, MismatchFailOn};
+use super::output::{annotate_times, load, note, print_json, spinner};
+use super::segment::load_plant;
+use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
+use crate::frame::{TagFrame, human_duration, rfc3339};
+use crate::segment::{parse_instant, parse_span};
+use crate::sink::Sink;
+use crate::sink::rerun::{RerunOptions, RerunSink};
+
+pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
+    let (_, full) = load(&a.log, g)?;
+    let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
+    let frame = match &a.span {
+        Some(s) => full.slice(parse_span("--span", s, &full)?),
+        None => full,
+    };
+    let application = app::find_app(&plant, a.app.as_deref()).map_err(|e| e.at_path(&a.plant))?;
+    let mut o = AppOptions::default();
+    o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, &frame)).transpose()?;
+    o.identify = a.identify;
+    o.n4sid.order = a.order;
+    if let Some(alpha) = a.alpha {
+        o.mismatch.alpha = alpha;
+    }
+    o.mismatch.k_f = a.kf.as_deref().map(|t| parse_instant("--kf", t, &frame)).transpose()?;
+    if let Some(m) = a.max_fill {
+        o.max_fill = m;
+    }
+    o.mismatch.validate()?;
+    let sp = spinner(g, format!("parity-space test of {} over {} samples", application.name, frame.len));
+    let report = app::analyse(&frame, &plant, application, &o).map_err(|e| e.at_path(&a.log.log))?;
+    sp.finish_and_clear();
+    if let Some(target) = a.rerun.target() {
+        let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
+        let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
+        sink.write_frame(&frame, Some(&plant))?;
+        sink.focus_diagnostics();
+        sink.write_mismatch(&frame, &report)?;
+        let summary = sink.finish()?;
+        note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
+    }
+    if a.json {
+        print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
+    } else if !g.quiet {
+        print_report(&a.log.log.display().to_string(), &frame, &report)?;
+    }
+    let hit = a.fail_on == Some(MismatchFailOn::Mismatch) && !report.report.alarms.is_empty();
+    Ok(u8::from(hit))
+}
+
+/// The JSON document: the report with log times beside every sample range.
+pub(super) fn document(log: &str, frame: &TagFrame, r: &AppMismatch) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(r)?;
+    annotate_times(&mut v, frame);
+    let m = v.as_object_mut().expect("a struct serialises to an object");
+    m.insert("command".into(), "mismatch".into());
+    m.insert("log".into(), log.into());
+    m.insert("start".into(), rfc3339(frame.start_ns).into());
+    m.insert("period_s".into(), frame.period_secs().into());
+    Ok(v)
+}
+
+fn at(frame: &TagFrame, k: usize) -> String {
+    rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
+}
+
+fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    let rep = &r.report;
+    writeln!(out, "{file}: {} samples at {} from {}, application {}", frame.len, human_duration(frame.period_secs()), at(frame, 0), r.app)?;
+    writeln!(out, "  inputs        {}", r.inputs.join(" "))?;
+    writeln!(out, "  outputs       {}", r.outputs.join(" "))?;
+    match &r.model {
+        ModelSource::PlantFile { name } => writeln!(out, "  model         {name} (plant file), s = {}", rep.s)?,
+        ModelSource::N4sid { order, .. } => writeln!(out, "  model         identified by N4SID on the reference period, order {order}, s = {}", rep.s)?,
+    }
+    writeln!(out, "  reference     {} – {}", at(frame, rep.reference_start), at(frame, rep.reference_end.saturating_sub(1)))?;
+    for (tag, n) in &r.filled {
+        writeln!(out, "  bridged       {n} invalid samples of {tag}")?;
+    }
+    for ix in &rep.indices {
+        let name = ix.index.as_str();
+        let limit = ix.limit.map_or_else(|| "-".into(), |l| format!("{l:.2}"));
+        if let Some(why) = &ix.not_computable {
+            writeln!(out, "  {name:<13} not computable: {why}")?;
+            continue;
+        }
+        let alarms = if ix.alarms.is_empty() {
+            "no alarm".to_string()
+        } else {
+            let a = &ix.alarms[0];
+            format!(
+                "{} alarm{}, first {} – {} ({})",
+                ix.alarms.len(),
+                if ix.alarms.len() == 1 { "" } else { "s" },
+                at(frame, a.start_sample),
+                at(frame, a.end_sample),
+                human_duration(a.len() as f64 * frame.period_secs())
+            )
+        };
+        writeln!(out, "  {name:<13} χ²_{}(α) = {limit}: {alarms}", ix.dof)?;
+    }
+    writeln!(out, "  verdict       {}", rep.verdict_reason)?;
+    for e in &rep.episodes {
+        writeln!(out, "    {} – {}: mismatch in {}", at(frame, e.start_sample), at(frame, e.end_sample), e.matrices.label())?;
+    }
+    Ok(())
+}

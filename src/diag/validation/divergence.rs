@@ -1,0 +1,676 @@
+//! Control-relevant closed-loop model validation by the two-model divergence
+//! method (ch. 5): a fixed model M̂0 = {Ŝ0, N̂0, σ̂0²} fitted on a reference
+//! period, a model M̂1 = {Ŝ1, N̂1, σ̂1²} tracked recursively with forgetting
+//! factor λ, and two statistics whose mean is zero while the loop behaves as
+//! M̂0 and negative after a change (Lemmas 5.1–5.2, Theorem 5.1):
+//!
+//! - **Algorithm 1** (§5.3), Eq. 5.13, with the innovations
+//!   e = (1/(Ŝ N̂)) (y − (1 − Ŝ) r) of Eq. 5.14:
+//!   η = −e⁰²/(2σ̂0²) + e¹²/(2σ̂1²) + ½ − (σ̂0² + (e⁰ − e¹)²)/(2σ̂1²).
+//!   Sensitive to changes of S (the plant as the loop sees it) and of N.
+//! - **Algorithm 2** (§5.4), Eqs. 5.28–5.30, with v = y − (1 − Ŝ) r:
+//!   μ = −v⁰² + v¹² − (v⁰ − v¹)². Sensitive to changes of S only.
+//!
+//! Each statistic goes through the lower CUSUM of Eqs. 5.42–5.43
+//! ([`super::cusum`]) with K = 0.5σ, H = 5σ, σ its standard deviation over a
+//! σ reference stretch after the model reference period (§5.6: M̂0 on samples
+//! 1–1000, σ on 1001–1900, CUSUM from 1901).
+//!
+//! **Model structures.** Two ways to get Ŝ and N̂ (Remark 5.3.1):
+//! - [`Structure::KnownController`] (default when the controller C is
+//!   known): G and N are identified from {u, y} with u = C(r − y) rebuilt
+//!   from C, as a Box–Jenkins model y = q^{-nk} B/F u + C/D a; then
+//!   Ŝ = 1/(1 + ĜC). Algebraically e = (1/N̂)(y − Ĝu) equals Eq. 5.14 (the
+//!   pole of 1/Ŝ at z = 1 from integral action cancels), so the innovation
+//!   filters stay stable. Default orders BJ nb = nc = nd = nf = 1, nk = 4: the
+//!   structure of the §5.6 plant and disturbance.
+//! - [`Structure::ClosedLoop`]: T = 1 − S and H = S N identified from
+//!   {r, y} as y = T r + H a (r is external, so this is an open-loop problem);
+//!   Ŝ = 1 − T̂. Default orders ARX na = 8, nb = 8, nk = 4 (T̂ = B/A,
+//!   ŜN̂ = 1/A).
+//!
+//! M̂0 is fitted by [`fit_plr`] (iterated pseudo-linear regression) on the
+//! model reference period; M̂1 by [`RecursivePlr`] started at M̂0 at the first
+//! sample, so e¹(t) and σ̂1²(t−1) are a-priori quantities; v¹(t) uses
+//! Ŝ1 = Ŝ(θ̂(t−1)) applied to r as a fixed filter (its impulse response up
+//! to where it has decayed to 1e-9). A θ̂(t−1) whose closed loop Ŝ1 is
+//! unstable is replaced by the last stable one (counted in the report).
+//!
+//! **Persistent violation** (errata, ch. 5). An algorithm alarms when s_L > H
+//! for at least `alarm_min_run` consecutive samples (default 100, a tenth of
+//! the §5.6 post-change window), runs closer than `alarm_merge_gap`
+//! (default 20) samples merging first ([`crate::diag::alarm::Persistence`]).
+//! A brief crossing is reported in `first_crossing_sample` but is no alarm.
+//!
+//! **Verdict** (§5.6, case 3): both algorithms alarm → plant change (the
+//! sensitivity function changed; the disturbance may have changed too);
+//! algorithm 1 only → disturbance change; algorithm 2 only → a change of S
+//! that algorithm 1 did not confirm (η weights mismatch by 1/|Ŝ N̂|², μ by
+//! Φ_r alone; treat as a suspected plant change); neither → no change.
+//!
+//! ```
+//! use forensics::diag::validation::divergence::{DivergenceOptions, Verdict, run};
+//! use forensics::model::tf::Tf;
+//! // A loop that never changes: y = q⁻¹ 0.5/(1 − 0.5q⁻¹) u + a, u = 0.5 (r − y).
+//! let n = 2000;
+//! let (mut y, mut u, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+//! let mut seed = 1u64;
+//! let mut rand = || { seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5 };
+//! let mut yp = 0.0;
+//! for t in 0..n {
+//!     r[t] = if rand() > 0.0 { 1.0 } else { -1.0 };
+//!     if t > 0 { yp = 0.5 * yp + 0.5 * u[t - 1]; }
+//!     y[t] = yp + 0.3 * rand();
+//!     u[t] = 0.5 * (r[t] - y[t]);
+//! }
+//! let c = Tf::gain(0.5);
+//! let mut opts = DivergenceOptions::default();
+//! opts.orders = Some(forensics::model::ident::recursive::Orders::bj(1, 0, 0, 1, 1));
+//! opts.model_reference = 0..500;
+//! opts.sigma_reference = 500..1000;
+//! let report = run(&r, &y, Some(&c), &opts).unwrap();
+//! assert_eq!(report.verdict, Verdict::NoChange);
+//! ```
+
+use std::ops::Range;
+
+use serde::{Deserialize, Serialize};
+
+use super::cusum::{CusumOptions, LowerCusum};
+use crate::diag::alarm::{AlarmInterval, Persistence, Series, alarm_intervals};
+use crate::error::{Error, Result};
+use crate::model::ident::recursive::{Orders, PolyModel, RecursiveOptions, RecursivePlr, fit_plr};
+use crate::model::tf::Tf;
+
+/// How Ŝ and N̂ are obtained (Remark 5.3.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Structure {
+    /// Ĝ, N̂ from {u = C(r − y), y} as a Box–Jenkins model; Ŝ = 1/(1 + ĜC).
+    KnownController,
+    /// T̂ = 1 − Ŝ and Ĥ = Ŝ N̂ from {r, y}.
+    ClosedLoop,
+}
+
+impl Structure {
+    /// Default orders: BJ(1, 1, 1, 1, nk 4) with a known controller (the
+    /// structure of the §5.6 plant), ARX(8, 8, nk 4) from {r, y}.
+    pub fn default_orders(self) -> Orders {
+        match self {
+            Structure::KnownController => Orders::bj(1, 1, 1, 1, 4),
+            Structure::ClosedLoop => Orders::arx(8, 8, 4),
+        }
+    }
+}
+
+/// Settings of the two-model divergence test. Sample indices are 0-based
+/// (the thesis's sample n is index n − 1); ranges are half-open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+#[non_exhaustive]
+pub struct DivergenceOptions {
+    /// Model structure; `None`: [`Structure::KnownController`] when the
+    /// controller is given, else [`Structure::ClosedLoop`].
+    pub structure: Option<Structure>,
+    /// Orders of M̂0 and M̂1; `None`: [`Structure::default_orders`]. Set nk
+    /// to the loop's dead time in samples.
+    pub orders: Option<Orders>,
+    /// Forgetting factor λ of M̂1. Default: 0.97 (§5.6).
+    pub lambda: f64,
+    /// Samples M̂0 is fitted on. Default: 0..1000 (§5.6, samples 1–1000).
+    pub model_reference: Range<usize>,
+    /// Samples σ_η, σ_μ are estimated on; the CUSUM starts after them.
+    /// Default: 1000..1900 (§5.6, samples 1001–1900).
+    pub sigma_reference: Range<usize>,
+    /// CUSUM target, K and H in σ. Default: 0, 0.5σ, 5σ (§5.6).
+    pub cusum: CusumOptions,
+    /// Shortest run of s_L > H that is an alarm, samples. Default: 100.
+    pub alarm_min_run: usize,
+    /// Runs of s_L > H separated by at most this many samples merge.
+    /// Default: 20.
+    pub alarm_merge_gap: usize,
+    /// P(0) = δI of the estimators. Default: 1e4.
+    pub initial_covariance: f64,
+    /// Passes of the M̂0 fit ([`fit_plr`]). Default: 4.
+    pub reference_passes: usize,
+    /// Samples at the start of the model reference period left out of
+    /// σ̂0² (filter transient). Default: 50.
+    pub burn_in: usize,
+}
+
+impl Default for DivergenceOptions {
+    fn default() -> Self {
+        DivergenceOptions {
+            structure: None,
+            orders: None,
+            lambda: 0.97,
+            model_reference: 0..1000,
+            sigma_reference: 1000..1900,
+            cusum: CusumOptions::default(),
+            alarm_min_run: 100,
+            alarm_merge_gap: 20,
+            initial_covariance: 1e4,
+            reference_passes: 4,
+            burn_in: 50,
+        }
+    }
+}
+
+impl DivergenceOptions {
+    /// Check the options on their own (the data length is checked by
+    /// [`run`]).
+    ///
+    /// # Errors
+    /// [`Error::BadOption`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |option: &'static str, detail: String| Err(Error::BadOption { option, detail });
+        if !(self.lambda > 0.0 && self.lambda <= 1.0) {
+            return bad("validation.lambda", format!("forgetting factor must be in (0, 1], got {}", self.lambda));
+        }
+        if self.model_reference.start >= self.model_reference.end {
+            return bad("validation.model_reference", format!("{:?} is empty", self.model_reference));
+        }
+        if self.sigma_reference.start >= self.sigma_reference.end {
+            return bad("validation.sigma_reference", format!("{:?} is empty", self.sigma_reference));
+        }
+        if self.sigma_reference.start < self.model_reference.end {
+            return bad(
+                "validation.sigma_reference",
+                format!(
+                    "{:?} starts inside the model reference period {:?}; σ must come from samples M̂0 was not fitted on",
+                    self.sigma_reference, self.model_reference
+                ),
+            );
+        }
+        if self.alarm_min_run == 0 {
+            return bad("validation.alarm_min_run", "must be at least 1 sample".into());
+        }
+        if !(self.initial_covariance.is_finite() && self.initial_covariance > 0.0) {
+            return bad("validation.initial_covariance", format!("must be a positive number, got {}", self.initial_covariance));
+        }
+        if self.reference_passes == 0 {
+            return bad("validation.reference_passes", "must be at least 1".into());
+        }
+        if self.burn_in >= self.model_reference.len() {
+            return bad("validation.burn_in", format!("{} samples leave nothing of the model reference period {:?}", self.burn_in, self.model_reference));
+        }
+        if let Some(o) = self.orders {
+            o.validate()?;
+            if o.nb == 0 {
+                return bad("validation.orders", "nb must be ≥ 1: the test needs the r → y (or u → y) relation".into());
+            }
+        }
+        self.cusum.validate()
+    }
+
+    /// The alarm rule as a [`Persistence`].
+    pub fn persistence(&self) -> Persistence {
+        Persistence { min_run: self.alarm_min_run, merge_gap: self.alarm_merge_gap }
+    }
+}
+
+/// An inclusive stretch of samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct SampleRange {
+    /// First sample.
+    pub start_sample: usize,
+    /// Last sample (inclusive).
+    pub end_sample: usize,
+}
+
+impl From<&Range<usize>> for SampleRange {
+    fn from(r: &Range<usize>) -> Self {
+        SampleRange { start_sample: r.start, end_sample: r.end - 1 }
+    }
+}
+
+/// What the pair of algorithms says (§5.6, case 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Verdict {
+    /// Neither algorithm alarms.
+    #[serde(rename = "no_change")]
+    NoChange,
+    /// Both alarm: the sensitivity function (the plant, an actuator or a
+    /// sensor as the loop sees it) changed; the disturbance may have too.
+    #[serde(rename = "plant_change")]
+    PlantChange,
+    /// Only algorithm 1 alarms: the disturbance dynamics changed, S did not.
+    #[serde(rename = "disturbance_change")]
+    DisturbanceChange,
+    /// Only algorithm 2 alarms: a change of S that algorithm 1 did not
+    /// confirm; a suspected plant change.
+    #[serde(rename = "algorithm_2_only")]
+    Algorithm2Only,
+    /// At least one algorithm could not be computed (see `reason`).
+    #[serde(rename = "not_computable")]
+    NotComputable,
+}
+
+/// One algorithm's outcome.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlgorithmVerdict {
+    /// At least one persistent violation.
+    Alarm,
+    /// No persistent violation.
+    NoAlarm,
+    /// The statistic or its CUSUM limits could not be computed.
+    NotComputable,
+}
+
+/// Algorithm 1 or 2: the statistic, its CUSUM and the alarms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlgorithmReport {
+    /// 1 (η, §5.3) or 2 (μ, §5.4).
+    pub algorithm: u8,
+    /// `eta_lower_cusum` (Eqs. 5.13, 5.42) or `mu_lower_cusum` (Eqs. 5.28,
+    /// 5.43).
+    pub method: &'static str,
+    /// Decision interval H = h_sigmas · σ (`None` if not computable).
+    pub limit: Option<f64>,
+    /// Reference value K.
+    pub k: Option<f64>,
+    /// σ of the statistic over the σ reference stretch.
+    pub sigma: Option<f64>,
+    /// CUSUM target.
+    pub target: f64,
+    /// Persistent violations (s_L > H), sample indices.
+    pub alarms: Vec<AlarmInterval>,
+    /// First sample of the first alarm.
+    pub first_alarm_sample: Option<usize>,
+    /// First sample with s_L > H, persistent or not.
+    pub first_crossing_sample: Option<usize>,
+    /// Samples with s_L > H.
+    pub samples_above_limit: usize,
+    /// Alarm, no alarm, or not computable.
+    pub verdict: AlgorithmVerdict,
+    /// Why it is not computable.
+    pub reason: Option<String>,
+    /// `eta` or `mu`, `s_l`, `limit`: one value per input sample, `null`
+    /// where undefined.
+    pub series: Vec<Series>,
+}
+
+impl AlgorithmReport {
+    /// The series called `name`.
+    pub fn series(&self, name: &str) -> Option<&Series> {
+        self.series.iter().find(|s| s.name == name)
+    }
+
+    /// Share of the samples `range` (where s_L is defined) with s_L > H.
+    pub fn share_above_limit(&self, range: Range<usize>) -> Option<f64> {
+        let h = self.limit?;
+        let s = self.series("s_l")?;
+        let v: Vec<f64> = s.values.get(range)?.iter().flatten().copied().collect();
+        (!v.is_empty()).then(|| v.iter().filter(|&&x| x > h).count() as f64 / v.len() as f64)
+    }
+}
+
+/// Report of [`run`] (JSON: `method` = `two_model_divergence`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DivergenceReport {
+    /// Always `two_model_divergence`.
+    pub method: &'static str,
+    /// Overall verdict.
+    pub verdict: Verdict,
+    /// Why the verdict is `not_computable`.
+    pub reason: Option<String>,
+    /// Model structure used.
+    pub structure: Structure,
+    /// Orders of M̂0 and M̂1.
+    pub orders: Orders,
+    /// Forgetting factor of M̂1.
+    pub lambda: f64,
+    /// Samples M̂0 was fitted on.
+    pub model_reference: SampleRange,
+    /// Samples σ was estimated on.
+    pub sigma_reference: SampleRange,
+    /// First CUSUM sample.
+    pub cusum_start_sample: usize,
+    /// K in σ.
+    pub k_sigmas: f64,
+    /// H in σ.
+    pub h_sigmas: f64,
+    /// The persistence rule for alarms.
+    pub alarm_rule: Persistence,
+    /// M̂0 (polynomials in q⁻¹).
+    pub model0: PolyModel,
+    /// σ̂0², the innovation variance of M̂0 on its reference period.
+    pub sigma0_sq: f64,
+    /// M̂1 at the last sample.
+    pub model1_final: PolyModel,
+    /// M̂1 updates rejected by the stability projection.
+    pub model1_rejected_updates: usize,
+    /// Samples where Ŝ1 was unstable and the last stable Ŝ1 was used.
+    pub model1_unstable_samples: usize,
+    /// Algorithms 1 and 2.
+    pub algorithms: Vec<AlgorithmReport>,
+}
+
+impl DivergenceReport {
+    /// Algorithm 1 or 2.
+    pub fn algorithm(&self, k: u8) -> Option<&AlgorithmReport> {
+        self.algorithms.iter().find(|a| a.algorithm == k)
+    }
+}
+
+/// Run algorithms 1 and 2 on a reference r and output y of one loop.
+/// `controller` is the loop's C(q⁻¹) (needed by
+/// [`Structure::KnownController`]).
+///
+/// # Errors
+/// [`Error::BadLayout`] if r and y differ in length; [`Error::NotNumeric`]
+/// for a non-finite sample; [`Error::BadOption`] for bad options, a
+/// reference stretch outside the data or too short for the orders, or a
+/// known-controller structure without a controller; [`Error::UnstableModel`]
+/// if M̂0's closed loop Ŝ0 or its predictor is unstable. A statistic whose σ
+/// is zero makes that algorithm (and the verdict) `not_computable`, with the
+/// reason.
+pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptions) -> Result<DivergenceReport> {
+    opts.validate()?;
+    check_data(r, y, opts)?;
+    let structure = opts.structure.unwrap_or(if controller.is_some() { Structure::KnownController } else { Structure::ClosedLoop });
+    let c = match (structure, controller) {
+        (Structure::KnownController, None) => {
+            return Err(Error::BadOption {
+                option: "validation.structure",
+                detail: "known_controller needs the loop's controller C (give it in the plant file) or use closed_loop".into(),
+            });
+        }
+        (s, c) => (s == Structure::KnownController).then(|| c.cloned()).flatten(),
+    };
+    let orders = opts.orders.unwrap_or(structure.default_orders());
+    orders.validate()?;
+    let n = y.len();
+    let mr = opts.model_reference.clone();
+    let need = 2 * orders.n_params() + orders.lag() + opts.burn_in + 1;
+    if mr.len() < need {
+        return Err(Error::BadOption {
+            option: "validation.model_reference",
+            detail: format!("{} samples are too few to fit {} parameters (need at least {need})", mr.len(), orders.n_params()),
+        });
+    }
+
+    // The model input: u = C(r − y) with a known controller, r otherwise.
+    let x: Vec<f64> = match &c {
+        Some(c) => c.filter(&r.iter().zip(y).map(|(r, y)| r - y).collect::<Vec<_>>()),
+        None => r.to_vec(),
+    };
+
+    // M̂0 on the model reference period.
+    let (m0, _) = fit_plr(orders, &x[mr.clone()], &y[mr.clone()], opts.reference_passes, opts.initial_covariance)?;
+    let t0 = complementary(&m0, c.as_ref());
+    let rho0 = t0.spectral_radius().unwrap_or(f64::INFINITY);
+    if rho0 >= 1.0 {
+        return Err(Error::UnstableModel { model: "Ŝ0 (closed loop of M̂0)".into(), max_pole_modulus: rho0 });
+    }
+    let e0 = m0.innovations(&x, y)?;
+    let tail = &e0[mr.start + opts.burn_in..mr.end];
+    let sigma0_sq = tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64;
+    if !(sigma0_sq.is_finite() && sigma0_sq > 0.0) {
+        return Err(Error::BadOption {
+            option: "validation.model_reference",
+            detail: format!("M̂0 predicts the reference period exactly (σ̂0² = {sigma0_sq}); the divergence test needs noise"),
+        });
+    }
+    let t0r = t0.filter(r);
+
+    // M̂1, recursively from M̂0, over the whole record.
+    let ropts = RecursiveOptions { lambda: opts.lambda, initial_covariance: opts.initial_covariance, max_trace_per_parameter: opts.initial_covariance };
+    let mut plr = RecursivePlr::from_model(&m0, &ropts, Some(sigma0_sq))?;
+    let mut eta = vec![None; n];
+    let mut mu = vec![None; n];
+    let mut last_stable = (t0.clone(), filter_length(rho0));
+    let mut unstable = 0;
+    for t in 0..n {
+        let analysed = t >= mr.end;
+        if analysed {
+            // Ŝ1 from θ̂(t−1), as a fixed filter on r.
+            let t1 = complementary(&plr.model(), c.as_ref());
+            match t1.spectral_radius() {
+                Ok(rho) if rho < 1.0 => last_stable = (t1, filter_length(rho)),
+                _ => unstable += 1,
+            }
+        }
+        let step = plr.step(x[t], y[t]);
+        if !analysed {
+            continue;
+        }
+        // Eq. 5.13.
+        if let Some(s1) = step.prior_variance.filter(|s| *s > 0.0) {
+            let (a, b, s0) = (e0[t], step.prior_error, sigma0_sq);
+            let v = -a * a / (2.0 * s0) + b * b / (2.0 * s1) + 0.5 - (s0 + (a - b) * (a - b)) / (2.0 * s1);
+            eta[t] = v.is_finite().then_some(v);
+        }
+        // Eqs. 5.28–5.30.
+        let (t1, len) = &last_stable;
+        let v0 = y[t] - t0r[t];
+        let v1 = y[t] - fir_at(t1, *len, r, t);
+        let m = -v0 * v0 + v1 * v1 - (v0 - v1) * (v0 - v1);
+        mu[t] = m.is_finite().then_some(m);
+    }
+
+    let start = opts.sigma_reference.end;
+    let algorithms = vec![
+        algorithm_report(1, "eta_lower_cusum", "eta", &eta, opts, start),
+        algorithm_report(2, "mu_lower_cusum", "mu", &mu, opts, start),
+    ];
+    let (verdict, reason) = verdict(&algorithms);
+    Ok(DivergenceReport {
+        method: "two_model_divergence",
+        verdict,
+        reason,
+        structure,
+        orders,
+        lambda: opts.lambda,
+        model_reference: (&opts.model_reference).into(),
+        sigma_reference: (&opts.sigma_reference).into(),
+        cusum_start_sample: start,
+        k_sigmas: opts.cusum.k_sigmas,
+        h_sigmas: opts.cusum.h_sigmas,
+        alarm_rule: opts.persistence(),
+        model0: m0,
+        sigma0_sq,
+        model1_final: plr.model(),
+        model1_rejected_updates: plr.rejected_updates(),
+        model1_unstable_samples: unstable,
+        algorithms,
+    })
+}
+
+fn check_data(r: &[f64], y: &[f64], opts: &DivergenceOptions) -> Result<()> {
+    if r.len() != y.len() {
+        return Err(Error::BadLayout {
+            detail: format!("reference r has {} samples, output y has {}", r.len(), y.len()),
+            hint: "pass r and y on the same time grid",
+        });
+    }
+    for (name, s) in [("r", r), ("y", y)] {
+        if let Some(row) = s.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NotNumeric { tag: format!("validation signal {name}"), row, value: s[row].to_string() });
+        }
+    }
+    let n = y.len();
+    if opts.model_reference.end > n {
+        return Err(Error::BadOption {
+            option: "validation.model_reference",
+            detail: format!("{:?} is outside the data ({n} samples)", opts.model_reference),
+        });
+    }
+    if opts.sigma_reference.end >= n {
+        return Err(Error::BadOption {
+            option: "validation.sigma_reference",
+            detail: format!("{:?} leaves no sample for the CUSUM in {n} samples (the CUSUM starts after it)", opts.sigma_reference),
+        });
+    }
+    Ok(())
+}
+
+/// 1 − Ŝ: ĜC/(1 + ĜC) with a known controller, the r → y model otherwise.
+fn complementary(m: &PolyModel, c: Option<&Tf>) -> Tf {
+    match c {
+        Some(c) => Tf::complementary_sensitivity(&m.plant(), c),
+        None => m.plant(),
+    }
+}
+
+/// Impulse-response length after which ρ^L < 1e-9.
+fn filter_length(rho: f64) -> usize {
+    if rho <= 1e-3 {
+        return 64;
+    }
+    ((1e-9f64).ln() / rho.ln()).ceil().clamp(64.0, 20_000.0) as usize
+}
+
+/// (G r)(t) from the first `len` impulse-response coefficients of G.
+fn fir_at(g: &Tf, len: usize, r: &[f64], t: usize) -> f64 {
+    let len = len.min(t + 1);
+    let h = g.impulse(len);
+    h.iter().enumerate().map(|(k, hk)| hk * r[t - k]).sum()
+}
+
+fn algorithm_report(
+    algorithm: u8,
+    method: &'static str,
+    name: &str,
+    x: &[Option<f64>],
+    opts: &DivergenceOptions,
+    start: usize,
+) -> AlgorithmReport {
+    let stat = Series { name: name.into(), values: x.to_vec() };
+    match LowerCusum::run(x, opts.sigma_reference.clone(), start, &opts.cusum) {
+        Err(e) => AlgorithmReport {
+            algorithm,
+            method,
+            limit: None,
+            k: None,
+            sigma: None,
+            target: opts.cusum.target,
+            alarms: Vec::new(),
+            first_alarm_sample: None,
+            first_crossing_sample: None,
+            samples_above_limit: 0,
+            verdict: AlgorithmVerdict::NotComputable,
+            reason: Some(format!("algorithm {algorithm} not computable: {}", match e {
+                Error::BadOption { detail, .. } => detail,
+                e => e.to_string(),
+            })),
+            series: vec![stat],
+        },
+        Ok(cusum) => {
+            let above = cusum.above_limit();
+            let alarms = alarm_intervals(above.iter().copied(), opts.persistence());
+            let limit: Vec<Option<f64>> = cusum.s_l.iter().map(|s| s.map(|_| cusum.h)).collect();
+            AlgorithmReport {
+                algorithm,
+                method,
+                limit: Some(cusum.h),
+                k: Some(cusum.k),
+                sigma: Some(cusum.sigma),
+                target: cusum.target,
+                first_alarm_sample: alarms.first().map(|a| a.start_sample),
+                first_crossing_sample: above.iter().position(|&a| a),
+                samples_above_limit: above.iter().filter(|&&a| a).count(),
+                verdict: if alarms.is_empty() { AlgorithmVerdict::NoAlarm } else { AlgorithmVerdict::Alarm },
+                alarms,
+                reason: None,
+                series: vec![stat, Series { name: "s_l".into(), values: cusum.s_l }, Series { name: "limit".into(), values: limit }],
+            }
+        }
+    }
+}
+
+fn verdict(a: &[AlgorithmReport]) -> (Verdict, Option<String>) {
+    let reasons: Vec<String> = a.iter().filter_map(|a| a.reason.clone()).collect();
+    if !reasons.is_empty() {
+        return (Verdict::NotComputable, Some(reasons.join("; ")));
+    }
+    let alarm = |k: usize| a[k].verdict == AlgorithmVerdict::Alarm;
+    let v = match (alarm(0), alarm(1)) {
+        (false, false) => Verdict::NoChange,
+        (true, true) => Verdict::PlantChange,
+        (true, false) => Verdict::DisturbanceChange,
+        (false, true) => Verdict::Algorithm2Only,
+    };
+    (v, None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(verdicts: [AlgorithmVerdict; 2]) -> Vec<AlgorithmReport> {
+        verdicts
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| AlgorithmReport {
+                algorithm: i as u8 + 1,
+                method: "m",
+                limit: Some(1.0),
+                k: Some(0.1),
+                sigma: Some(0.2),
+                target: 0.0,
+                alarms: Vec::new(),
+                first_alarm_sample: None,
+                first_crossing_sample: None,
+                samples_above_limit: 0,
+                verdict: v,
+                reason: (v == AlgorithmVerdict::NotComputable).then(|| "σ = 0".to_string()),
+                series: Vec::new(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn verdict_table() {
+        use AlgorithmVerdict::*;
+        assert_eq!(verdict(&report([NoAlarm, NoAlarm])).0, Verdict::NoChange);
+        assert_eq!(verdict(&report([Alarm, Alarm])).0, Verdict::PlantChange);
+        assert_eq!(verdict(&report([Alarm, NoAlarm])).0, Verdict::DisturbanceChange);
+        assert_eq!(verdict(&report([NoAlarm, Alarm])).0, Verdict::Algorithm2Only);
+        let (v, why) = verdict(&report([NotComputable, Alarm]));
+        assert_eq!(v, Verdict::NotComputable);
+        assert!(why.unwrap().contains("σ = 0"));
+    }
+
+    #[test]
+    fn options_are_validated() {
+        let mut o = DivergenceOptions::default();
+        assert!(o.validate().is_ok());
+        o.sigma_reference = 500..900;
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.sigma_reference", .. })));
+        let o = DivergenceOptions { lambda: 0.0, ..Default::default() };
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.lambda", .. })));
+        let o = DivergenceOptions { alarm_min_run: 0, ..Default::default() };
+        assert!(o.validate().is_err());
+        let o = DivergenceOptions { orders: Some(Orders { na: 2, nb: 0, nc: 0, nd: 0, nf: 0, nk: 1 }), ..Default::default() };
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.orders", .. })));
+    }
+
+    #[test]
+    fn bad_data_is_refused() {
+        let o = DivergenceOptions::default();
+        let c = Tf::gain(0.5);
+        let short = vec![0.0; 1500];
+        let e = run(&short, &short, Some(&c), &o).unwrap_err();
+        assert!(matches!(e, Error::BadOption { option: "validation.sigma_reference", .. }), "{e}");
+        let mut y = vec![0.0; 2000];
+        y[7] = f64::NAN;
+        let e = run(&vec![0.0; 2000], &y, Some(&c), &o).unwrap_err();
+        assert!(matches!(&e, Error::NotNumeric { row: 7, .. }), "{e}");
+        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), &o), Err(Error::BadLayout { .. })));
+        let o = DivergenceOptions { structure: Some(Structure::KnownController), ..Default::default() };
+        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, &o), Err(Error::BadOption { option: "validation.structure", .. })));
+    }
+
+    #[test]
+    fn filter_length_covers_the_decay() {
+        assert_eq!(filter_length(0.0), 64);
+        let l = filter_length(0.9);
+        assert!(0.9f64.powi(l as i32) < 1e-9 && 0.9f64.powi(l as i32 - 1) >= 1e-9);
+        let g = Tf::new(vec![1.0], vec![1.0, -0.5], 1).unwrap();
+        let r: Vec<f64> = (0..300).map(|t| ((t * 37) % 11) as f64 - 5.0).collect();
+        let full = g.filter(&r);
+        assert!((fir_at(&g, filter_length(0.5), &r, 299) - full[299]).abs() < 1e-8);
+    }
+}

@@ -1,0 +1,399 @@
+//! The loop-validation procedure over a log: for each loop of the plant
+//! file, take its set point r, controller output u and measurement y from
+//! the frame, its model Ĝ, noise model N̂ and controller C from the plant
+//! file, and run the chosen ch. 5–6 methods on them.
+//!
+//! Pure: frame and plant in, report out. What a loop lacks (a tag, a model,
+//! a controller) becomes a `skipped` entry that says what to add, never a
+//! guess.
+//!
+//! **Signals.** Every method works on deviations from a steady state
+//! (the methods' inputs are "deviations from rest"). Here that is the mean
+//! over the reference period (of y for both y and r, so that r − y is what
+//! the controller saw; of u for u), which is also where M̂0 is fitted (ch. 5), Φ_d
+//! is estimated (Remark 6.4.2) and the FM benchmark is taken (Eq. 6.41): the
+//! one stretch the user vouches for. Invalid samples are bridged by straight
+//! lines when they are at most `max_fill` of the log; a loop with more is
+//! skipped with the share named (narrow the analysis with `--span`).
+
+use std::ops::Range;
+
+use serde::Serialize;
+
+use super::divergence::{self, DivergenceOptions, DivergenceReport, Structure};
+use super::fm::{self, FmInputs, FmOptions, FmReport};
+use super::robust::{self, DisturbanceSpectrum, LoopSignals, RobustOptions, RobustReport};
+use crate::diag::alarm::AlarmInterval;
+use crate::error::{Error, Result};
+use crate::frame::TagFrame;
+use crate::model::continuous;
+use crate::model::ident::recursive::Orders;
+use crate::plant::{Loop, Plant};
+
+/// The validation methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Two-model divergence with CUSUM (ch. 5).
+    Divergence,
+    /// Robust-stability propositions 6.4.1–6.4.3 (§6.4).
+    Robust,
+    /// FM and RMQI (§6.5).
+    Fm,
+}
+
+impl Method {
+    /// Every method, in report order.
+    pub const ALL: [Method; 3] = [Method::Divergence, Method::Robust, Method::Fm];
+
+    /// Stable lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Divergence => "divergence",
+            Method::Robust => "robust",
+            Method::Fm => "fm",
+        }
+    }
+}
+
+/// Options of the procedure: one block per method plus the periods.
+#[derive(Debug, Clone, PartialEq, Default, serde::Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+#[non_exhaustive]
+pub struct ValidationOptions {
+    /// Reference period (samples of the frame) the model is trusted on;
+    /// `None`: the first quarter of the log.
+    #[serde(skip)]
+    pub reference: Option<Range<usize>>,
+    /// Where σ of the CUSUM comes from (ch. 5); `None`: the fifth of the log
+    /// after the reference period.
+    #[serde(skip)]
+    pub sigma_reference: Option<Range<usize>>,
+    /// Largest share of invalid samples bridged by straight lines.
+    /// Default: 0.05.
+    pub max_fill: Option<f64>,
+    /// Two-model divergence (its reference periods are set from the above).
+    pub divergence: DivergenceOptions,
+    /// Robust-stability propositions (Φ_d from the reference period unless
+    /// set otherwise).
+    pub robust: RobustOptions,
+    /// FM and RMQI (benchmark: the reference period).
+    pub fm: FmOptions,
+}
+
+impl ValidationOptions {
+    fn max_fill(&self) -> f64 {
+        self.max_fill.unwrap_or(0.05)
+    }
+
+    /// Check the method options and the share.
+    ///
+    /// # Errors
+    /// [`Error::BadOption`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let m = self.max_fill();
+        if !(0.0..=1.0).contains(&m) {
+            return Err(Error::BadOption { option: "--max-fill", detail: format!("{m} must be a share in [0, 1]") });
+        }
+        self.robust.validate()?;
+        self.fm.validate()
+    }
+}
+
+/// A loop that could not be validated by one method, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Skipped {
+    /// `divergence`, `robust`, `fm`, or `all`.
+    pub method: &'static str,
+    /// What is missing and what to do.
+    pub reason: String,
+}
+
+/// Everything found for one loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopValidation {
+    /// Loop name.
+    #[serde(rename = "loop")]
+    pub loop_name: String,
+    /// Tags used: r, u, y.
+    pub sp: Option<String>,
+    /// Controller output tag.
+    pub op: Option<String>,
+    /// Measurement tag.
+    pub pv: String,
+    /// Plant-file names of Ĝ, N̂, C.
+    pub model: Option<String>,
+    /// Noise model name.
+    pub noise_model: Option<String>,
+    /// Controller name.
+    pub controller: Option<String>,
+    /// Ĝ at the log period, as used.
+    pub model_tf: Option<String>,
+    /// The reference period.
+    pub reference: AlarmInterval,
+    /// Invalid samples bridged by straight lines, per tag.
+    pub filled: Vec<Filled>,
+    /// Two-model divergence (ch. 5).
+    pub divergence: Option<DivergenceReport>,
+    /// Robust-stability propositions (§6.4), one object per proposition.
+    pub robust: Option<RobustReport>,
+    /// FM and RMQI (§6.5).
+    pub fm: Option<FmReport>,
+    /// Methods not run, with the reason.
+    pub skipped: Vec<Skipped>,
+}
+
+impl LoopValidation {
+    /// True when any method that ran raised an alarm.
+    pub fn alarmed(&self) -> bool {
+        self.divergence.as_ref().is_some_and(|d| d.algorithms.iter().any(|a| !a.alarms.is_empty()))
+            || self.robust.as_ref().is_some_and(|r| r.propositions.iter().any(|p| !p.alarms.is_empty()))
+            || self.fm.as_ref().is_some_and(|f| !f.alarms.is_empty())
+    }
+}
+
+/// Bridged samples of one tag.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Filled {
+    /// Tag.
+    pub tag: String,
+    /// Samples bridged.
+    pub samples: usize,
+}
+
+/// The whole procedure's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct ValidationReport {
+    /// Methods asked for.
+    pub methods: Vec<Method>,
+    /// Log period, s.
+    pub period_s: f64,
+    /// Samples analysed.
+    pub samples: usize,
+    /// One entry per loop considered.
+    pub loops: Vec<LoopValidation>,
+}
+
+/// Loops the procedure applies to by default: every loop with a model.
+pub fn default_loops(plant: &Plant) -> Vec<String> {
+    plant.file.loops.iter().filter(|l| l.model.is_some()).map(|l| l.name.clone()).collect()
+}
+
+/// Run `methods` on the named loops (all loops with a model when empty).
+///
+/// # Errors
+/// [`Error::BadOption`] for an unknown loop name or bad options, and
+/// [`Error::EmptySelection`] when no loop can be validated at all because
+/// none has a model (the message says what to add). Per-loop problems are
+/// `skipped` entries instead.
+pub fn validate(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Method], o: &ValidationOptions) -> Result<ValidationReport> {
+    o.validate()?;
+    let names = if loops.is_empty() { default_loops(plant) } else { loops.to_vec() };
+    if names.is_empty() {
+        return Err(Error::EmptySelection {
+            what: "loops with a model".into(),
+            hint: "no loop of the plant file has a model: add `model = \"G_…\"` (and `controller`) to the loops to validate".into(),
+        });
+    }
+    let mut out = Vec::with_capacity(names.len());
+    for name in &names {
+        let lp = plant.find_loop(name).ok_or_else(|| Error::BadOption {
+            option: "--loop",
+            detail: format!(
+                "no loop '{name}' in the plant file; loops: {}",
+                plant.file.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        })?;
+        out.push(validate_loop(frame, plant, lp, methods, o)?);
+    }
+    Ok(ValidationReport { methods: methods.to_vec(), period_s: frame.period_secs(), samples: frame.len, loops: out })
+}
+
+/// The default reference period: the first quarter of the log.
+pub fn default_reference(len: usize) -> Range<usize> {
+    0..(len / 4).max(1)
+}
+
+fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method], o: &ValidationOptions) -> Result<LoopValidation> {
+    let reference = o.reference.clone().unwrap_or_else(|| default_reference(frame.len));
+    let mut v = LoopValidation {
+        loop_name: lp.name.clone(),
+        sp: lp.sp.clone(),
+        op: lp.op.clone(),
+        pv: lp.pv.clone(),
+        model: lp.model.clone(),
+        noise_model: lp.noise_model.clone(),
+        controller: lp.controller.clone(),
+        model_tf: None,
+        reference: AlarmInterval { start_sample: reference.start, end_sample: reference.end - 1 },
+        filled: Vec::new(),
+        divergence: None,
+        robust: None,
+        fm: None,
+        skipped: Vec::new(),
+    };
+    let period = frame.period_secs();
+    let skip_all = |v: &mut LoopValidation, reason: String| {
+        for m in methods {
+            v.skipped.push(Skipped { method: m.name(), reason: reason.clone() });
+        }
+    };
+    // Models from the plant file, at the log period.
+    let g_hat = match &lp.model {
+        Some(name) => Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "model", name, e))?),
+        None => None,
+    };
+    let noise = match &lp.noise_model {
+        Some(name) => Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "noise_model", name, e))?),
+        None => None,
+    };
+    let c = match &lp.controller {
+        Some(name) => {
+            Some(continuous::discretise_controller(&plant.file.controllers[name], period).map_err(|e| plant_error(&lp.name, "controller", name, e))?)
+        }
+        None => None,
+    };
+    v.model_tf = g_hat.as_ref().map(|g| g.to_string());
+
+    // Signals.
+    let mut column = |tag: &Option<String>| -> std::result::Result<Option<Vec<f64>>, String> {
+        let Some(tag) = tag else { return Ok(None) };
+        let j = frame.column(tag).ok_or_else(|| format!("tag {tag} is not in the log"))?;
+        let (x, filled) = crate::frame::bridge_gaps(&frame.columns[j], &frame.valid[j]).ok_or_else(|| format!("{tag} has no valid sample"))?;
+        let share = filled as f64 / frame.len.max(1) as f64;
+        if share > o.max_fill() {
+            return Err(format!(
+                "{tag} has {:.1} % invalid samples (more than --max-fill {:.1} %); validate a stretch without the gaps (--span FROM..TO)",
+                100.0 * share,
+                100.0 * o.max_fill()
+            ));
+        }
+        if filled > 0 {
+            v.filled.push(Filled { tag: tag.clone(), samples: filled });
+        }
+        Ok(Some(x))
+    };
+    let (y, r, u) = match (column(&Some(lp.pv.clone())), column(&lp.sp), column(&lp.op)) {
+        (Ok(y), Ok(r), Ok(u)) => (y.expect("pv is always given"), r, u),
+        (Err(e), ..) | (_, Err(e), _) | (.., Err(e)) => {
+            skip_all(&mut v, e);
+            return Ok(v);
+        }
+    };
+    if reference.end > frame.len || reference.len() < 2 {
+        skip_all(&mut v, format!("the reference period {reference:?} is not inside the {} samples analysed", frame.len));
+        return Ok(v);
+    }
+    // One operating point for y and r (the mean of y over the reference
+    // period): r − y must stay exactly what the controller saw, or its
+    // integral action would turn the offset into a ramp.
+    let mean = |x: &[f64]| x[reference.clone()].iter().sum::<f64>() / reference.len() as f64;
+    let (y0, u0) = (mean(&y), u.as_deref().map(mean).unwrap_or(0.0));
+    let y: Vec<f64> = y.iter().map(|v| v - y0).collect();
+    let r = r.map(|r| r.iter().map(|v| v - y0).collect::<Vec<f64>>());
+    let u = u.map(|u| u.iter().map(|v| v - u0).collect::<Vec<f64>>());
+
+    let no_model = |what: &str| {
+        format!("no model for loop {}: add `{what}` to loops.{} in the plant file (and the model under [models])", lp.name, lp.name)
+    };
+    for &m in methods {
+        let need = |cond: bool, reason: String, v: &mut LoopValidation| -> bool {
+            if !cond {
+                v.skipped.push(Skipped { method: m.name(), reason });
+            }
+            cond
+        };
+        match m {
+            Method::Divergence => {
+                let Some(r) = r.as_deref() else {
+                    need(false, format!("loop {} has no set-point tag (sp): the test compares y with r", lp.name), &mut v);
+                    continue;
+                };
+                let mut d = o.divergence.clone();
+                d.model_reference = reference.clone();
+                d.sigma_reference = o.sigma_reference.clone().unwrap_or_else(|| {
+                    let n = (frame.len / 5).max(2);
+                    reference.end..(reference.end + n).min(frame.len)
+                });
+                if d.orders.is_none()
+                    && let (Some(g), Some(_)) = (&g_hat, &c)
+                {
+                    // Ĝ's own structure: B/F of the plant model, first-order noise.
+                    let mut ord = Structure::KnownController.default_orders();
+                    ord.nb = g.num().len();
+                    ord.nf = g.den().len() - 1;
+                    ord.nk = g.delay();
+                    d.orders = Some(ord);
+                } else if d.orders.is_none()
+                    && let Some(g) = &g_hat
+                {
+                    let mut ord: Orders = Structure::ClosedLoop.default_orders();
+                    ord.nk = g.delay();
+                    d.orders = Some(ord);
+                }
+                match divergence::run(r, &y, c.as_ref(), &d) {
+                    Ok(rep) => v.divergence = Some(rep),
+                    Err(e) => v.skipped.push(Skipped { method: m.name(), reason: e.to_string() }),
+                }
+            }
+            Method::Robust => {
+                if !need(g_hat.is_some(), no_model("model = \"G_…\""), &mut v)
+                    || !need(c.is_some(), format!("no controller for loop {}: add `controller = \"C_…\"` to loops.{}", lp.name, lp.name), &mut v)
+                    || !need(r.is_some() && u.is_some(), format!("loop {} needs sp and op tags for the robust-stability test", lp.name), &mut v)
+                {
+                    continue;
+                }
+                let mut ro = o.robust.clone();
+                if ro.disturbance == DisturbanceSpectrum::FirstWindow {
+                    ro.disturbance = DisturbanceSpectrum::Reference { start_sample: reference.start, end_sample: reference.end };
+                }
+                let s = LoopSignals { r: r.as_deref().expect("checked"), u: u.as_deref().expect("checked"), y: &y };
+                match robust::run(&s, g_hat.as_ref().expect("checked"), c.as_ref().expect("checked"), &ro) {
+                    Ok(rep) => v.robust = Some(rep),
+                    Err(e) => v.skipped.push(Skipped { method: m.name(), reason: e.to_string() }),
+                }
+            }
+            Method::Fm => {
+                if !need(g_hat.is_some(), no_model("model = \"G_…\""), &mut v)
+                    || !need(u.is_some(), format!("loop {} needs an op tag: FM uses e = y − Ĝu", lp.name), &mut v)
+                {
+                    continue;
+                }
+                let (g, u) = (g_hat.as_ref().expect("checked"), u.as_deref().expect("checked"));
+                let bench = FmInputs {
+                    u: &u[reference.clone()],
+                    y: &y[reference.clone()],
+                    g_hat: g,
+                    noise_model: noise.as_ref(),
+                    benchmark_fm: None,
+                    disturbance: None,
+                    true_inv_g_delta: None,
+                };
+                let mut bo = o.fm.clone();
+                bo.window_len = None;
+                let benchmark = fm::run(&bench, &bo).map(|b| b.fm);
+                let inputs = FmInputs { u, y: &y, benchmark_fm: benchmark.as_ref().ok().copied(), ..bench };
+                match fm::run(&inputs, &o.fm) {
+                    Ok(rep) => v.fm = Some(rep),
+                    Err(e) => v.skipped.push(Skipped { method: m.name(), reason: e.to_string() }),
+                }
+            }
+        }
+    }
+    Ok(v)
+}
+
+fn plant_error(loop_name: &str, what: &str, name: &str, e: Error) -> Error {
+    Error::Plant { key: format!("loops.{loop_name}.{what}"), detail: format!("{name}: {e}") }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_reference_is_the_first_quarter() {
+        assert_eq!(default_reference(4000), 0..1000);
+        assert_eq!(default_reference(2), 0..1);
+    }
+}

@@ -1,0 +1,345 @@
+//! The loop-validation findings (ch. 5–6) in the recording:
+//!
+//! | entity | what | archetype |
+//! | --- | --- | --- |
+//! | `diag/validation/<loop>/divergence/alg<k>/{statistic,cusum,limit}` | η_t or μ_t (Eqs. 5.13, 5.28), the lower CUSUM s_L (Eqs. 5.42–5.43) and H beside it, per sample | `Scalars` |
+//! | `diag/validation/<loop>/robust/<proposition>/{worst,limit}` | the largest test value of each window (at its last sample) and 1 | `Scalars` |
+//! | `diag/validation/<loop>/robust/<proposition>/spectrum` | the test value per frequency of each window | `BarChart` |
+//! | `diag/validation/<loop>/fm/{fm,rmqi,limit}` | FM and RMQI per window (Eqs. 6.40–6.42) and the alarm limit | `Scalars` |
+//! | `diag/validation/<loop>/fm/inv_g_delta` | \|1/G_Δ(f)\| of the whole record (1 = no modelling error) | `BarChart` (static) |
+//! | `diag/validation/alarms` | one entry per alarm interval, at its start | `TextLog` |
+//! | `diag/mismatch/<app>/<index>/{value,limit}` | η_ABC, η_AC, η_C (Eqs. 4.10–4.22) per sample and χ²_dof(α) beside them | `Scalars` |
+//! | `diag/mismatch/<app>/isolation` | the Table 4.1 verdict, one entry per run, and the alarms | `TextLog` |
+//!
+//! Values are the report's; nothing is computed here.
+
+use rerun::blueprint::{ContainerLike, Grid, TextLogView, TimeSeriesView, Vertical};
+use rerun::components::TextLogLevel;
+use rerun::{BarChart, EntityPath, EntityPathPart, SeriesLines, TextLog};
+
+use super::{EntityKind, RerunSink, Rows, rerun_err};
+use crate::diag::alarm::{AlarmInterval, Series};
+use crate::diag::mismatch::Isolation;
+use crate::diag::mismatch::app::AppMismatch;
+use crate::diag::validation::loops::ValidationReport;
+use crate::error::Result;
+use crate::frame::{TagFrame, human_duration, rfc3339};
+
+/// Entity paths of the validation findings.
+pub mod vpaths {
+    use super::{EntityPath, EntityPathPart};
+
+    fn path(parts: &[&str]) -> EntityPath {
+        EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
+    }
+
+    /// `diag/validation/<loop>/<parts…>`.
+    pub fn of_loop(name: &str, parts: &[&str]) -> EntityPath {
+        let mut v = vec!["diag", "validation", name];
+        v.extend_from_slice(parts);
+        path(&v)
+    }
+
+    /// `diag/validation/alarms`.
+    pub fn alarms() -> EntityPath {
+        path(&["diag", "validation", "alarms"])
+    }
+
+    /// `diag/mismatch/<app>/<parts…>`.
+    pub fn of_app(app: &str, parts: &[&str]) -> EntityPath {
+        let mut v = vec!["diag", "mismatch", app];
+        v.extend_from_slice(parts);
+        path(&v)
+    }
+}
+
+/// What the validation tab shows.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ValidationLayout {
+    /// Per loop: (divergence algorithms, robust propositions, fm).
+    pub loops: Vec<(String, Vec<u8>, Vec<String>, bool)>,
+    /// Applications with parity-space findings, and their computed indices.
+    pub apps: Vec<(String, Vec<&'static str>)>,
+}
+
+impl RerunSink {
+    /// A series whose value `i` belongs to sample `sample(i)`; `None`s break
+    /// the line.
+    fn send_series(&mut self, frame: &TagFrame, path: &EntityPath, values: &[Option<f64>], sample: impl Fn(usize) -> usize) -> Result<()> {
+        let (mut rows, mut vals, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
+        let (mut n, mut breaks, mut chunks, mut prev) = (0, 0, 0, false);
+        for (i, v) in values.iter().enumerate() {
+            let k = sample(i).min(frame.len.saturating_sub(1));
+            match v.filter(|x| x.is_finite()) {
+                Some(x) => {
+                    rows.push(frame, k);
+                    vals.push(x);
+                    lengths.push(1);
+                    n += 1;
+                    prev = true;
+                }
+                None if prev => {
+                    rows.push(frame, k);
+                    lengths.push(0);
+                    breaks += 1;
+                    prev = false;
+                }
+                None => {}
+            }
+            if rows.len() >= self.opts.chunk_rows {
+                self.send_scalars(std::slice::from_ref(path), &mut rows, &mut vals, &mut lengths)?;
+                chunks += 1;
+            }
+        }
+        if rows.len() > 0 {
+            self.send_scalars(std::slice::from_ref(path), &mut rows, &mut vals, &mut lengths)?;
+            chunks += 1;
+        }
+        let e = self.entry(path, EntityKind::Scalars, None);
+        e.values += n;
+        e.breaks += breaks;
+        e.chunks += chunks;
+        Ok(())
+    }
+
+    fn line_style(&self, path: &EntityPath, name: &str, color: [u8; 3], width: f32) -> Result<()> {
+        self.rec.log_static(path.clone(), &SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width])).map_err(rerun_err)
+    }
+
+    fn alarm_logs(&mut self, frame: &TagFrame, what: &str, alarms: &[AlarmInterval]) -> Result<()> {
+        for a in alarms {
+            self.at_sample(frame, a.start_sample);
+            let text = format!(
+                "{what}: alarm {} – {} ({})",
+                rfc3339(frame.time_ns(a.start_sample)),
+                rfc3339(frame.time_ns(a.end_sample)),
+                human_duration(a.len() as f64 * frame.period_secs())
+            );
+            self.rec.log(vpaths::alarms(), &TextLog::new(text).with_level(TextLogLevel::WARN)).map_err(rerun_err)?;
+            let e = self.entry(&vpaths::alarms(), EntityKind::TextLog, None);
+            e.values += 1;
+            e.chunks += 1;
+        }
+        Ok(())
+    }
+
+    fn at_sample(&self, frame: &TagFrame, k: usize) {
+        self.rec.set_time_sequence(super::SAMPLE_TIMELINE, k as i64);
+        self.rec.set_timestamp_nanos_since_epoch(super::TIME_TIMELINE, frame.time_ns(k));
+    }
+
+    /// Draw a [`ValidationReport`] (module docs list the paths).
+    ///
+    /// # Errors
+    /// [`crate::Error::Rerun`] when the recording refuses the data.
+    pub fn write_validation_report(&mut self, frame: &TagFrame, report: &ValidationReport) -> Result<()> {
+        let mut layout = self.val_layout.take().unwrap_or_default();
+        layout.loops.clear();
+        let series = |s: &[Series], name: &str| s.iter().find(|x| x.name == name).map(|x| x.values.clone());
+        for l in &report.loops {
+            let name = l.loop_name.as_str();
+            let mut algs = Vec::new();
+            if let Some(d) = &l.divergence {
+                for a in &d.algorithms {
+                    let alg = format!("alg{}", a.algorithm);
+                    let stat_name = if a.algorithm == 1 { "eta" } else { "mu" };
+                    let p_stat = vpaths::of_loop(name, &["divergence", &alg, "statistic"]);
+                    let p_cusum = vpaths::of_loop(name, &["divergence", &alg, "cusum"]);
+                    let p_limit = vpaths::of_loop(name, &["divergence", &alg, "limit"]);
+                    self.line_style(&p_stat, if a.algorithm == 1 { "η_t" } else { "μ_t" }, [150, 150, 150], 1.0)?;
+                    self.line_style(&p_cusum, "CUSUM s_L", [31, 119, 180], 1.5)?;
+                    self.line_style(&p_limit, "H", [214, 39, 40], 1.5)?;
+                    if let Some(v) = series(&a.series, stat_name) {
+                        self.send_series(frame, &p_stat, &v, |i| i)?;
+                    }
+                    if let Some(v) = series(&a.series, "cusum") {
+                        self.send_series(frame, &p_cusum, &v, |i| i)?;
+                    }
+                    if let Some(v) = series(&a.series, "limit") {
+                        self.send_series(frame, &p_limit, &v, |i| i)?;
+                    }
+                    self.alarm_logs(frame, &format!("{name} divergence algorithm {}", a.algorithm), &a.alarms)?;
+                    algs.push(a.algorithm);
+                }
+            }
+            let mut props = Vec::new();
+            if let Some(rb) = &l.robust {
+                for p in &rb.propositions {
+                    let p_worst = vpaths::of_loop(name, &["robust", p.method, "worst"]);
+                    let p_limit = vpaths::of_loop(name, &["robust", p.method, "limit"]);
+                    let p_spec = vpaths::of_loop(name, &["robust", p.method, "spectrum"]);
+                    self.line_style(&p_worst, "largest test value", [31, 119, 180], 1.5)?;
+                    self.line_style(&p_limit, "limit 1", [214, 39, 40], 1.5)?;
+                    let worst: Vec<Option<f64>> = p.windows.iter().map(|w| w.worst_value).collect();
+                    let ends: Vec<usize> = p.windows.iter().map(|w| w.end_sample).collect();
+                    self.send_series(frame, &p_worst, &worst, |i| ends[i])?;
+                    let limit: Vec<Option<f64>> = p.windows.iter().map(|_| Some(p.limit)).collect();
+                    self.send_series(frame, &p_limit, &limit, |i| ends[i])?;
+                    for w in &p.windows {
+                        self.at_sample(frame, w.end_sample.min(frame.len.saturating_sub(1)));
+                        let bars: Vec<f64> = w.test_values.iter().map(|v| v.filter(|x| x.is_finite()).unwrap_or(0.0)).collect();
+                        if bars.is_empty() {
+                            continue;
+                        }
+                        let df = if p.frequencies.len() > 1 { p.frequencies[1] - p.frequencies[0] } else { 1.0 };
+                        let chart = BarChart::new(bars.as_slice()).with_abscissa(p.frequencies.as_slice()).with_widths([df as f32]);
+                        self.rec.log(p_spec.clone(), &chart).map_err(rerun_err)?;
+                        let e = self.entry(&p_spec, EntityKind::BarChart, None);
+                        e.values += bars.len();
+                        e.chunks += 1;
+                    }
+                    self.alarm_logs(frame, &format!("{name} {}", p.method.replace('_', " ")), &p.alarms)?;
+                    props.push(p.method.to_string());
+                }
+            }
+            let mut has_fm = false;
+            if let Some(fm) = &l.fm {
+                has_fm = true;
+                let ends: Vec<usize> = fm.windows.iter().map(|w| w.end_sample).collect();
+                let p_fm = vpaths::of_loop(name, &["fm", "fm"]);
+                let p_rmqi = vpaths::of_loop(name, &["fm", "rmqi"]);
+                self.line_style(&p_fm, "FM", [31, 119, 180], 1.5)?;
+                self.line_style(&p_rmqi, "RMQI", [44, 160, 44], 1.5)?;
+                let fmv: Vec<Option<f64>> = fm.windows.iter().map(|w| w.fm).collect();
+                let rq: Vec<Option<f64>> = fm.windows.iter().map(|w| w.rmqi).collect();
+                self.send_series(frame, &p_fm, &fmv, |i| ends[i])?;
+                self.send_series(frame, &p_rmqi, &rq, |i| ends[i])?;
+                if let Some(limit) = fm.limit {
+                    let p_limit = vpaths::of_loop(name, &["fm", "limit"]);
+                    self.line_style(&p_limit, fm.limit_on.unwrap_or("limit"), [214, 39, 40], 1.5)?;
+                    let lim: Vec<Option<f64>> = fm.windows.iter().map(|_| Some(limit)).collect();
+                    self.send_series(frame, &p_limit, &lim, |i| ends[i])?;
+                }
+                if !fm.inv_g_delta.is_empty() {
+                    let p_inv = vpaths::of_loop(name, &["fm", "inv_g_delta"]);
+                    let df = if fm.frequencies.len() > 1 { fm.frequencies[1] - fm.frequencies[0] } else { 1.0 };
+                    let chart = BarChart::new(fm.inv_g_delta.as_slice()).with_abscissa(fm.frequencies.as_slice()).with_widths([df as f32]);
+                    self.rec.log_static(p_inv.clone(), &chart).map_err(rerun_err)?;
+                    let e = self.entry(&p_inv, EntityKind::BarChart, None);
+                    e.values += fm.inv_g_delta.len();
+                    e.chunks += 1;
+                }
+                self.alarm_logs(frame, &format!("{name} FM"), &fm.alarms)?;
+            }
+            layout.loops.push((l.loop_name.clone(), algs, props, has_fm));
+        }
+        self.val_layout = Some(layout);
+        Ok(())
+    }
+
+    /// Draw the parity-space findings of one application (module docs).
+    ///
+    /// # Errors
+    /// [`crate::Error::Rerun`] when the recording refuses the data.
+    pub fn write_mismatch_report(&mut self, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
+        let app = r.app.as_str();
+        let mut shown = Vec::new();
+        for ix in &r.report.indices {
+            if ix.not_computable.is_some() {
+                continue;
+            }
+            let name = ix.index.as_str();
+            let label = match name {
+                "eta_abc" => "η_ABC",
+                "eta_ac" => "η_AC",
+                _ => "η_C",
+            };
+            let p_val = vpaths::of_app(app, &[name, "value"]);
+            self.line_style(&p_val, label, [31, 119, 180], 1.0)?;
+            self.send_series(frame, &p_val, &ix.series.values, |i| i)?;
+            if let Some(limit) = ix.limit {
+                let p_lim = vpaths::of_app(app, &[name, "limit"]);
+                self.line_style(&p_lim, &format!("χ²_{}(α)", ix.dof), [214, 39, 40], 1.5)?;
+                let first = ix.first_sample.unwrap_or(0);
+                let lim: Vec<Option<f64>> = (0..frame.len).map(|k| (k >= first).then_some(limit)).collect();
+                self.send_series(frame, &p_lim, &lim, |i| i)?;
+            }
+            let p_iso = vpaths::of_app(app, &["isolation"]);
+            for a in &ix.alarms {
+                self.at_sample(frame, a.start_sample);
+                let text = format!(
+                    "{app}: {label} above its limit {} – {} ({})",
+                    rfc3339(frame.time_ns(a.start_sample)),
+                    rfc3339(frame.time_ns(a.end_sample)),
+                    human_duration(a.len() as f64 * frame.period_secs())
+                );
+                self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(TextLogLevel::WARN)).map_err(rerun_err)?;
+                let e = self.entry(&p_iso, EntityKind::TextLog, None);
+                e.values += 1;
+                e.chunks += 1;
+            }
+            shown.push(name);
+        }
+        let p_iso = vpaths::of_app(app, &["isolation"]);
+        for run in r.report.isolation.iter().filter(|i| i.matrices != Isolation::None) {
+            self.at_sample(frame, run.start_sample);
+            let text = format!("{app}: Table 4.1 verdict from here: mismatch in {}", run.matrices.label());
+            self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(TextLogLevel::INFO)).map_err(rerun_err)?;
+            let e = self.entry(&p_iso, EntityKind::TextLog, None);
+            e.values += 1;
+            e.chunks += 1;
+        }
+        let layout = self.val_layout.get_or_insert_with(ValidationLayout::default);
+        layout.apps.retain(|(a, _)| a != app);
+        layout.apps.push((app.to_string(), shown));
+        Ok(())
+    }
+
+    /// The validation tab.
+    pub(super) fn validation_views(&self, plots: &mut Vec<(EntityPath, bool)>) -> Option<ContainerLike> {
+        let l = self.val_layout.as_ref()?;
+        let mut rows: Vec<ContainerLike> = vec![TextLogView::new("Validation alarms").with_origin(vpaths::alarms()).into()];
+        let mut plot = |v: TimeSeriesView| -> ContainerLike {
+            let c = ContainerLike::from(v);
+            if let ContainerLike::View(v) = &c {
+                plots.push((v.blueprint_path(), true));
+            }
+            c
+        };
+        for (name, algs, props, fm) in &l.loops {
+            let mut views: Vec<ContainerLike> = Vec::new();
+            for a in algs {
+                let root = vpaths::of_loop(name, &["divergence", &format!("alg{a}")]);
+                views.push(plot(
+                    TimeSeriesView::new(format!("{name}: divergence algorithm {a}, CUSUM vs H"))
+                        .with_origin(root.clone())
+                        .with_contents(["+ $origin/cusum", "+ $origin/limit"]),
+                ));
+            }
+            for p in props {
+                let root = vpaths::of_loop(name, &["robust", p]);
+                views.push(plot(
+                    TimeSeriesView::new(format!("{name}: {} (largest test value per window)", p.replace('_', " ")))
+                        .with_origin(root)
+                        .with_contents(["+ $origin/worst", "+ $origin/limit"]),
+                ));
+            }
+            if *fm {
+                views.push(plot(
+                    TimeSeriesView::new(format!("{name}: FM and RMQI per window")).with_origin(vpaths::of_loop(name, &["fm"])).with_contents([
+                        "+ $origin/fm",
+                        "+ $origin/rmqi",
+                        "+ $origin/limit",
+                    ]),
+                ));
+            }
+            if !views.is_empty() {
+                let cols = views.len().clamp(1, 3) as u32;
+                rows.push(Grid::new(views).with_grid_columns(cols).into());
+            }
+        }
+        for (app, indices) in &l.apps {
+            let mut views: Vec<ContainerLike> = Vec::new();
+            for ix in indices {
+                views.push(plot(
+                    TimeSeriesView::new(format!("{app}: {ix} vs its χ² limit"))
+                        .with_origin(vpaths::of_app(app, &[ix]))
+                        .with_contents(["+ $origin/value", "+ $origin/limit"]),
+                ));
+            }
+            views.push(TextLogView::new(format!("{app}: isolation (Table 4.1)")).with_origin(vpaths::of_app(app, &["isolation"])).into());
+            rows.push(Grid::new(views).with_grid_columns(2).into());
+        }
+        Some(Vertical::new(rows).with_name("Validation").into())
+    }
+}
