@@ -13,8 +13,8 @@
 use faer::Mat;
 use forensics::Error;
 use forensics::diag::mismatch::{
-    CovarianceSource, IndexName, Isolation, MismatchInput, MismatchOptions, MismatchReport, Model, NoiseCovariance, left_null_space, parity_matrices,
-    run,
+    CovarianceSource, IndexName, Isolation, MismatchInput, MismatchOptions, MismatchReport, Model, NoiseCovariance, left_null_space,
+    parity_matrices, run,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -143,19 +143,17 @@ fn analyse(r: &Run, opts: &MismatchOptions, noise: Option<&NoiseCovariance>) -> 
 
 /// Defaults, with k_f = 600 as in §4.4.
 fn opts() -> MismatchOptions {
-    let mut o = MismatchOptions::default();
-    o.k_f = Some(K_F);
-    o
+    MismatchOptions::default().with_k_f(K_F)
 }
 
 /// The defined values of an index over samples [from, to).
 fn values(rep: &MismatchReport, which: IndexName, from: usize, to: usize) -> Vec<f64> {
-    rep.index(which).series.values[from..to].iter().flatten().copied().collect()
+    rep[which].series.values[from..to].iter().flatten().copied().collect()
 }
 
 /// Share of samples in [from, to) where the index is above its limit.
 fn share_above(rep: &MismatchReport, which: IndexName, from: usize, to: usize) -> f64 {
-    let lim = rep.index(which).limit.unwrap();
+    let lim = rep[which].limit.unwrap();
     let v = values(rep, which, from, to);
     v.iter().filter(|&&x| x > lim).count() as f64 / v.len().max(1) as f64
 }
@@ -168,9 +166,9 @@ fn median(rep: &MismatchReport, which: IndexName, from: usize, to: usize) -> f64
 
 /// The thesis's conclusions for one case, with the numbers printed.
 fn check_case(case: Case, rep: &MismatchReport, r: &Run) {
-    let abc = rep.index(IndexName::EtaAbc);
-    let ac = rep.index(IndexName::EtaAc);
-    let c = rep.index(IndexName::EtaC);
+    let abc = &rep[IndexName::EtaAbc];
+    let ac = &rep[IndexName::EtaAc];
+    let c = &rep[IndexName::EtaC];
     let onset = abc.alarms.first().map(|a| a.start_sample);
     let (pre, post) = (share_above(rep, IndexName::EtaAbc, 0, CHANGE + 1), share_above(rep, IndexName::EtaAbc, CHANGE + 1, N));
     let ac_share = share_above(rep, IndexName::EtaAc, K_F, N);
@@ -248,9 +246,9 @@ fn parity_space_of_the_example() {
     assert_eq!((w_o.basis.nrows(), w_u.basis.nrows()), (10, 6));
     let rep = analyse(&simulate(Case::None, SEED, CLOCK), &opts(), None);
     assert_eq!((rep.s, rep.gamma_rank, rep.psi_rank), (2, 2, 6));
-    assert_eq!((rep.index(IndexName::EtaAbc).dof, rep.index(IndexName::EtaAc).dof, rep.index(IndexName::EtaC).dof), (10, 10, 6));
+    assert_eq!((rep[IndexName::EtaAbc].dof, rep[IndexName::EtaAc].dof, rep[IndexName::EtaC].dof), (10, 10, 6));
     assert!((rep.limit.unwrap() - 23.209).abs() < 1e-3, "{:?}", rep.limit);
-    assert!((rep.index(IndexName::EtaC).limit.unwrap() - 16.812).abs() < 1e-3);
+    assert!((rep[IndexName::EtaC].limit.unwrap() - 16.812).abs() < 1e-3);
 }
 
 #[test]
@@ -277,7 +275,7 @@ fn no_mismatch() {
     check_case(Case::None, &analyse(&r, &opts(), None), &r);
     // With the default k_f (n_f + s + 1) there is no η_ABC alarm, hence no η_AC.
     let rep = analyse(&r, &MismatchOptions::default(), None);
-    assert!(rep.index(IndexName::EtaAc).not_computable.as_deref().unwrap().contains("never alarms"));
+    assert!(rep[IndexName::EtaAc].not_computable.as_deref().unwrap().contains("never alarms"));
     assert_eq!(rep.verdict, Isolation::None);
 }
 
@@ -287,7 +285,7 @@ fn default_k_f_follows_the_first_alarm() {
     let rep = analyse(&r, &MismatchOptions::default(), None);
     let n_f = rep.alarms[0].start_sample;
     assert_eq!(rep.k_f, Some(n_f + 2 + 1));
-    assert_eq!(rep.index(IndexName::EtaAc).first_sample, Some(n_f + 3));
+    assert_eq!(rep[IndexName::EtaAc].first_sample, Some(n_f + 3));
     assert_eq!(rep.verdict, Isolation::AOrAb, "{}", rep.verdict_reason);
 }
 
@@ -322,7 +320,13 @@ fn comparison_of_cases_1_and_3() {
     let (p1, p3) = (analyse(&r1, &opts(), None), analyse(&r3, &opts(), None));
     let abc = |p: &MismatchReport| median(p, IndexName::EtaAbc, CHANGE + 1, N);
     let ac = |p: &MismatchReport| median(p, IndexName::EtaAc, K_F, N);
-    println!("printed NSRs: median η_ABC case 1 {:.1}, case 3 {:.1}; median η_AC case 1 {:.1}, case 3 {:.1}", abc(&p1), abc(&p3), ac(&p1), ac(&p3));
+    println!(
+        "printed NSRs: median η_ABC case 1 {:.1}, case 3 {:.1}; median η_AC case 1 {:.1}, case 3 {:.1}",
+        abc(&p1),
+        abc(&p3),
+        ac(&p1),
+        ac(&p3)
+    );
     assert!(abc(&p3) > 2.0 * abc(&p1));
     assert!(ac(&p3) < 4.0 * ac(&p1));
     // Equal noise: case 3 with the noise of case 1.
@@ -351,8 +355,8 @@ fn seed_sweep() {
     for seed in 0..seeds {
         for (ci, case) in [Case::None, Case::A, Case::B, Case::AB].into_iter().enumerate() {
             let rep = analyse(&simulate(case, seed, CLOCK), &o, None);
-            let abc = rep.index(IndexName::EtaAbc);
-            let ac_wrong = !rep.index(IndexName::EtaAc).alarms.is_empty() != matches!(case, Case::A | Case::AB);
+            let abc = &rep[IndexName::EtaAbc];
+            let ac_wrong = !rep[IndexName::EtaAc].alarms.is_empty() != matches!(case, Case::A | Case::AB);
             let want = match case {
                 Case::None => Isolation::None,
                 Case::B => Isolation::B,
@@ -362,10 +366,15 @@ fn seed_sweep() {
             fails[1] += abc.alarms.iter().any(|a| a.start_sample <= CHANGE && a.end_sample > CHANGE) as usize;
             fails[2] += (case == Case::None && !abc.alarms.is_empty()) as usize;
             fails[3] += ac_wrong as usize;
-            fails[4] += !rep.index(IndexName::EtaC).alarms.is_empty() as usize;
+            fails[4] += !rep[IndexName::EtaC].alarms.is_empty() as usize;
             fails[5] += (rep.verdict != want) as usize;
             if ac_wrong || rep.verdict != want {
-                println!("seed {seed} {case:?}: η_ABC alarms {:?}; η_AC alarms {:?}; verdict {}", abc.alarms, rep.index(IndexName::EtaAc).alarms, rep.verdict);
+                println!(
+                    "seed {seed} {case:?}: η_ABC alarms {:?}; η_AC alarms {:?}; verdict {}",
+                    abc.alarms,
+                    rep[IndexName::EtaAc].alarms,
+                    rep.verdict
+                );
             }
             if let Some(a) = abc.alarms.iter().find(|a| a.end_sample > CHANGE) {
                 onsets[ci].push(a.start_sample);
@@ -407,7 +416,7 @@ fn constant_input_after_the_change_is_not_persistently_exciting() {
         r.u[(k, 1)] = -AMPLITUDE;
     }
     let rep = analyse(&r, &opts(), None);
-    let ac = rep.index(IndexName::EtaAc);
+    let ac = &rep[IndexName::EtaAc];
     let why = ac.not_computable.as_deref().expect("η_AC refused");
     println!("{why}");
     assert!(why.contains("persistently exciting") && why.contains("singular"), "{why}");
@@ -428,8 +437,7 @@ fn too_few_samples_are_refused() {
     assert!(matches!(e, Error::BadOption { option: "mismatch.reference_end", .. }), "{e}");
     assert!(e.to_string().contains("does not fit in the 300 samples"), "{e}");
     // A reference period too short to estimate a 10 × 10 covariance.
-    let mut o = MismatchOptions::default();
-    o.reference_end = 40;
+    let o = MismatchOptions::default().with_reference(0, 40);
     let e = run(&short(300), &o).unwrap_err();
     println!("{e}");
     assert!(e.to_string().contains("needs at least 50"), "{e}");
@@ -458,8 +466,8 @@ fn duplicated_sensors_make_the_covariance_singular() {
         r.y[(k, 3)] = r.y[(k, 1)];
     }
     let rep = analyse(&r, &opts(), None);
-    let abc = rep.index(IndexName::EtaAbc).not_computable.as_deref().expect("η_ABC refused");
-    let c = rep.index(IndexName::EtaC).not_computable.as_deref().expect("η_C refused");
+    let abc = rep[IndexName::EtaAbc].not_computable.as_deref().expect("η_ABC refused");
+    let c = rep[IndexName::EtaC].not_computable.as_deref().expect("η_C refused");
     println!("{abc}\n{c}");
     assert!(abc.contains("singular"), "{abc}");
     assert!(c.contains("negligible") || c.contains("singular"), "{c}");
@@ -470,11 +478,9 @@ fn duplicated_sensors_make_the_covariance_singular() {
 
 #[test]
 fn bad_options_are_named() {
-    let mut o = MismatchOptions::default();
-    o.ewma_lambda = 0.0;
+    let o = MismatchOptions::default().with_ewma_lambda(0.0);
     assert!(o.validate().unwrap_err().to_string().starts_with("mismatch.ewma_lambda: 0 is not in (0, 1]"));
-    let mut o = MismatchOptions::default();
-    o.k_f = Some(5000);
+    let o = MismatchOptions::default().with_k_f(5000);
     let r = simulate(Case::None, SEED, CLOCK);
     let m = model();
     let e = run(&MismatchInput { model: &m, u: r.u.as_ref(), y: r.y.as_ref(), noise: None }, &o).unwrap_err();
@@ -487,6 +493,17 @@ fn json_contract() {
     let rep = analyse(&r, &opts(), None);
     assert_finite_json(&rep);
     let j = serde_json::to_value(&rep).unwrap();
+    // An abridged copy for docs/mismatch.md.
+    let mut short = j.clone();
+    short["series"] = serde_json::json!("…");
+    for i in short["indices"].as_array_mut().unwrap() {
+        i["series"] = serde_json::json!("…");
+        i["alarms"] = serde_json::json!(i["alarms"].as_array().unwrap().iter().take(2).collect::<Vec<_>>());
+    }
+    for key in ["alarms", "isolation", "episodes", "gamma_singular_values", "psi_singular_values"] {
+        short[key] = serde_json::json!(short[key].as_array().unwrap().iter().take(5).collect::<Vec<_>>());
+    }
+    println!("{short}");
     assert_eq!(j["method"], "parity_space");
     assert_eq!(j["verdict"], "B");
     assert!(j["limit"].as_f64().is_some());

@@ -69,7 +69,8 @@ impl Whitener {
         let lo = lam.iter().copied().fold(f64::INFINITY, f64::min);
         let condition = if lo > 0.0 && hi.is_finite() { hi / lo } else { f64::INFINITY };
         if !(condition.is_finite() && condition <= max_condition) {
-            let why = if lo <= 0.0 { format!("{what}, not positive definite with smallest eigenvalue {lo:.3e},") } else { what.to_string() };
+            let why =
+                if lo <= 0.0 { format!("{what}, not positive definite with smallest eigenvalue {lo:.3e},") } else { what.to_string() };
             return Err(Error::Singular { what: why, condition });
         }
         let t = Mat::<f64>::from_fn(d, d, |i, j| v[(j, i)] / lam[i].sqrt());
@@ -102,11 +103,7 @@ pub(crate) fn ewma(e: MatRef<'_, f64>, lambda: f64) -> Mat<f64> {
 /// Samples after which an EWMA started at 0 has reached 99 % of its
 /// stationary variance: (1 − λ)^{2k} ≤ 0.01.
 pub(crate) fn ewma_warmup(lambda: f64) -> usize {
-    if lambda >= 1.0 {
-        0
-    } else {
-        (0.01f64.ln() / (2.0 * (1.0 - lambda).ln())).ceil() as usize
-    }
+    if lambda >= 1.0 { 0 } else { (0.01f64.ln() / (2.0 * (1.0 - lambda).ln())).ceil() as usize }
 }
 
 /// (1/n) Σ e(k) e(k)ᵀ over the columns: the second moment about zero,
@@ -180,7 +177,14 @@ pub(crate) fn project_out(e: MatRef<'_, f64>, u: MatRef<'_, f64>, max_condition:
     );
     // Qᵀ Eᵀ: the first rows are the part in the row space of U.
     r.as_mut().subrows_mut(0, rows_u).fill(0.0);
-    hh::apply_block_householder_sequence_on_the_left_in_place_with_conj(qr.as_ref(), coeff.as_ref(), Conj::No, r.as_mut(), par, MemStack::new(&mut mem));
+    hh::apply_block_householder_sequence_on_the_left_in_place_with_conj(
+        qr.as_ref(),
+        coeff.as_ref(),
+        Conj::No,
+        r.as_mut(),
+        par,
+        MemStack::new(&mut mem),
+    );
     Ok((r.transpose().to_owned(), cond))
 }
 

@@ -183,6 +183,45 @@ impl MismatchOptions {
     pub fn persistence(&self) -> Persistence {
         Persistence { min_run: self.min_run, merge_gap: self.merge_gap }
     }
+
+    /// Set [`alpha`](Self::alpha).
+    pub fn with_alpha(mut self, alpha: f64) -> Self {
+        self.alpha = alpha;
+        self
+    }
+
+    /// Set the parity [`order`](Self::order) s.
+    pub fn with_order(mut self, s: usize) -> Self {
+        self.order = Some(s);
+        self
+    }
+
+    /// Set [`ewma_lambda`](Self::ewma_lambda) (1: no filter).
+    pub fn with_ewma_lambda(mut self, lambda: f64) -> Self {
+        self.ewma_lambda = lambda;
+        self
+    }
+
+    /// Set the reference period [start, end).
+    pub fn with_reference(mut self, start: usize, end: usize) -> Self {
+        self.reference_start = start;
+        self.reference_end = end;
+        self
+    }
+
+    /// Set [`k_f`](Self::k_f).
+    pub fn with_k_f(mut self, k_f: usize) -> Self {
+        self.k_f = Some(k_f);
+        self
+    }
+
+    /// Set the persistence rule ([`min_run`](Self::min_run),
+    /// [`merge_gap`](Self::merge_gap)).
+    pub fn with_persistence(mut self, p: Persistence) -> Self {
+        self.min_run = p.min_run;
+        self.merge_gap = p.merge_gap;
+        self
+    }
 }
 
 /// Known noise covariances of Eq. 4.1: R_o of the measurement noise o(k)
@@ -357,9 +396,11 @@ pub struct MismatchReport {
     pub per_sample: Vec<Isolation>,
 }
 
-impl MismatchReport {
-    /// The report of one index.
-    pub fn index(&self, which: IndexName) -> &IndexReport {
+/// `report[IndexName::EtaAc]`: the report of one index (all three are
+/// always present).
+impl std::ops::Index<IndexName> for MismatchReport {
+    type Output = IndexReport;
+    fn index(&self, which: IndexName) -> &IndexReport {
         self.indices.iter().find(|i| i.index == which).expect("all three indices are reported")
     }
 }
@@ -450,7 +491,10 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
     if needs_reference && o.reference_end > n {
         return Err(Error::BadOption {
             option: "mismatch.reference_end",
-            detail: format!("the reference period [{}, {}) does not fit in the {n} samples of the data", o.reference_start, o.reference_end),
+            detail: format!(
+                "the reference period [{}, {}) does not fit in the {n} samples of the data",
+                o.reference_start, o.reference_end
+            ),
         });
     }
     let ps = parity_matrices(model, s);
@@ -555,7 +599,12 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
             n,
             0,
             None,
-            format!("Γ_s ({}×{}) has rank {} = m_s: no left null space (raise the parity order s)", ps.gamma.nrows(), ps.gamma.ncols(), w_o.rank),
+            format!(
+                "Γ_s ({}×{}) has rank {} = m_s: no left null space (raise the parity order s)",
+                ps.gamma.nrows(),
+                ps.gamma.ncols(),
+                w_o.rank
+            ),
         )
     } else {
         let r = residuals(&w_o.basis, "the primary residual W_o [I | −H_s] z_s of Eq. 4.7")?;
@@ -611,7 +660,10 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
                 None => match abc.alarms.first() {
                     Some(a) if a.start_sample + s + 1 < n => Ok(a.start_sample + s + 1),
                     Some(a) => Err(format!("k_f = n_f + s + 1 = {} is past the end of the data ({n} samples)", a.start_sample + s + 1)),
-                    None => Err("η_ABC never alarms, so there is no n_f and no default k_f = n_f + s + 1; give k_f to compute η_AC anyway".into()),
+                    None => {
+                        Err("η_ABC never alarms, so there is no n_f and no default k_f = n_f + s + 1; give k_f to compute η_AC anyway"
+                            .into())
+                    }
                 },
             };
             match kf {
@@ -647,7 +699,13 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
                 }
             }
         }
-        _ => IndexReport::empty(IndexName::EtaAc, n, dof_abc, limit_abc, "η_ABC is not computable, and η_AC uses its residuals and covariance".into()),
+        _ => IndexReport::empty(
+            IndexName::EtaAc,
+            n,
+            dof_abc,
+            limit_abc,
+            "η_ABC is not computable, and η_AC uses its residuals and covariance".into(),
+        ),
     };
 
     // Table 4.1, sample by sample.
@@ -768,7 +826,8 @@ mod tests {
         let f = linalg::ewma(e.as_ref(), lambda);
         let est = linalg::second_moment(f.as_ref().subcols(100, f.ncols() - 100));
         let exact = residual_covariance(w.as_ref(), p.g.as_ref(), r_o.as_ref(), r_p.as_ref(), 2, lambda);
-        let naive = residual_covariance(w.as_ref(), p.g.as_ref(), r_o.as_ref(), r_p.as_ref(), 2, 1.0) * faer::Scale(lambda / (2.0 - lambda));
+        let naive =
+            residual_covariance(w.as_ref(), p.g.as_ref(), r_o.as_ref(), r_p.as_ref(), 2, 1.0) * faer::Scale(lambda / (2.0 - lambda));
         let (good, bad) = (mismatch_of(exact.as_ref(), est.as_ref()), mismatch_of(naive.as_ref(), est.as_ref()));
         println!("EWMA covariance, worst η ratio error: exact formula {good:.3}, naive λ/(2−λ) scaling {bad:.3}");
         assert!(good < 0.1, "exact formula off by {good}");

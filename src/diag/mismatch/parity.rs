@@ -186,7 +186,14 @@ pub fn primary_residuals(w: MatRef<'_, f64>, h: MatRef<'_, f64>, y: MatRef<'_, f
 ///
 /// where Γ_e(j) = W [G (T_j ⊗ R_p) Gᵀ + S_j ⊗ R_o] Wᵀ and S_j, T_j are the
 /// (s+1)- and s-square shift matrices with ones at (i, i + j).
-pub fn residual_covariance(w: MatRef<'_, f64>, g: MatRef<'_, f64>, r_o: MatRef<'_, f64>, r_p: MatRef<'_, f64>, s: usize, lambda: f64) -> Mat<f64> {
+pub fn residual_covariance(
+    w: MatRef<'_, f64>,
+    g: MatRef<'_, f64>,
+    r_o: MatRef<'_, f64>,
+    r_p: MatRef<'_, f64>,
+    s: usize,
+    lambda: f64,
+) -> Mat<f64> {
     let (m, n) = (r_o.nrows(), r_p.nrows());
     let ms = m * (s + 1);
     let gammas: Vec<Mat<f64>> = (0..=s)
@@ -194,7 +201,7 @@ pub fn residual_covariance(w: MatRef<'_, f64>, g: MatRef<'_, f64>, r_o: MatRef<'
             // S_j ⊗ R_o: R_o at block (i, i + j); T_j ⊗ R_p: R_p at block (a, a + j).
             let so = Mat::<f64>::from_fn(ms, ms, |r, c| if c / m == r / m + j { r_o[(r % m, c % m)] } else { 0.0 });
             let tp = Mat::<f64>::from_fn(n * s, n * s, |r, c| if c / n == r / n + j { r_p[(r % n, c % n)] } else { 0.0 });
-            w * (&g * &tp * g.transpose() + so) * w.transpose()
+            w * (g * &tp * g.transpose() + so) * w.transpose()
         })
         .collect();
     linalg::ewma_covariance(&gammas, lambda)

@@ -394,9 +394,10 @@ pub fn fit_g_delta(e: &[f64], order: Option<usize>, max_order: usize) -> Result<
     if let Some(p) = order {
         return fit_arx(e, &[], &ArxOrders::ar(p));
     }
+    let max_order = max_order.min(e.len()).max(1);
     let mut candidates: Vec<usize> = BIC_CANDIDATES.iter().copied().filter(|&p| p < max_order).collect();
     candidates.push(max_order);
-    let top = max_order.min(e.len());
+    let top = max_order;
     let mut best: Option<Arx> = None;
     let mut first_err = None;
     for p in candidates {
@@ -625,6 +626,13 @@ mod tests {
         }
         assert_eq!(json["method"], "fm");
         assert_eq!(json["verdict"], "modelling_error");
+    }
+
+    #[test]
+    fn bic_search_on_a_short_record_does_not_panic() {
+        let e = noise(10, 5);
+        let _ = fit_g_delta(&e, None, 64);
+        assert!(fit_g_delta(&[], None, 8).is_err());
     }
 
     #[test]

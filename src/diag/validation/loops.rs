@@ -30,6 +30,9 @@ use crate::model::continuous;
 use crate::model::ident::recursive::Orders;
 use crate::plant::{Loop, Plant};
 
+/// Fewest set-point moves in the reference period for the two-model test.
+pub const MIN_SP_MOVES: usize = 10;
+
 /// The validation methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -309,6 +312,20 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                     need(false, format!("loop {} has no set-point tag (sp): the test compares y with r", lp.name), &mut v);
                     continue;
                 };
+                // Ŝ is identified from {r, y}: without set-point moves in the
+                // reference period it is not (persistent excitation, §5.6
+                // uses a random binary r).
+                let moves = r[reference.clone()].windows(2).filter(|w| w[1] != w[0]).count();
+                if moves < MIN_SP_MOVES {
+                    v.skipped.push(Skipped {
+                        method: m.name(),
+                        reason: format!(
+                            "the set point {} moves {moves} times in the reference period (at least {MIN_SP_MOVES} needed): the two-model test identifies S from r → y and needs set-point excitation (a step test or a random binary signal, §5.6)",
+                            lp.sp.as_deref().unwrap_or("?")
+                        ),
+                    });
+                    continue;
+                }
                 let mut d = o.divergence.clone();
                 d.model_reference = reference.clone();
                 d.sigma_reference = o.sigma_reference.clone().unwrap_or_else(|| {

@@ -57,7 +57,7 @@
 use std::collections::VecDeque;
 
 use faer::linalg::solvers::SolveLstsq;
-use faer::{Col, ColRef, Mat};
+use faer::Mat;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -136,10 +136,15 @@ pub struct RlsStep {
 /// ```text
 /// ε = y − φᵀθ,   K = Pφ/(λ + φᵀPφ),   θ ← θ + Kε,   P ← (P − KφᵀP)/λ
 /// ```
+///
+/// The rank-one update is written out on a row-major buffer (O(n²) per
+/// sample; no factorisation is involved); [`Rls::covariance`] views it as a
+/// faer matrix.
 #[derive(Debug, Clone)]
 pub struct Rls {
-    theta: Col<f64>,
-    p: Mat<f64>,
+    theta: Vec<f64>,
+    /// P, row-major n × n.
+    p: Vec<f64>,
     lambda: f64,
     delta: f64,
     max_trace: f64,
@@ -173,8 +178,8 @@ impl Rls {
             return Err(Error::BadOption { option: "recursive", detail: format!("initial parameters {theta0:?} are not finite") });
         }
         Ok(Rls {
-            theta: Col::from_fn(n, |i| theta0[i]),
-            p: Mat::<f64>::identity(n, n) * faer::Scale(opts.initial_covariance),
+            theta: theta0.to_vec(),
+            p: scaled_identity(n, opts.initial_covariance),
             lambda: opts.lambda,
             delta: opts.initial_covariance,
             max_trace: opts.max_trace_per_parameter * n as f64,
@@ -196,7 +201,7 @@ impl Rls {
 
     /// Number of parameters.
     pub fn len(&self) -> usize {
-        self.theta.nrows()
+        self.theta.len()
     }
 
     /// Never true (at least one parameter).
@@ -205,13 +210,14 @@ impl Rls {
     }
 
     /// Current estimate θ̂(t).
-    pub fn theta(&self) -> Vec<f64> {
-        self.theta.iter().copied().collect()
+    pub fn theta(&self) -> &[f64] {
+        &self.theta
     }
 
-    /// Current covariance P(t) (scaled: the parameter covariance is ≈ σ²P).
+    /// Current covariance P(t) (the parameter covariance is ≈ σ²P).
     pub fn covariance(&self) -> faer::MatRef<'_, f64> {
-        self.p.as_ref()
+        let n = self.len();
+        faer::MatRef::from_row_major_slice(&self.p, n, n)
     }
 
     /// Innovation variance σ̂²(t) from the prior errors so far.
@@ -247,48 +253,66 @@ impl Rls {
     pub fn update_guarded(&mut self, phi: &[f64], y: f64, accept: impl Fn(&[f64]) -> bool) -> RlsStep {
         let n = self.len();
         assert_eq!(phi.len(), n, "regressor length {} for {} parameters", phi.len(), n);
-        let phi = ColRef::from_slice(phi);
         let prior_variance = self.variance;
-        let prior = y - phi.transpose() * self.theta.as_ref();
-        let pphi: Col<f64> = &self.p * phi;
-        let denom = self.lambda + phi.transpose() * pphi.as_ref();
+        let prior = y - dot(phi, &self.theta);
+        let pphi: Vec<f64> = self.p.chunks_exact(n).map(|row| dot(row, phi)).collect();
+        let denom = self.lambda + dot(phi, &pphi);
         let mut accepted = false;
         if denom.is_finite() && denom > 0.0 && prior.is_finite() {
-            let k: Col<f64> = &pphi * faer::Scale(1.0 / denom);
-            let candidate: Col<f64> = &self.theta + &k * faer::Scale(prior);
-            let cand: Vec<f64> = candidate.iter().copied().collect();
-            if candidate.is_all_finite() && accept(&cand) {
+            let k: Vec<f64> = pphi.iter().map(|v| v / denom).collect();
+            let candidate: Vec<f64> = self.theta.iter().zip(&k).map(|(t, k)| t + k * prior).collect();
+            if candidate.iter().all(|c| c.is_finite()) && accept(&candidate) {
                 self.theta = candidate;
                 accepted = true;
             }
-            self.p = (&self.p - &k * pphi.transpose()) * faer::Scale(1.0 / self.lambda);
+            // P ← (P − K (Pφ)ᵀ)/λ (φᵀP = (Pφ)ᵀ for symmetric P).
+            let il = 1.0 / self.lambda;
+            for (row, ki) in self.p.chunks_exact_mut(n).zip(&k) {
+                for (pij, pj) in row.iter_mut().zip(&pphi) {
+                    *pij = (*pij - ki * pj) * il;
+                }
+            }
             self.safeguard();
             // Innovation variance from the prior error, same forgetting.
             self.weight = self.lambda * self.weight + 1.0;
             let v = self.variance.unwrap_or(0.0);
             self.variance = Some(v + (prior * prior - v) / self.weight);
         }
-        let posterior = y - phi.transpose() * self.theta.as_ref();
+        let posterior = y - dot(phi, &self.theta);
         RlsStep { prior_error: prior, posterior_error: posterior, prior_variance, accepted }
     }
 
     /// Symmetrise, bound the trace, reset when broken.
     fn safeguard(&mut self) {
         let n = self.len();
-        self.p = (&self.p + self.p.transpose().to_owned()) * faer::Scale(0.5);
-        let diag = self.p.diagonal().column_vector();
-        let broken = !self.p.is_all_finite() || diag.iter().any(|d| !(*d > 0.0));
+        for i in 0..n {
+            for j in 0..i {
+                let m = 0.5 * (self.p[i * n + j] + self.p[j * n + i]);
+                self.p[i * n + j] = m;
+                self.p[j * n + i] = m;
+            }
+        }
+        let broken = self.p.iter().any(|v| !v.is_finite()) || (0..n).any(|i| !(self.p[i * n + i] > 0.0));
         if broken {
-            self.p = Mat::<f64>::identity(n, n) * faer::Scale(self.delta);
+            self.p = scaled_identity(n, self.delta);
             self.resets += 1;
             return;
         }
-        let trace: f64 = diag.sum();
+        let trace: f64 = (0..n).map(|i| self.p[i * n + i]).sum();
         if trace > self.max_trace {
-            self.p = &self.p * faer::Scale(self.max_trace / trace);
+            let s = self.max_trace / trace;
+            self.p.iter_mut().for_each(|v| *v *= s);
             self.trace_bounds += 1;
         }
     }
+}
+
+fn scaled_identity(n: usize, d: f64) -> Vec<f64> {
+    (0..n * n).map(|k| if k % (n + 1) == 0 { d } else { 0.0 }).collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| a * b).sum()
 }
 
 /// Orders of A(q) y = q^{-nk} B(q)/F(q) x + C(q)/D(q) e: degrees of the monic
@@ -540,7 +564,7 @@ impl RecursivePlr {
 
     /// The current model θ̂(t).
     pub fn model(&self) -> PolyModel {
-        PolyModel::from_theta(self.orders, &self.rls.theta())
+        PolyModel::from_theta(self.orders, self.rls.theta())
     }
 
     /// Innovation variance σ̂²(t).
@@ -594,7 +618,7 @@ impl RecursivePlr {
             self.rejected += 1;
         }
         // Pseudo-regressors from θ̂(t).
-        let th = self.rls.theta();
+        let th = self.rls.theta().to_vec();
         let b = &th[o.na..o.na + o.nb];
         let f = &th[off_f..off_f + nf];
         let w: f64 = self.x.iter().skip(o.nk).zip(b).map(|(x, b)| x * b).sum::<f64>()
@@ -868,5 +892,24 @@ mod tests {
         assert!(Rls::new(1, &RecursiveOptions { lambda: 1.2, ..Default::default() }).is_err());
         assert!(fit_plr(Orders::arx(2, 2, 1), &[0.0; 5], &[0.0; 5], 1, 1e4).is_err());
         assert!(fit_plr(Orders::arx(1, 1, 1), &[0.0; 50], &[f64::NAN; 50], 1, 1e4).is_err());
+    }
+}
+#[cfg(test)]
+mod timing_scratch {
+    use super::*;
+    #[test]
+    fn timing_scratch() {
+        let t0 = std::time::Instant::now();
+        let mut rls = Rls::new(40, &RecursiveOptions::default()).unwrap();
+        for k in 0..4000 {
+            let phi: Vec<f64> = (0..40).map(|i| ((k * 7 + i * 13) % 17) as f64 - 8.0).collect();
+            rls.update(&phi, 1.0);
+        }
+        eprintln!("rls 40x4000: {:?}", t0.elapsed());
+        let t0 = std::time::Instant::now();
+        let g = Tf::new((0..30).map(|i| i as f64).collect(), vec![1.0], 4).unwrap();
+        let mut s = 0.0;
+        for _ in 0..4000 { s += g.impulse(64)[10]; let _ = g.spectral_radius(); }
+        eprintln!("impulse: {:?} {s}", t0.elapsed());
     }
 }
