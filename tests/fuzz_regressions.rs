@@ -140,3 +140,20 @@ fn fuzz_parquet_dictionary_assert_worker() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
 }
+
+/// `table_read`, the 30-minute run: a page whose validity bitmap is shorter
+/// than its values. polars-arrow asserts (`offset + length <= self.length`
+/// in `Bitmap::sliced`) on an async worker thread. The reader returns the
+/// error; under libFuzzer the worker's panic aborts first (libfuzzer-sys's
+/// hook), which is how the run found it. The CLI: one error line, exit 2.
+#[test]
+fn fuzz_parquet_bitmap_slice_assert_worker() {
+    let name = "parquet-bitmap-slice-assert-worker.parquet";
+    let p = data(name);
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains(name) && e.contains("corrupt Parquet file"), "{e}");
+    let out = bin().arg("info").arg(&p).assert().code(2);
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+}
