@@ -529,3 +529,17 @@ fn json_contract() {
     }
     assert!(j.get("per_sample").is_none());
 }
+
+#[test]
+fn overflowing_data_give_no_nan() {
+    let mut r = simulate(Case::A, SEED, CLOCK);
+    for k in 0..N {
+        for i in 0..4 {
+            r.y[(k, i)] *= 1e160;
+        }
+    }
+    let rep = analyse(&r, &opts(), None);
+    println!("{:?}: {}", rep[IndexName::EtaAbc].not_computable, rep.verdict_reason);
+    assert_finite_json(&rep);
+    assert!(rep.series.iter().flat_map(|s| s.values.iter().flatten()).all(|v| v.is_finite()));
+}

@@ -81,7 +81,11 @@ fn validate_all_finds_the_plant_change_of_tc1_and_matches_its_schema() {
         assert!(ends.iter().any(|&e| e > CHANGE), "algorithm {}: {ends:?}", alg["algorithm"]);
     }
     // The recording holds the findings.
-    let verify = common::python(&["rerun"], "import subprocess, sys; sys.exit(subprocess.call(['rerun', 'rrd', 'verify', sys.argv[1]]))", &[&rrd.display().to_string()]);
+    let verify = common::python(
+        &["rerun"],
+        "import subprocess, sys; sys.exit(subprocess.call(['rerun', 'rrd', 'verify', sys.argv[1]]))",
+        &[&rrd.display().to_string()],
+    );
     if verify.is_none() {
         assert!(std::fs::metadata(&rrd).unwrap().len() > 10_000);
     }
@@ -94,7 +98,12 @@ fn a_loop_without_a_model_is_skipped_with_what_to_add() {
     let p = dir.path().join("p.toml");
     std::fs::write(&p, text).unwrap();
     // Asked for by name: the loop is reported as skipped, with the fix.
-    let out = bin().args(["validate", "robust", &log(), "--plant"]).arg(&p).args(["--loop", "TC1", "--span", "0..3000", "--json"]).output().unwrap();
+    let out = bin()
+        .args(["validate", "robust", &log(), "--plant"])
+        .arg(&p)
+        .args(["--loop", "TC1", "--span", "0..3000", "--json"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let doc = json(&out);
     validate_schema("validate.schema.json", &doc);
@@ -116,7 +125,10 @@ fn bad_validation_input_is_one_line_and_exit_2() {
     assert_bad_input(base().args(["--lambda", "0"]), &["lambda"]);
     // A plant whose loop names a tag the log does not have.
     let dir = tmp();
-    let text = std::fs::read_to_string(plant()).unwrap().replace("pv = \"TC1.pv\"", "pv = \"TC9.pv\"").replace("[tags.\"TC1.pv\"]", "[tags.\"TC9.pv\"]");
+    let text = std::fs::read_to_string(plant())
+        .unwrap()
+        .replace("pv = \"TC1.pv\"", "pv = \"TC9.pv\"")
+        .replace("[tags.\"TC1.pv\"]", "[tags.\"TC9.pv\"]");
     let p = dir.path().join("p.toml");
     std::fs::write(&p, text).unwrap();
     assert_bad_input(bin().args(["validate", "fm", &log(), "--plant"]).arg(&p), &["TC9.pv"]);

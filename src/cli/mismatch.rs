@@ -79,7 +79,9 @@ fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
     writeln!(out, "  outputs       {}", r.outputs.join(" "))?;
     match &r.model {
         ModelSource::PlantFile { name } => writeln!(out, "  model         {name} (plant file), s = {}", rep.s)?,
-        ModelSource::N4sid { order, .. } => writeln!(out, "  model         identified by N4SID on the reference period, order {order}, s = {}", rep.s)?,
+        ModelSource::N4sid { order, .. } => {
+            writeln!(out, "  model         identified by N4SID on the reference period, order {order}, s = {}", rep.s)?
+        }
     }
     writeln!(out, "  reference     {} – {}", at(frame, rep.reference_start), at(frame, rep.reference_end.saturating_sub(1)))?;
     for (tag, n) in &r.filled {

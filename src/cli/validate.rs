@@ -117,8 +117,18 @@ fn alarms_text(frame: &TagFrame, a: &[crate::diag::alarm::AlarmInterval]) -> Str
     if a.is_empty() {
         return "no alarm".into();
     }
-    let mut parts: Vec<String> =
-        a.iter().take(3).map(|i| format!("{} – {} ({})", at(frame, i.start_sample), at(frame, i.end_sample), human_duration(i.len() as f64 * frame.period_secs()))).collect();
+    let mut parts: Vec<String> = a
+        .iter()
+        .take(3)
+        .map(|i| {
+            format!(
+                "{} – {} ({})",
+                at(frame, i.start_sample),
+                at(frame, i.end_sample),
+                human_duration(i.len() as f64 * frame.period_secs())
+            )
+        })
+        .collect();
     if a.len() > 3 {
         parts.push(format!("and {} more", a.len() - 3));
     }
@@ -137,7 +147,14 @@ fn print_report(file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()
         if r.loops.len() == 1 { "" } else { "s" }
     )?;
     for l in &r.loops {
-        writeln!(out, "\n{} ({} ← {}), model {}", l.loop_name, l.pv, l.op.as_deref().unwrap_or("-"), l.model_tf.as_deref().unwrap_or("none"))?;
+        writeln!(
+            out,
+            "\n{} ({} ← {}), model {}",
+            l.loop_name,
+            l.pv,
+            l.op.as_deref().unwrap_or("-"),
+            l.model_tf.as_deref().unwrap_or("none")
+        )?;
         writeln!(out, "  reference     {} – {}", at(frame, l.reference.start_sample), at(frame, l.reference.end_sample))?;
         for f in &l.filled {
             writeln!(out, "  bridged       {} invalid samples of {}", f.samples, f.tag)?;
@@ -145,18 +162,35 @@ fn print_report(file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()
         if let Some(d) = &l.divergence {
             writeln!(out, "  divergence    {}", verdict_text(d.verdict))?;
             for alg in &d.algorithms {
-                writeln!(out, "    algorithm {} ({}): {}", alg.algorithm, if alg.algorithm == 1 { "η, Eq. 5.13" } else { "μ, Eq. 5.28" }, alarms_text(frame, &alg.alarms))?;
+                writeln!(
+                    out,
+                    "    algorithm {} ({}): {}",
+                    alg.algorithm,
+                    if alg.algorithm == 1 { "η, Eq. 5.13" } else { "μ, Eq. 5.28" },
+                    alarms_text(frame, &alg.alarms)
+                )?;
             }
         }
         if let Some(rb) = &l.robust {
             for p in &rb.propositions {
                 let worst = p.max_value.map_or_else(|| "-".into(), |v| format!("{v:.2}"));
-                writeln!(out, "  {:<13} max test value {worst} (limit 1): {}", p.method.replace("proposition_", "prop. ").replace('_', "."), alarms_text(frame, &p.alarms))?;
+                writeln!(
+                    out,
+                    "  {:<13} max test value {worst} (limit 1): {}",
+                    p.method.replace("proposition_", "prop. ").replace('_', "."),
+                    alarms_text(frame, &p.alarms)
+                )?;
             }
         }
         if let Some(fm) = &l.fm {
             let rmqi = fm.rmqi.map_or_else(|| "-".into(), |v| format!("{v:.2}"));
-            writeln!(out, "  FM            {:.4} (benchmark {}, RMQI {rmqi}): {}", fm.fm, fm.benchmark_fm.map_or_else(|| "-".into(), |v| format!("{v:.4}")), alarms_text(frame, &fm.alarms))?;
+            writeln!(
+                out,
+                "  FM            {:.4} (benchmark {}, RMQI {rmqi}): {}",
+                fm.fm,
+                fm.benchmark_fm.map_or_else(|| "-".into(), |v| format!("{v:.4}")),
+                alarms_text(frame, &fm.alarms)
+            )?;
         }
         for s in &l.skipped {
             writeln!(out, "  {:<13} not run: {}", s.method, s.reason)?;

@@ -317,11 +317,7 @@ impl Tf {
 impl std::fmt::Display for Tf {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let p = |c: &[f64]| -> String {
-            c.iter()
-                .enumerate()
-                .map(|(i, v)| if i == 0 { format!("{v}") } else { format!("{v:+} q^-{i}") })
-                .collect::<Vec<_>>()
-                .join(" ")
+            c.iter().enumerate().map(|(i, v)| if i == 0 { format!("{v}") } else { format!("{v:+} q^-{i}") }).collect::<Vec<_>>().join(" ")
         };
         if self.delay > 0 {
             write!(f, "q^-{} ", self.delay)?;

@@ -193,7 +193,7 @@ pub struct MpcApp {
     /// A multivariable `state_space` model of the whole application (for
     /// the parity-space mismatch test, ch. 4): inputs are the MV set points
     /// then the FF tags, in the order given; outputs the CV tags, in order.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub state_space: Option<String>,
 }
 

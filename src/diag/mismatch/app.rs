@@ -82,7 +82,13 @@ pub struct AppOptions {
 
 impl Default for AppOptions {
     fn default() -> Self {
-        AppOptions { mismatch: MismatchOptions::default(), reference: None, identify: false, n4sid: N4sidOptions::default(), max_fill: 0.05 }
+        AppOptions {
+            mismatch: MismatchOptions::default(),
+            reference: None,
+            identify: false,
+            n4sid: N4sidOptions::default(),
+            max_fill: 0.05,
+        }
     }
 }
 
@@ -95,19 +101,20 @@ impl Default for AppOptions {
 pub fn find_app<'a>(plant: &'a Plant, app: Option<&str>) -> Result<&'a MpcApp> {
     let names = || plant.file.mpc.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ");
     match app {
-        Some(n) => plant
-            .file
-            .mpc
-            .iter()
-            .find(|a| a.name == n)
-            .ok_or_else(|| Error::BadOption { option: "--app", detail: format!("no MPC application '{n}' in the plant file; applications: {}", names()) }),
+        Some(n) => plant.file.mpc.iter().find(|a| a.name == n).ok_or_else(|| Error::BadOption {
+            option: "--app",
+            detail: format!("no MPC application '{n}' in the plant file; applications: {}", names()),
+        }),
         None => match plant.file.mpc.as_slice() {
             [] => Err(Error::EmptySelection {
                 what: "MPC applications".into(),
                 hint: "the parity-space test needs an [[mpc]] entry with its MVs, FFs and CVs in the plant file".into(),
             }),
             [one] => Ok(one),
-            _ => Err(Error::BadOption { option: "--app", detail: format!("the plant file has several applications ({}); name one", names()) }),
+            _ => Err(Error::BadOption {
+                option: "--app",
+                detail: format!("the plant file has several applications ({}); name one", names()),
+            }),
         },
     }
 }
@@ -130,13 +137,18 @@ pub fn analyse(frame: &TagFrame, plant: &Plant, app: &MpcApp, o: &AppOptions) ->
     }
     let reference = o.reference.clone().unwrap_or_else(|| 0..(frame.len / 4).max(1));
     if reference.end > frame.len || reference.len() < 2 {
-        return Err(Error::BadOption { option: "--reference", detail: format!("{reference:?} is not inside the {} samples analysed", frame.len) });
+        return Err(Error::BadOption {
+            option: "--reference",
+            detail: format!("{reference:?} is not inside the {} samples analysed", frame.len),
+        });
     }
     let mut filled = Vec::new();
     let mut column = |tag: &str| -> Result<Vec<f64>> {
         let j = frame.require(tag)?;
-        let (x, n) = bridge_gaps(&frame.columns[j], &frame.valid[j])
-            .ok_or_else(|| Error::EmptySelection { what: format!("valid samples of {tag}"), hint: "the tag has no valid sample in the analysed stretch".into() })?;
+        let (x, n) = bridge_gaps(&frame.columns[j], &frame.valid[j]).ok_or_else(|| Error::EmptySelection {
+            what: format!("valid samples of {tag}"),
+            hint: "the tag has no valid sample in the analysed stretch".into(),
+        })?;
         let share = n as f64 / frame.len.max(1) as f64;
         if share > o.max_fill {
             return Err(Error::BadOption {
@@ -181,14 +193,20 @@ fn nominal_model(
 ) -> Result<(Model, ModelSource)> {
     if let Some(name) = &app.state_space {
         let Some(plant::Model::StateSpace { a, b, c, period_s, .. }) = plant.file.models.get(name) else {
-            return Err(Error::Plant { key: format!("mpc.{}.state_space", app.name), detail: format!("'{name}' is not a state_space model") });
+            return Err(Error::Plant {
+                key: format!("mpc.{}.state_space", app.name),
+                detail: format!("'{name}' is not a state_space model"),
+            });
         };
         if let Some(p) = period_s
             && (p - frame.period_secs()).abs() > 1e-9 * p.max(1.0)
         {
             return Err(Error::Plant {
                 key: format!("models.{name}.period_s"),
-                detail: format!("the model is for a period of {p} s but the log's is {} s; resample the log (--period {p}s) or give the model at the log's period", frame.period_secs()),
+                detail: format!(
+                    "the model is for a period of {p} s but the log's is {} s; resample the log (--period {p}s) or give the model at the log's period",
+                    frame.period_secs()
+                ),
             });
         }
         let mat = |r: &Vec<Vec<f64>>| Mat::<f64>::from_fn(r.len(), r.first().map_or(0, Vec::len), |i, j| r[i][j]);
@@ -208,6 +226,12 @@ fn nominal_model(
     let yr: Vec<&[f64]> = y.iter().map(|x| &x[reference.clone()]).collect();
     let ss = n4sid(&yr, &ur, &o.n4sid)?;
     let model = Model::new(ss.a.clone(), ss.b.clone(), ss.c.clone())?;
-    let source = ModelSource::N4sid { order: ss.a.nrows(), singular_values: ss.singular_values.clone(), a: rows(&ss.a), b: rows(&ss.b), c: rows(&ss.c) };
+    let source = ModelSource::N4sid {
+        order: ss.a.nrows(),
+        singular_values: ss.singular_values.clone(),
+        a: rows(&ss.a),
+        b: rows(&ss.b),
+        c: rows(&ss.c),
+    };
     Ok((model, source))
 }

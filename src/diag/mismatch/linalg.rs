@@ -58,6 +58,9 @@ impl Whitener {
         use faer::linalg::evd::{self, ComputeEigenvectors};
         let d = r.nrows();
         let sym = Mat::<f64>::from_fn(d, d, |i, j| 0.5 * (r[(i, j)] + r[(j, i)]));
+        if !sym.is_all_finite() {
+            return Err(Error::Singular { what: format!("{what}, not finite (the data overflow),"), condition: f64::INFINITY });
+        }
         let mut ev = faer::diag::Diag::<f64>::zeros(d);
         let mut v = Mat::<f64>::zeros(d, d);
         let par = Par::Seq;

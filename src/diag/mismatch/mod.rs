@@ -19,7 +19,8 @@
 //!    dof = rows of W (m_s − rank Γ_s, m_s − rank Ψ_s; errata);
 //! 6. turns persistent exceedances into alarms ([`crate::diag::alarm`]) and
 //!    the three alarm flags into a verdict per sample (Table 4.1,
-//!    [`isolate`]).
+//!    [`isolate`]), per η_ABC alarm and for the record (shares of the
+//!    alarm samples, [`MismatchOptions::isolation_share`]).
 //!
 //! Every choice the thesis leaves open is an option of
 //! [`MismatchOptions`] and is discussed in `docs/mismatch.md`.
@@ -468,7 +469,8 @@ fn check_data(input: &MismatchInput) -> Result<()> {
 /// - [`Error::BadOption`]: invalid options, data that do not fit the model
 ///   (`mismatch.data`), noise covariances of the wrong shape, fewer samples
 ///   than s + 1 (`mismatch.order`), or a reference period that does not
-///   fit in the data or holds too few samples (`mismatch.reference_end`).
+///   fit in the data or holds too few samples (`mismatch.reference_end`),
+///   a given k_f outside [s, N) (`mismatch.k_f`).
 /// - [`Error::NotNumeric`]: a NaN or infinite input or output (tag `u[i]` or
 ///   `y[i]`, row = sample).
 ///

@@ -17,17 +17,25 @@
 //! 1–1000, σ on 1001–1900, CUSUM from 1901).
 //!
 //! **Model structures.** Two ways to get Ŝ and N̂ (Remark 5.3.1):
-//! - [`Structure::KnownController`] (default when the controller C is
-//!   known): G and N are identified from {u, y} with u = C(r − y) rebuilt
-//!   from C, as a Box–Jenkins model y = q^{-nk} B/F u + C/D a; then
-//!   Ŝ = 1/(1 + ĜC). Algebraically e = (1/N̂)(y − Ĝu) equals Eq. 5.14 (the
-//!   pole of 1/Ŝ at z = 1 from integral action cancels), so the innovation
-//!   filters stay stable. Default orders BJ nb = nc = nd = nf = 1, nk = 4: the
-//!   structure of the §5.6 plant and disturbance.
-//! - [`Structure::ClosedLoop`]: T = 1 − S and H = S N identified from
-//!   {r, y} as y = T r + H a (r is external, so this is an open-loop problem);
-//!   Ŝ = 1 − T̂. Default orders ARX na = 8, nb = 8, nk = 4 (T̂ = B/A,
-//!   ŜN̂ = 1/A).
+//! - [`Structure::ClosedLoop`] (the thesis's route; the default without a
+//!   controller, and what the §5.6 tests use): T = 1 − S and
+//!   H = S N identified from {r, y} as y = T r + H a. r is external, so this
+//!   is an open-loop problem and a Box–Jenkins-type structure (T and H
+//!   parameterised apart) gives a T̂ that does not depend on the noise
+//!   model, which algorithm 2 needs. Default orders BJ(nb 30, nc 0, nd 10,
+//!   nf 0, nk 4): y = q⁻⁴B(q) r + a/D(q), an FIR T̂ long enough for the
+//!   §5.6 closed-loop impulse response and an AR(10) Ŝ N̂ (which has a zero
+//!   at z = 1 from integral action, so no finite AR is exact; no 1/C filter
+//!   is needed). Then e = D̂ (y − B̂ r) (Eq. 5.14) and v = y − B̂ r (Eq. 5.29).
+//! - [`Structure::KnownController`] (the default when [`run`] is given C):
+//!   G and N identified from {u, y} with
+//!   u = C(r − y) rebuilt from the known controller C, as a Box–Jenkins model
+//!   y = q^{-nk} B/F u + C/D a; then Ŝ = 1/(1 + ĜC). Algebraically
+//!   e = (1/N̂)(y − Ĝu) equals Eq. 5.14 (the pole of 1/Ŝ at z = 1 from
+//!   integral action cancels). Default orders BJ(1, 1, 1, 1, nk 4), the
+//!   structure of the §5.6 plant. Far fewer parameters, so M̂1 is much less
+//!   noisy and the test much more sensitive: on §5.6 it also flags the
+//!   Kp = 0.40 change that the thesis calls not control-relevant.
 //!
 //! M̂0 is fitted by [`fit_plr`] (iterated pseudo-linear regression) on the
 //! model reference period; M̂1 by [`RecursivePlr`] started at M̂0 at the first
@@ -37,10 +45,13 @@
 //! unstable is replaced by the last stable one (counted in the report).
 //!
 //! **Persistent violation** (errata, ch. 5). An algorithm alarms when s_L > H
-//! for at least `alarm_min_run` consecutive samples (default 100, a tenth of
-//! the §5.6 post-change window), runs closer than `alarm_merge_gap`
-//! (default 20) samples merging first ([`crate::diag::alarm::Persistence`]).
-//! A brief crossing is reported in `first_crossing_sample` but is no alarm.
+//! for at least `alarm_min_run` consecutive samples (default 400), runs
+//! closer than `alarm_merge_gap` (default 0) samples merging first
+//! ([`crate::diag::alarm::Persistence`]). Under a real shift s_L grows
+//! without bound and stays above H; without one it returns below H after
+//! tens to a couple of hundred samples (the statistics are autocorrelated
+//! through M̂1, whose memory is 1/(1 − λ) ≈ 33 samples). A brief crossing is
+//! reported in `first_crossing_sample` but is no alarm.
 //!
 //! **Verdict** (§5.6, case 3): both algorithms alarm → plant change (the
 //! sensitivity function changed; the disturbance may have changed too);
@@ -50,12 +61,15 @@
 //!
 //! ```
 //! use forensics::diag::validation::divergence::{DivergenceOptions, Verdict, run};
-//! use forensics::model::tf::Tf;
-//! // A loop that never changes: y = q⁻¹ 0.5/(1 − 0.5q⁻¹) u + a, u = 0.5 (r − y).
+//! use forensics::model::ident::recursive::Orders;
+//! // A loop that never changes: y = q⁻¹ 0.5/(1 − 0.5q⁻¹) u + 0.3 w, u = 0.5 (r − y).
 //! let n = 2000;
 //! let (mut y, mut u, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
 //! let mut seed = 1u64;
-//! let mut rand = || { seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5 };
+//! let mut rand = || {
+//!     seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+//!     (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+//! };
 //! let mut yp = 0.0;
 //! for t in 0..n {
 //!     r[t] = if rand() > 0.0 { 1.0 } else { -1.0 };
@@ -63,12 +77,10 @@
 //!     y[t] = yp + 0.3 * rand();
 //!     u[t] = 0.5 * (r[t] - y[t]);
 //! }
-//! let c = Tf::gain(0.5);
-//! let mut opts = DivergenceOptions::default();
-//! opts.orders = Some(forensics::model::ident::recursive::Orders::bj(1, 0, 0, 1, 1));
-//! opts.model_reference = 0..500;
-//! opts.sigma_reference = 500..1000;
-//! let report = run(&r, &y, Some(&c), &opts).unwrap();
+//! let opts = DivergenceOptions::default()
+//!     .with_orders(Orders::bj(10, 0, 2, 0, 1))
+//!     .with_reference_periods(0..500, 500..1000);
+//! let report = run(&r, &y, None, &opts).unwrap();
 //! assert_eq!(report.verdict, Verdict::NoChange);
 //! ```
 
@@ -86,19 +98,23 @@ use crate::model::tf::Tf;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Structure {
-    /// Ĝ, N̂ from {u = C(r − y), y} as a Box–Jenkins model; Ŝ = 1/(1 + ĜC).
-    KnownController,
-    /// T̂ = 1 − Ŝ and Ĥ = Ŝ N̂ from {r, y}.
+    /// T̂ = 1 − Ŝ and Ĥ = Ŝ N̂ from {r, y}, the thesis's route (Eq. 5.14).
     ClosedLoop,
+    /// Ĝ, N̂ from {u = C(r − y), y} as a Box–Jenkins model; Ŝ = 1/(1 + ĜC)
+    /// (Remark 5.3.1, second method).
+    KnownController,
 }
 
 impl Structure {
-    /// Default orders: BJ(1, 1, 1, 1, nk 4) with a known controller (the
-    /// structure of the §5.6 plant), ARX(8, 8, nk 4) from {r, y}.
+    /// Default orders for §5.6 (nk = 4, the plant's dead time):
+    /// BJ(nb 30, nc 0, nd 10, nf 0): y = q⁻⁴B(q) r + a/D(q) from {r, y}
+    /// (an FIR T̂ spanning the closed-loop impulse response, an AR(10)
+    /// Ŝ N̂); BJ(1, 1, 1, 1) from {u, y} with a known controller (the
+    /// structure of the §5.6 plant and disturbance).
     pub fn default_orders(self) -> Orders {
         match self {
+            Structure::ClosedLoop => Orders::bj(30, 0, 10, 0, 4),
             Structure::KnownController => Orders::bj(1, 1, 1, 1, 4),
-            Structure::ClosedLoop => Orders::arx(8, 8, 4),
         }
     }
 }
@@ -109,8 +125,9 @@ impl Structure {
 #[serde(default)]
 #[non_exhaustive]
 pub struct DivergenceOptions {
-    /// Model structure; `None`: [`Structure::KnownController`] when the
-    /// controller is given, else [`Structure::ClosedLoop`].
+    /// Model structure. Default `None`: [`Structure::KnownController`] when
+    /// [`run`] is given the controller, else [`Structure::ClosedLoop`] (the
+    /// thesis's {r, y} route, which the §5.6 tests use).
     pub structure: Option<Structure>,
     /// Orders of M̂0 and M̂1; `None`: [`Structure::default_orders`]. Set nk
     /// to the loop's dead time in samples.
@@ -124,10 +141,12 @@ pub struct DivergenceOptions {
     pub sigma_reference: Range<usize>,
     /// CUSUM target, K and H in σ. Default: 0, 0.5σ, 5σ (§5.6).
     pub cusum: CusumOptions,
-    /// Shortest run of s_L > H that is an alarm, samples. Default: 100.
+    /// Shortest run of consecutive samples with s_L > H that is an alarm
+    /// ("persistent violation"). Default: 400 (40 % of the §5.6 post-change
+    /// window; see docs/validation.md for the measured run lengths).
     pub alarm_min_run: usize,
     /// Runs of s_L > H separated by at most this many samples merge.
-    /// Default: 20.
+    /// Default: 0 (consecutive samples only).
     pub alarm_merge_gap: usize,
     /// P(0) = δI of the estimators. Default: 1e4.
     pub initial_covariance: f64,
@@ -147,8 +166,8 @@ impl Default for DivergenceOptions {
             model_reference: 0..1000,
             sigma_reference: 1000..1900,
             cusum: CusumOptions::default(),
-            alarm_min_run: 100,
-            alarm_merge_gap: 20,
+            alarm_min_run: 400,
+            alarm_merge_gap: 0,
             initial_covariance: 1e4,
             reference_passes: 4,
             burn_in: 50,
@@ -201,6 +220,33 @@ impl DivergenceOptions {
             }
         }
         self.cusum.validate()
+    }
+
+    /// Set the model structure.
+    pub fn with_structure(mut self, structure: Structure) -> Self {
+        self.structure = Some(structure);
+        self
+    }
+
+    /// Set the orders of M̂0 and M̂1.
+    pub fn with_orders(mut self, orders: Orders) -> Self {
+        self.orders = Some(orders);
+        self
+    }
+
+    /// Set the model and σ reference periods (sample indices, half-open).
+    pub fn with_reference_periods(mut self, model: Range<usize>, sigma: Range<usize>) -> Self {
+        self.model_reference = model;
+        self.sigma_reference = sigma;
+        self
+    }
+
+    /// Set the persistence rule: runs of at least `min_run` samples with
+    /// s_L > H, merged across gaps of at most `merge_gap`.
+    pub fn with_alarm_rule(mut self, min_run: usize, merge_gap: usize) -> Self {
+        self.alarm_min_run = min_run;
+        self.alarm_merge_gap = merge_gap;
+        self
     }
 
     /// The alarm rule as a [`Persistence`].
@@ -276,8 +322,11 @@ pub struct AlgorithmReport {
     pub target: f64,
     /// Persistent violations (s_L > H), sample indices.
     pub alarms: Vec<AlarmInterval>,
-    /// First sample of the first alarm.
+    /// First sample of the first alarm (where its run of s_L > H began).
     pub first_alarm_sample: Option<usize>,
+    /// Sample at which the first alarm became persistent (its start plus
+    /// `alarm_min_run` − 1): when an on-line user would have known.
+    pub first_alarm_confirmed_sample: Option<usize>,
     /// First sample with s_L > H, persistent or not.
     pub first_crossing_sample: Option<usize>,
     /// Samples with s_L > H.
@@ -286,8 +335,8 @@ pub struct AlgorithmReport {
     pub verdict: AlgorithmVerdict,
     /// Why it is not computable.
     pub reason: Option<String>,
-    /// `eta` or `mu`, `s_l`, `limit`: one value per input sample, `null`
-    /// where undefined.
+    /// `eta` or `mu`, `cusum` (s_L), `limit` (H): one value per input
+    /// sample, `null` where undefined.
     pub series: Vec<Series>,
 }
 
@@ -300,7 +349,7 @@ impl AlgorithmReport {
     /// Share of the samples `range` (where s_L is defined) with s_L > H.
     pub fn share_above_limit(&self, range: Range<usize>) -> Option<f64> {
         let h = self.limit?;
-        let s = self.series("s_l")?;
+        let s = self.series("cusum")?;
         let v: Vec<f64> = s.values.get(range)?.iter().flatten().copied().collect();
         (!v.is_empty()).then(|| v.iter().filter(|&&x| x > h).count() as f64 / v.len() as f64)
     }
@@ -400,10 +449,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     // M̂0 on the model reference period.
     let (m0, _) = fit_plr(orders, &x[mr.clone()], &y[mr.clone()], opts.reference_passes, opts.initial_covariance)?;
     let t0 = complementary(&m0, c.as_ref());
-    let rho0 = t0.spectral_radius().unwrap_or(f64::INFINITY);
-    if rho0 >= 1.0 {
-        return Err(Error::UnstableModel { model: "Ŝ0 (closed loop of M̂0)".into(), max_pole_modulus: rho0 });
-    }
+    let rho0 = stable_s0(&t0)?;
     let e0 = m0.innovations(&x, y)?;
     let tail = &e0[mr.start + opts.burn_in..mr.end];
     let sigma0_sq = tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64;
@@ -420,7 +466,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     let mut plr = RecursivePlr::from_model(&m0, &ropts, Some(sigma0_sq))?;
     let mut eta = vec![None; n];
     let mut mu = vec![None; n];
-    let mut last_stable = (t0.clone(), filter_length(rho0));
+    let mut last_stable = (t0.clone(), fir_len(&t0, rho0));
     let mut unstable = 0;
     for t in 0..n {
         let analysed = t >= mr.end;
@@ -428,7 +474,10 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
             // Ŝ1 from θ̂(t−1), as a fixed filter on r.
             let t1 = complementary(&plr.model(), c.as_ref());
             match t1.spectral_radius() {
-                Ok(rho) if rho < 1.0 => last_stable = (t1, filter_length(rho)),
+                Ok(rho) if rho < 1.0 => {
+                    let len = fir_len(&t1, rho);
+                    last_stable = (t1, len);
+                }
                 _ => unstable += 1,
             }
         }
@@ -514,6 +563,23 @@ fn complementary(m: &PolyModel, c: Option<&Tf>) -> Tf {
     }
 }
 
+/// The spectral radius of Ŝ0 = 1 − T̂0 (the poles of T̂0).
+///
+/// # Errors
+/// [`Error::UnstableModel`] if it is ≥ 1 (or the poles cannot be computed).
+fn stable_s0(t0: &Tf) -> Result<f64> {
+    let rho = t0.spectral_radius().unwrap_or(f64::INFINITY);
+    if rho >= 1.0 {
+        return Err(Error::UnstableModel { model: "Ŝ0 (closed loop of M̂0)".into(), max_pole_modulus: rho });
+    }
+    Ok(rho)
+}
+
+/// Impulse-response length of G: the decay length, at least its FIR part.
+fn fir_len(g: &Tf, rho: f64) -> usize {
+    filter_length(rho).max(g.delay() + g.num().len())
+}
+
 /// Impulse-response length after which ρ^L < 1e-9.
 fn filter_length(rho: f64) -> usize {
     if rho <= 1e-3 {
@@ -548,6 +614,7 @@ fn algorithm_report(
             target: opts.cusum.target,
             alarms: Vec::new(),
             first_alarm_sample: None,
+            first_alarm_confirmed_sample: None,
             first_crossing_sample: None,
             samples_above_limit: 0,
             verdict: AlgorithmVerdict::NotComputable,
@@ -569,12 +636,13 @@ fn algorithm_report(
                 sigma: Some(cusum.sigma),
                 target: cusum.target,
                 first_alarm_sample: alarms.first().map(|a| a.start_sample),
+                first_alarm_confirmed_sample: alarms.first().map(|a| a.start_sample + opts.alarm_min_run - 1),
                 first_crossing_sample: above.iter().position(|&a| a),
                 samples_above_limit: above.iter().filter(|&&a| a).count(),
                 verdict: if alarms.is_empty() { AlgorithmVerdict::NoAlarm } else { AlgorithmVerdict::Alarm },
                 alarms,
                 reason: None,
-                series: vec![stat, Series { name: "s_l".into(), values: cusum.s_l }, Series { name: "limit".into(), values: limit }],
+                series: vec![stat, Series { name: "cusum".into(), values: cusum.s_l }, Series { name: "limit".into(), values: limit }],
             }
         }
     }
@@ -612,6 +680,7 @@ mod tests {
                 target: 0.0,
                 alarms: Vec::new(),
                 first_alarm_sample: None,
+                first_alarm_confirmed_sample: None,
                 first_crossing_sample: None,
                 samples_above_limit: 0,
                 verdict: v,
@@ -661,6 +730,107 @@ mod tests {
         assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), &o), Err(Error::BadLayout { .. })));
         let o = DivergenceOptions { structure: Some(Structure::KnownController), ..Default::default() };
         assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, &o), Err(Error::BadOption { option: "validation.structure", .. })));
+    }
+
+    /// y = q⁻¹ g/(1 − 0.5q⁻¹) u + 0.3 w, u = 0.5 (r − y), g = 0.5 before
+    /// `change` and `g_after` from it; r and w uniform-ish from an LCG.
+    fn small_loop(n: usize, change: usize, g_after: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let (mut y, mut u, mut r) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut s = seed;
+        let mut rand = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut yp = 0.0;
+        for t in 0..n {
+            r[t] = if rand() > 0.0 { 1.0 } else { -1.0 };
+            let g = if t >= change { g_after } else { 0.5 };
+            if t > 0 {
+                yp = 0.5 * yp + g * u[t - 1];
+            }
+            y[t] = yp + 0.3 * rand();
+            u[t] = 0.5 * (r[t] - y[t]);
+        }
+        (r, y)
+    }
+
+    fn small_opts() -> DivergenceOptions {
+        DivergenceOptions {
+            orders: Some(Orders::bj(10, 0, 2, 0, 1)),
+            model_reference: 0..500,
+            sigma_reference: 500..1000,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn unchanged_loop_passes_and_a_large_gain_change_alarms_both() {
+        let (r, y) = small_loop(2000, usize::MAX, 0.5, 1);
+        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        assert_eq!(rep.verdict, Verdict::NoChange);
+        let (r, y) = small_loop(2500, 1200, 1.5, 1);
+        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        assert_eq!(rep.verdict, Verdict::PlantChange, "{:?}", rep.algorithms.iter().map(|a| &a.alarms).collect::<Vec<_>>());
+        for a in &rep.algorithms {
+            assert!(a.first_alarm_sample.is_some_and(|s| (1200..1400).contains(&s)), "{:?}", a.alarms);
+            assert_eq!(a.first_alarm_confirmed_sample, a.first_alarm_sample.map(|s| s + 399));
+            assert!(a.share_above_limit(1500..2500).unwrap() > 0.9);
+        }
+        // The known-controller route sees the same change.
+        let o = DivergenceOptions { orders: Some(Orders::bj(1, 0, 0, 1, 1)), ..small_opts() };
+        let rep = run(&r, &y, Some(&Tf::gain(0.5)), &o).unwrap();
+        assert_eq!(rep.verdict, Verdict::PlantChange);
+        assert_eq!(rep.structure, Structure::KnownController);
+    }
+
+    #[test]
+    fn series_are_null_before_they_are_defined_and_json_has_no_nan() {
+        let (r, y) = small_loop(2000, usize::MAX, 0.5, 2);
+        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        let a1 = rep.algorithm(1).unwrap();
+        let eta = &a1.series("eta").unwrap().values;
+        assert_eq!(eta.len(), 2000);
+        assert!(eta[..500].iter().all(Option::is_none) && eta[500..].iter().all(Option::is_some));
+        let s_l = &a1.series("cusum").unwrap().values;
+        assert!(s_l[..1000].iter().all(Option::is_none) && s_l[1000] == Some(s_l[1000].unwrap()));
+        assert_eq!(a1.series("limit").unwrap().values[1500], a1.limit);
+        let json = serde_json::to_string(&rep).unwrap();
+        assert!(!json.contains("NaN") && !json.contains("inf"));
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["method"], "two_model_divergence");
+        assert_eq!(v["verdict"], "no_change");
+        assert_eq!(v["algorithms"][1]["algorithm"], 2);
+        assert_eq!(v["algorithms"][1]["method"], "mu_lower_cusum");
+        assert_eq!(v["algorithms"][1]["series"][0]["name"], "mu");
+        assert!(v["algorithms"][0]["series"][0]["values"][0].is_null());
+        assert_eq!(v["sigma_reference"]["start_sample"], 500);
+        assert_eq!(v["sigma_reference"]["end_sample"], 999);
+    }
+
+    #[test]
+    fn constant_statistic_is_not_computable() {
+        // r ≡ 0: v¹ − v⁰ = (T̂0 − T̂1) r = 0, so μ ≡ 0 and σ_μ = 0.
+        let (_, y) = small_loop(1500, usize::MAX, 0.5, 3);
+        let r = vec![0.0; 1500];
+        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        assert_eq!(rep.verdict, Verdict::NotComputable);
+        let a2 = rep.algorithm(2).unwrap();
+        assert_eq!(a2.verdict, AlgorithmVerdict::NotComputable);
+        assert!(a2.reason.as_ref().unwrap().contains("algorithm 2 not computable"), "{:?}", a2.reason);
+        assert!(a2.limit.is_none());
+        assert!(rep.reason.unwrap().contains("standard deviation"));
+    }
+
+    #[test]
+    fn short_reference_and_unstable_s0_are_refused() {
+        let (r, y) = small_loop(1500, usize::MAX, 0.5, 4);
+        // 12 parameters, lag 11, burn-in 10: 46 samples needed.
+        let o = DivergenceOptions { model_reference: 0..40, sigma_reference: 40..500, burn_in: 10, ..small_opts() };
+        let Err(e) = run(&r, &y, None, &o) else { panic!("a 40-sample model reference was accepted") };
+        assert!(matches!(&e, Error::BadOption { option: "validation.model_reference", detail } if detail.contains("too few")), "{e}");
+        let unstable = Tf::new(vec![1.0], vec![1.0, -1.2], 1).unwrap();
+        assert!(matches!(stable_s0(&unstable), Err(Error::UnstableModel { .. })));
+        assert!(stable_s0(&Tf::new(vec![1.0], vec![1.0, -0.5], 1).unwrap()).is_ok());
     }
 
     #[test]

@@ -247,13 +247,16 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         None => None,
     };
     let noise = match &lp.noise_model {
-        Some(name) => Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "noise_model", name, e))?),
+        Some(name) => {
+            Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "noise_model", name, e))?)
+        }
         None => None,
     };
     let c = match &lp.controller {
-        Some(name) => {
-            Some(continuous::discretise_controller(&plant.file.controllers[name], period).map_err(|e| plant_error(&lp.name, "controller", name, e))?)
-        }
+        Some(name) => Some(
+            continuous::discretise_controller(&plant.file.controllers[name], period)
+                .map_err(|e| plant_error(&lp.name, "controller", name, e))?,
+        ),
         None => None,
     };
     v.model_tf = g_hat.as_ref().map(|g| g.to_string());
@@ -262,7 +265,8 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
     let mut column = |tag: &Option<String>| -> std::result::Result<Option<Vec<f64>>, String> {
         let Some(tag) = tag else { return Ok(None) };
         let j = frame.column(tag).ok_or_else(|| format!("tag {tag} is not in the log"))?;
-        let (x, filled) = crate::frame::bridge_gaps(&frame.columns[j], &frame.valid[j]).ok_or_else(|| format!("{tag} has no valid sample"))?;
+        let (x, filled) =
+            crate::frame::bridge_gaps(&frame.columns[j], &frame.valid[j]).ok_or_else(|| format!("{tag} has no valid sample"))?;
         let share = filled as f64 / frame.len.max(1) as f64;
         if share > o.max_fill() {
             return Err(format!(
@@ -355,8 +359,16 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
             }
             Method::Robust => {
                 if !need(g_hat.is_some(), no_model("model = \"G_…\""), &mut v)
-                    || !need(c.is_some(), format!("no controller for loop {}: add `controller = \"C_…\"` to loops.{}", lp.name, lp.name), &mut v)
-                    || !need(r.is_some() && u.is_some(), format!("loop {} needs sp and op tags for the robust-stability test", lp.name), &mut v)
+                    || !need(
+                        c.is_some(),
+                        format!("no controller for loop {}: add `controller = \"C_…\"` to loops.{}", lp.name, lp.name),
+                        &mut v,
+                    )
+                    || !need(
+                        r.is_some() && u.is_some(),
+                        format!("loop {} needs sp and op tags for the robust-stability test", lp.name),
+                        &mut v,
+                    )
                 {
                     continue;
                 }

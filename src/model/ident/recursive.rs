@@ -14,8 +14,9 @@
 //!
 //! **Method.** Pseudo-linear regression, not RPEM: the regressor holds past
 //! outputs, past inputs and the *estimated* noise-free output ŵ, equation
-//! noise ν̂ and residuals ê (Ljung 1999, §11.5, Eqs. 11.59–11.61;
-//! Söderström & Stoica 1989, §9.5). With nc = nd = nf = 0 it is plain RLS.
+//! noise ν̂ and residuals ê (the pseudolinear regressions of Ljung 1999,
+//! ch. 11, and Söderström & Stoica 1989, ch. 9). With nc = nd = nf = 0 it is
+//! plain RLS. RPEM (Gauss–Newton on filtered gradients) is not implemented.
 //!
 //! **Prior errors.** Every step returns the a-priori prediction error
 //! ε(t) = y(t) − φ(t)ᵀθ̂(t−1) and the innovation variance estimated up to
@@ -31,9 +32,9 @@
 //! excitation with λ < 1) it is scaled down to that trace; if it is not finite
 //! or a diagonal entry is not positive it is reset to δ·I. For the RPLR an
 //! update that would put a root of C or F on or outside the circle of radius
-//! [`STABILITY_MARGIN`] is rejected (θ̂ is kept, P is updated), the
-//! projection of Ljung 1999, §11.7, so the predictor filters 1/C and 1/F stay
-//! stable.
+//! [`STABILITY_MARGIN`] is rejected (θ̂ is kept, P is updated): the usual
+//! projection into the stability region, so the predictor filters 1/C and
+//! 1/F stay stable.
 //!
 //! With λ = 1 and θ̂(0) = 0, P(0) = δI, RLS gives exactly the regularised
 //! least-squares estimate argmin Σ (y − φᵀθ)² + ‖θ‖²/δ, i.e. batch least
@@ -42,12 +43,14 @@
 //! ```
 //! use forensics::model::ident::recursive::{Rls, RecursiveOptions};
 //! // y = 2 x, noise-free: RLS finds the slope.
-//! let mut rls = Rls::new(1, &RecursiveOptions { lambda: 1.0, ..Default::default() }).unwrap();
+//! let mut opts = RecursiveOptions::default();
+//! opts.lambda = 1.0;
+//! let mut rls = Rls::new(1, &opts).unwrap();
 //! for k in 1..50 {
 //!     let x = (k as f64).sin();
 //!     rls.update(&[x], 2.0 * x);
 //! }
-//! assert!((rls.theta()[0] - 2.0).abs() < 1e-6);
+//! assert!((rls.theta()[0] - 2.0).abs() < 1e-3); // P(0) = δI regularises slightly
 //! ```
 //!
 //! # References
@@ -892,24 +895,5 @@ mod tests {
         assert!(Rls::new(1, &RecursiveOptions { lambda: 1.2, ..Default::default() }).is_err());
         assert!(fit_plr(Orders::arx(2, 2, 1), &[0.0; 5], &[0.0; 5], 1, 1e4).is_err());
         assert!(fit_plr(Orders::arx(1, 1, 1), &[0.0; 50], &[f64::NAN; 50], 1, 1e4).is_err());
-    }
-}
-#[cfg(test)]
-mod timing_scratch {
-    use super::*;
-    #[test]
-    fn timing_scratch() {
-        let t0 = std::time::Instant::now();
-        let mut rls = Rls::new(40, &RecursiveOptions::default()).unwrap();
-        for k in 0..4000 {
-            let phi: Vec<f64> = (0..40).map(|i| ((k * 7 + i * 13) % 17) as f64 - 8.0).collect();
-            rls.update(&phi, 1.0);
-        }
-        eprintln!("rls 40x4000: {:?}", t0.elapsed());
-        let t0 = std::time::Instant::now();
-        let g = Tf::new((0..30).map(|i| i as f64).collect(), vec![1.0], 4).unwrap();
-        let mut s = 0.0;
-        for _ in 0..4000 { s += g.impulse(64)[10]; let _ = g.spectral_radius(); }
-        eprintln!("impulse: {:?} {s}", t0.elapsed());
     }
 }

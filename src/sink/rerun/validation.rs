@@ -103,7 +103,9 @@ impl RerunSink {
     }
 
     fn line_style(&self, path: &EntityPath, name: &str, color: [u8; 3], width: f32) -> Result<()> {
-        self.rec.log_static(path.clone(), &SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width])).map_err(rerun_err)
+        self.rec
+            .log_static(path.clone(), &SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width]))
+            .map_err(rerun_err)
     }
 
     fn alarm_logs(&mut self, frame: &TagFrame, what: &str, alarms: &[AlarmInterval]) -> Result<()> {
@@ -316,11 +318,9 @@ impl RerunSink {
             }
             if *fm {
                 views.push(plot(
-                    TimeSeriesView::new(format!("{name}: FM and RMQI per window")).with_origin(vpaths::of_loop(name, &["fm"])).with_contents([
-                        "+ $origin/fm",
-                        "+ $origin/rmqi",
-                        "+ $origin/limit",
-                    ]),
+                    TimeSeriesView::new(format!("{name}: FM and RMQI per window"))
+                        .with_origin(vpaths::of_loop(name, &["fm"]))
+                        .with_contents(["+ $origin/fm", "+ $origin/rmqi", "+ $origin/limit"]),
                 ));
             }
             if !views.is_empty() {
