@@ -80,15 +80,9 @@ fn validate_all_finds_the_plant_change_of_tc1_and_matches_its_schema() {
         let ends: Vec<u64> = alg["alarms"].as_array().unwrap().iter().map(|a| a["end_sample"].as_u64().unwrap()).collect();
         assert!(ends.iter().any(|&e| e > CHANGE), "algorithm {}: {ends:?}", alg["algorithm"]);
     }
-    // The recording holds the findings.
-    let verify = common::python(
-        &["rerun"],
-        "import subprocess, sys; sys.exit(subprocess.call(['rerun', 'rrd', 'verify', sys.argv[1]]))",
-        &[&rrd.display().to_string()],
-    );
-    if verify.is_none() {
-        assert!(std::fs::metadata(&rrd).unwrap().len() > 10_000);
-    }
+    // The recording was written (tests/rerun_rrd.rs decodes recordings with
+    // the crate's own decoder; here only that it exists and holds data).
+    assert!(std::fs::metadata(&rrd).unwrap().len() > 10_000);
 }
 
 #[test]
