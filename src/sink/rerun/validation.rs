@@ -208,7 +208,12 @@ impl RerunSink {
                 self.send_series(frame, &p_rmqi, &rq, |i| ends[i])?;
                 if let Some(limit) = fm.limit {
                     let p_limit = vpaths::of_loop(name, &["fm", "limit"]);
-                    self.line_style(&p_limit, fm.limit_on.unwrap_or("limit"), [214, 39, 40], 1.5)?;
+                    let label = match fm.limit_on {
+                        Some("rmqi") => "RMQI limit".to_string(),
+                        Some(x) => format!("{} limit", x.to_uppercase()),
+                        None => "limit".to_string(),
+                    };
+                    self.line_style(&p_limit, &label, [214, 39, 40], 1.5)?;
                     let lim: Vec<Option<f64>> = fm.windows.iter().map(|_| Some(limit)).collect();
                     self.send_series(frame, &p_limit, &lim, |i| ends[i])?;
                 }
@@ -291,6 +296,8 @@ impl RerunSink {
     pub(super) fn validation_views(&self, plots: &mut Vec<(EntityPath, bool)>) -> Option<ContainerLike> {
         let l = self.val_layout.as_ref()?;
         let mut rows: Vec<ContainerLike> = vec![TextLogView::new("Validation alarms").with_origin(vpaths::alarms()).into()];
+        // The log is a list; the plots need the height.
+        let mut shares: Vec<f32> = vec![1.0];
         let mut plot = |v: TimeSeriesView| -> ContainerLike {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
@@ -325,6 +332,7 @@ impl RerunSink {
             }
             if !views.is_empty() {
                 let cols = views.len().clamp(1, 3) as u32;
+                shares.push(1.5 * views.len().div_ceil(cols as usize) as f32);
                 rows.push(Grid::new(views).with_grid_columns(cols).into());
             }
         }
@@ -338,8 +346,9 @@ impl RerunSink {
                 ));
             }
             views.push(TextLogView::new(format!("{app}: isolation (Table 4.1)")).with_origin(vpaths::of_app(app, &["isolation"])).into());
+            shares.push(1.5 * views.len().div_ceil(2) as f32);
             rows.push(Grid::new(views).with_grid_columns(2).into());
         }
-        Some(Vertical::new(rows).with_name("Validation").into())
+        Some(Vertical::new(rows).with_row_shares(shares).with_name("Validation").into())
     }
 }
