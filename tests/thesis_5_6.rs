@@ -66,10 +66,10 @@ fn simulate(case: Case, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut valve = case.stiction.map(|(s, j)| Stiction::inactive(s, j, VALVE_OFFSET));
     for t in 0..N {
         let (kp, lam) = if t >= CHANGE { (case.kp_after, case.lambda_after) } else { (0.33, 0.17) };
-        if t == CHANGE {
-            if let Some(v) = valve.as_mut() {
-                v.activate();
-            }
+        if t == CHANGE
+            && let Some(v) = valve.as_mut()
+        {
+            v.activate();
         }
         r[t] = if rng.random::<bool>() { 2.0 } else { -2.0 };
         let a: f64 = rng.sample(rand_distr::StandardNormal);
@@ -302,7 +302,7 @@ fn measure() {
     for (label, structure) in [("closed_loop", Structure::ClosedLoop), ("known_controller", Structure::KnownController)] {
         let opts = DivergenceOptions::default().with_structure(structure);
         println!("\n### {label}\n");
-        println!("| case | alg | seeds alarming | first alarm (median, min–max) | share of post-change samples with s_L > H (median, min–max) | longest run pre-change (max) | verdicts |");
+        println!("| case | alg | seeds alarming | first alarm sample (median, min–max) | share of post-change samples with s_L > H (median, min–max) | longest run of s_L > H before / after the change (max over seeds) | verdicts |");
         println!("|---|---|---|---|---|---|---|");
         for (name, case) in cases {
             let reps: Vec<DivergenceReport> = (1..=seeds)
@@ -325,28 +325,30 @@ fn measure() {
                 firsts.sort();
                 let mut shares: Vec<f64> = reps.iter().map(|r| r.algorithm(k).unwrap().share_above_limit(CHANGE..N).unwrap()).collect();
                 shares.sort_by(f64::total_cmp);
-                let pre = reps
-                    .iter()
-                    .map(|r| {
-                        let a = r.algorithm(k).unwrap();
-                        let s = &a.series("cusum").unwrap().values;
-                        let h = a.limit.unwrap();
-                        let (mut best, mut cur) = (0, 0);
-                        for v in &s[..CHANGE] {
-                            cur = if v.is_some_and(|v| v > h) { cur + 1 } else { 0 };
-                            best = best.max(cur);
-                        }
-                        best
-                    })
-                    .max()
-                    .unwrap();
+                let longest = |range: std::ops::Range<usize>| {
+                    reps.iter()
+                        .map(|r| {
+                            let a = r.algorithm(k).unwrap();
+                            let s = &a.series("cusum").unwrap().values;
+                            let h = a.limit.unwrap();
+                            let (mut best, mut cur) = (0, 0);
+                            for v in &s[range.clone()] {
+                                cur = if v.is_some_and(|v| v > h) { cur + 1 } else { 0 };
+                                best = best.max(cur);
+                            }
+                            best
+                        })
+                        .max()
+                        .unwrap()
+                };
+                let (pre, post) = (longest(0..CHANGE), longest(CHANGE..N));
                 let first = if firsts.is_empty() {
                     "–".to_string()
                 } else {
                     format!("{} ({}–{})", firsts[firsts.len() / 2], firsts[0], firsts[firsts.len() - 1])
                 };
                 println!(
-                    "| {name} | {k} | {alarming}/{seeds} | {first} | {:.2} ({:.2}–{:.2}) | {pre} | {} |",
+                    "| {name} | {k} | {alarming}/{seeds} | {first} | {:.2} ({:.2}–{:.2}) | {pre} / {post} | {} |",
                     shares[shares.len() / 2],
                     shares[0],
                     shares[shares.len() - 1],

@@ -74,11 +74,12 @@ fn validate_all_finds_the_plant_change_of_tc1_and_matches_its_schema() {
     let s = starts(&fm["alarms"]);
     assert!(!s.is_empty() && s.iter().all(|&k| k > CHANGE), "{s:?}");
     assert!(fm["rmqi"].as_f64().unwrap() < 0.5, "{}", fm["rmqi"]);
-    // Divergence: both algorithms alarm after the change, verdict plant change.
+    // Divergence: both algorithms alarm after the change and not before
+    // (CUSUM targets from the σ stretch), verdict plant change.
     assert_eq!(tc1["divergence"]["verdict"], "plant_change");
     for alg in tc1["divergence"]["algorithms"].as_array().unwrap() {
-        let ends: Vec<u64> = alg["alarms"].as_array().unwrap().iter().map(|a| a["end_sample"].as_u64().unwrap()).collect();
-        assert!(ends.iter().any(|&e| e > CHANGE), "algorithm {}: {ends:?}", alg["algorithm"]);
+        let s = starts(&alg["alarms"]);
+        assert!(!s.is_empty() && s.iter().all(|&k| k >= CHANGE), "algorithm {}: {s:?}", alg["algorithm"]);
     }
     // The recording was written (tests/rerun_rrd.rs decodes recordings with
     // the crate's own decoder; here only that it exists and holds data).
@@ -102,7 +103,22 @@ fn a_loop_without_a_model_is_skipped_with_what_to_add() {
     let doc = json(&out);
     validate_schema("validate.schema.json", &doc);
     let reason = loop_of(&doc, "TC1")["skipped"][0]["reason"].as_str().unwrap().to_string();
-    assert!(reason.contains("no model for loop TC1") && reason.contains("plant file"), "{reason}");
+    assert!(reason.contains("no model for loop TC1") && reason.contains("plant file") && reason.contains("--identify"), "{reason}");
+    // With --identify, Ĝ comes from op → pv over the reference period and
+    // the test runs.
+    let out = bin()
+        .args(["validate", "robust", &log(), "--plant"])
+        .arg(&p)
+        .args(["--loop", "TC1", "--span", "0..3000", "--identify", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc = json(&out);
+    validate_schema("validate.schema.json", &doc);
+    let tc1 = loop_of(&doc, "TC1");
+    assert_eq!(tc1["model_source"], "identified");
+    assert!(tc1["skipped"].as_array().unwrap().is_empty(), "{}", tc1["skipped"]);
+    assert!(tc1["robust"]["propositions"].as_array().unwrap().len() == 3);
 }
 
 #[test]

@@ -148,6 +148,10 @@ pub struct ValidateArgs {
     /// a loop with more is skipped (say why). Default: 0.05.
     #[arg(long)]
     pub max_fill: Option<f64>,
+    /// Identify Ĝ from op → pv over the reference period for loops without
+    /// a model in the plant file (orders and delay by BIC, then Box–Jenkins).
+    #[arg(long)]
+    pub identify: bool,
     /// Every option from a TOML file (sections [divergence], [robust], [fm];
     /// see docs/validation.md). Flags override it.
     #[arg(long)]

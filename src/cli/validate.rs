@@ -82,6 +82,7 @@ fn options(a: &ValidateArgs, frame: &TagFrame) -> Result<ValidationOptions> {
     if let Some(m) = a.max_fill {
         o.max_fill = Some(m);
     }
+    o.identify = a.identify;
     o.divergence.validate()?;
     o.validate()?;
     Ok(o)

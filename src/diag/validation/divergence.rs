@@ -125,6 +125,13 @@ impl Structure {
 #[serde(default)]
 #[non_exhaustive]
 pub struct DivergenceOptions {
+    /// Take each CUSUM target (η_tar, μ_tar of Eqs. 5.42–5.43) as the
+    /// statistic's mean over `sigma_reference` instead of `cusum.target`.
+    /// Lemma 5.1 gives E(η) = 0 under H0 only for the true models; with M̂1
+    /// adapting to the same data (λ = 0.97 remembers ~33 samples) η is biased
+    /// below 0 on slow loops, and a target of 0 then alarms on no change.
+    /// Default: false (the thesis's 0); `forensics validate` turns it on.
+    pub target_from_reference: bool,
     /// Model structure. Default `None`: [`Structure::KnownController`] when
     /// [`run`] is given the controller, else [`Structure::ClosedLoop`] (the
     /// thesis's {r, y} route, which the §5.6 tests use).
@@ -160,6 +167,7 @@ pub struct DivergenceOptions {
 impl Default for DivergenceOptions {
     fn default() -> Self {
         DivergenceOptions {
+            target_from_reference: false,
             structure: None,
             orders: None,
             lambda: 0.97,
@@ -604,6 +612,16 @@ fn algorithm_report(
     start: usize,
 ) -> AlgorithmReport {
     let stat = Series { name: name.into(), values: x.to_vec() };
+    let mut cusum = opts.cusum;
+    if opts.target_from_reference {
+        // The statistic's own mean over the σ stretch: an adaptive M̂1
+        // biases η (less so μ) below 0 even without a change.
+        let r: Vec<f64> = x.get(opts.sigma_reference.clone()).unwrap_or_default().iter().flatten().copied().collect();
+        if !r.is_empty() {
+            cusum.target = r.iter().sum::<f64>() / r.len() as f64;
+        }
+    }
+    let opts = &DivergenceOptions { cusum, ..opts.clone() };
     match LowerCusum::run(x, opts.sigma_reference.clone(), start, &opts.cusum) {
         Err(e) => AlgorithmReport {
             algorithm,

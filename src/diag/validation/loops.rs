@@ -27,7 +27,10 @@ use crate::diag::alarm::AlarmInterval;
 use crate::error::{Error, Result};
 use crate::frame::TagFrame;
 use crate::model::continuous;
+use crate::model::ident::order::{Criterion, OrderGrid, select_arx};
+use crate::model::ident::pem::{PemOptions, PemOrders, fit_pem};
 use crate::model::ident::recursive::Orders;
+use crate::model::tf::Tf;
 use crate::plant::{Loop, Plant};
 
 /// Fewest set-point moves in the reference period for the two-model test.
@@ -75,6 +78,16 @@ pub struct ValidationOptions {
     /// Largest share of invalid samples bridged by straight lines.
     /// Default: 0.05.
     pub max_fill: Option<f64>,
+    /// Identify Ĝ from {u, y} over the reference period for loops whose
+    /// plant entry has no model (ARX orders and delay by BIC, then a
+    /// Box–Jenkins fit with those orders). Default: off.
+    #[serde(skip)]
+    pub identify: bool,
+    /// Largest delay (samples) tried when identifying. Default: 30.
+    pub identify_max_delay: Option<usize>,
+    /// CUSUM targets of the two-model test from the σ stretch (see
+    /// [`DivergenceOptions::target_from_reference`]). Default: true.
+    pub divergence_target_from_reference: Option<bool>,
     /// Two-model divergence (its reference periods are set from the above).
     pub divergence: DivergenceOptions,
     /// Robust-stability propositions (Φ_d from the reference period unless
@@ -132,6 +145,12 @@ pub struct LoopValidation {
     pub controller: Option<String>,
     /// Ĝ at the log period, as used.
     pub model_tf: Option<String>,
+    /// Where Ĝ came from: `plant_file`, `identified` (with `--identify`), or
+    /// null without one.
+    pub model_source: Option<&'static str>,
+    /// Closed-loop poles' largest modulus of the nominal loop Ĝ with C
+    /// (must be < 1: Theorem 6.1 assumes C stabilises Ĝ).
+    pub nominal_spectral_radius: Option<f64>,
     /// The reference period.
     pub reference: AlarmInterval,
     /// Invalid samples bridged by straight lines, per tag.
@@ -228,6 +247,8 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         noise_model: lp.noise_model.clone(),
         controller: lp.controller.clone(),
         model_tf: None,
+        model_source: None,
+        nominal_spectral_radius: None,
         reference: AlarmInterval { start_sample: reference.start, end_sample: reference.end - 1 },
         filled: Vec::new(),
         divergence: None,
@@ -259,7 +280,8 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         ),
         None => None,
     };
-    v.model_tf = g_hat.as_ref().map(|g| g.to_string());
+    let mut g_hat = g_hat;
+    v.model_source = g_hat.as_ref().map(|_| "plant_file");
 
     // Signals.
     let mut column = |tag: &Option<String>| -> std::result::Result<Option<Vec<f64>>, String> {
@@ -300,8 +322,41 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
     let r = r.map(|r| r.iter().map(|v| v - y0).collect::<Vec<f64>>());
     let u = u.map(|u| u.iter().map(|v| v - u0).collect::<Vec<f64>>());
 
+    if g_hat.is_none() && o.identify {
+        match (u.as_deref(), identify(&y[reference.clone()], u.as_deref().map(|u| &u[reference.clone()]), o)) {
+            (Some(_), Ok(g)) => {
+                g_hat = Some(g);
+                v.model_source = Some("identified");
+            }
+            (None, _) => v.skipped.push(Skipped {
+                method: "identify",
+                reason: format!("loop {} has no op tag: Ĝ is identified from op → pv", lp.name),
+            }),
+            (_, Err(e)) => v.skipped.push(Skipped { method: "identify", reason: format!("identification failed: {e}") }),
+        }
+    }
+    v.model_tf = g_hat.as_ref().map(|g| g.to_string());
+    // Theorem 6.1 and the IMC form assume C stabilises Ĝ.
+    let mut unstable_nominal = None;
+    if let (Some(g), Some(c)) = (&g_hat, &c) {
+        match Tf::sensitivity(g, c).spectral_radius() {
+            Ok(rho) => {
+                v.nominal_spectral_radius = Some(rho);
+                if rho >= 1.0 {
+                    unstable_nominal = Some(format!(
+                        "the nominal loop of loop {}'s model and controller is unstable (largest closed-loop pole modulus {rho:.4}): check the model's gain sign and units against the controller's action",
+                        lp.name
+                    ));
+                }
+            }
+            Err(e) => unstable_nominal = Some(format!("closed-loop poles of loop {}: {e}", lp.name)),
+        }
+    }
     let no_model = |what: &str| {
-        format!("no model for loop {}: add `{what}` to loops.{} in the plant file (and the model under [models])", lp.name, lp.name)
+        format!(
+            "no model for loop {}: add `{what}` to loops.{} in the plant file (and the model under [models]), or pass --identify",
+            lp.name, lp.name
+        )
     };
     for &m in methods {
         let need = |cond: bool, reason: String, v: &mut LoopValidation| -> bool {
@@ -331,25 +386,24 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                     continue;
                 }
                 let mut d = o.divergence.clone();
+                d.target_from_reference = o.divergence_target_from_reference.unwrap_or(true);
                 d.model_reference = reference.clone();
                 d.sigma_reference = o.sigma_reference.clone().unwrap_or_else(|| {
                     let n = (frame.len / 5).max(2);
                     reference.end..(reference.end + n).min(frame.len)
                 });
-                if d.orders.is_none()
-                    && let (Some(g), Some(_)) = (&g_hat, &c)
-                {
-                    // Ĝ's own structure: B/F of the plant model, first-order noise.
-                    let mut ord = Structure::KnownController.default_orders();
-                    ord.nb = g.num().len();
-                    ord.nf = g.den().len() - 1;
-                    ord.nk = g.delay();
-                    d.orders = Some(ord);
-                } else if d.orders.is_none()
-                    && let Some(g) = &g_hat
-                {
-                    let mut ord: Orders = Structure::ClosedLoop.default_orders();
-                    ord.nk = g.delay();
+                let structure = d.structure.unwrap_or(if c.is_some() { Structure::KnownController } else { Structure::ClosedLoop });
+                d.structure = Some(structure);
+                if d.orders.is_none() {
+                    let mut ord: Orders = structure.default_orders();
+                    if let Some(g) = &g_hat {
+                        ord.nk = g.delay().max(1);
+                        if structure == Structure::KnownController {
+                            // Ĝ's own structure: B/F of the plant model, first-order noise.
+                            ord.nb = g.num().len();
+                            ord.nf = g.den().len() - 1;
+                        }
+                    }
                     d.orders = Some(ord);
                 }
                 match divergence::run(r, &y, c.as_ref(), &d) {
@@ -358,6 +412,10 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                 }
             }
             Method::Robust => {
+                if let Some(why) = &unstable_nominal {
+                    need(false, why.clone(), &mut v);
+                    continue;
+                }
                 if !need(g_hat.is_some(), no_model("model = \"G_…\""), &mut v)
                     || !need(
                         c.is_some(),
@@ -410,6 +468,19 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         }
     }
     Ok(v)
+}
+
+/// Ĝ from {u, y} of the reference period: ARX orders and delay by BIC over
+/// na, nb ∈ [1, 3] and nk ∈ [1, max delay], then a Box–Jenkins fit
+/// B/F (nb, nf = na, nk) with first-order noise, which is consistent in
+/// closed loop when the noise model is flexible enough (the direct method).
+fn identify(y: &[f64], u: Option<&[f64]>, o: &ValidationOptions) -> Result<Tf> {
+    let u = u.ok_or_else(|| Error::BadOption { option: "--identify", detail: "no op tag".into() })?;
+    let max_nk = o.identify_max_delay.unwrap_or(30).max(1);
+    let sel = select_arx(y, &[u], &OrderGrid::new([1, 3], [1, 3], [1, max_nk]), Criterion::Bic)?;
+    let (na, nb, nk) = (sel.best.na, sel.best.nb[0], sel.best.nk[0]);
+    let pem = fit_pem(y, &[u], &PemOrders::bj(nb, 1, 1, na, nk), &PemOptions::default())?;
+    Ok(pem.g[0].clone())
 }
 
 fn plant_error(loop_name: &str, what: &str, name: &str, e: Error) -> Error {

@@ -295,7 +295,7 @@ impl Rls {
                 self.p[j * n + i] = m;
             }
         }
-        let broken = self.p.iter().any(|v| !v.is_finite()) || (0..n).any(|i| !(self.p[i * n + i] > 0.0));
+        let broken = self.p.iter().any(|v| !v.is_finite()) || (0..n).any(|i| self.p[i * n + i].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater));
         if broken {
             self.p = scaled_identity(n, self.delta);
             self.resets += 1;
@@ -765,8 +765,8 @@ mod tests {
         for delta in [1.0, 1e6] {
             let opts = RecursiveOptions { lambda: 1.0, initial_covariance: delta, max_trace_per_parameter: delta };
             let mut rls = Rls::new(3, &opts).unwrap();
-            for t in 0..n {
-                rls.update(&phi(t), y[t]);
+            for (t, &yt) in y.iter().enumerate() {
+                rls.update(&phi(t), yt);
             }
             let a = Mat::<f64>::from_fn(n + 3, 3, |i, j| if i < n { phi(i)[j] } else if i - n == j { delta.powf(-0.5) } else { 0.0 });
             let b = Mat::<f64>::from_fn(n + 3, 1, |i, _| if i < n { y[i] } else { 0.0 });
@@ -782,14 +782,15 @@ mod tests {
         let ls = a.qr().solve_lstsq(&b);
         let opts = RecursiveOptions { lambda: 1.0, initial_covariance: 1e8, max_trace_per_parameter: 1e8 };
         let mut rls = Rls::new(3, &opts).unwrap();
-        for t in 0..n {
-            rls.update(&phi(t), y[t]);
+        let mut sum_sq = 0.0;
+        for (t, &yt) in y.iter().enumerate() {
+            sum_sq += rls.update(&phi(t), yt).prior_error.powi(2);
         }
         for j in 0..3 {
             assert!((rls.theta()[j] - ls[(j, 0)]).abs() < 1e-6);
         }
-        // The variance estimate is the mean of the squared prior errors.
-        assert!(rls.innovation_variance().unwrap() > 0.0);
+        // λ = 1: the variance estimate is the mean of the squared prior errors.
+        assert!((rls.innovation_variance().unwrap() - sum_sq / n as f64).abs() < 1e-9);
     }
 
     #[test]
@@ -797,9 +798,9 @@ mod tests {
         let n = 600;
         let x = binary(n, 4);
         let mut rls = Rls::new(1, &RecursiveOptions::default()).unwrap();
-        for t in 0..n {
+        for (t, &xt) in x.iter().enumerate() {
             let g = if t < 300 { 1.0 } else { 3.0 };
-            rls.update(&[x[t]], g * x[t]);
+            rls.update(&[xt], g * xt);
             if t == 299 {
                 assert!((rls.theta()[0] - 1.0).abs() < 1e-6);
             }
