@@ -226,8 +226,14 @@ fn check_parquet_ranges(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Read a CSV log.
+/// Read a CSV log. Under [`no_panic`] like Parquet: no CSV input has made
+/// polars panic in fuzzing so far, but its CSV reader shares the decoders
+/// that did for Parquet, and a panic must never reach the user.
 pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
+    no_panic("CSV", || read_csv_inner(path, opts))
+}
+
+fn read_csv_inner(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
     let mut df = CsvReadOptions::default()
         .with_has_header(true)
         .with_infer_schema_length(Some(10_000))
