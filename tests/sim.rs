@@ -199,7 +199,11 @@ fn same_seed_gives_the_same_output_and_another_seed_does_not() {
 
 #[test]
 fn emitted_plants_validate_and_refer_to_logged_tags() {
-    let runs = [("plant-oscillation", simulate("plant-oscillation")), ("mpc-unit", simulate("mpc-unit"))];
+    let runs = [
+        ("plant-oscillation", simulate("plant-oscillation")),
+        ("mpc-unit", simulate("mpc-unit")),
+        ("parity-demo", simulate("parity-demo")),
+    ];
     for (name, (s, out)) in &runs {
         let plant = Plant::from_file(out.plant.clone()).unwrap();
         plant.check_tags(&out.log.tags()).unwrap();
@@ -232,6 +236,19 @@ fn emitted_plants_validate_and_refer_to_logged_tags() {
     let app = &runs[1].1.1.plant.mpc[0];
     assert_eq!((app.mv.len(), app.cv.len(), app.ff.len()), (3, 4, 1));
     assert!(app.models.iter().any(|m| m.input == "FF1" && m.cv == "CV4"));
+    // The open-loop system: an application with the nominal state-space model.
+    let (s, out) = &runs[2].1;
+    let app = &out.plant.mpc[0];
+    assert_eq!((app.name.as_str(), app.status.as_str(), app.state_space.as_deref()), ("SYS", "SYS.on", Some("SS_SYS")));
+    assert_eq!(app.mv.iter().map(|m| m.sp.as_str()).collect::<Vec<_>>(), vec!["SYS.u1", "SYS.u2"]);
+    assert_eq!(app.cv.iter().map(|c| c.pv.as_str()).collect::<Vec<_>>(), vec!["SYS.y1", "SYS.y2", "SYS.y3", "SYS.y4"]);
+    match &out.plant.models["SS_SYS"] {
+        forensics::plant::Model::StateSpace { a, b, c, d, period_s } => {
+            let sys = &s.systems[0];
+            assert_eq!((a, b, c, d, *period_s), (&sys.a, &sys.b, &sys.c, &None, Some(1.0)), "the nominal model, not the changed one");
+        }
+        m => panic!("SS_SYS is {m:?}"),
+    }
 }
 
 #[test]
@@ -365,7 +382,10 @@ mode_changes = [{{ at_s = 0.0, mode = "manual" }}, {{ at_s = 200.0, mode = "manu
 #[test]
 fn a_model_change_leaves_the_past_alone_and_sets_the_new_gain() {
     let plain = open_loop_scenario("", "");
-    let changed = open_loop_scenario(r#"model_changes = [{ at_s = 1000.0, model = { type = "fopdt", gain = 1.5, tau_s = 20.0, dead_s = 2.0 } }]"#, "");
+    let changed = open_loop_scenario(
+        r#"model_changes = [{ at_s = 1000.0, model = { type = "fopdt", gain = 1.5, tau_s = 20.0, dead_s = 2.0 } }]"#,
+        "",
+    );
     let (a, b) = (run(&plain).unwrap(), run(&changed).unwrap());
     let pv = |o: &SimOutput| series(&o.log, "L.pv").value.clone();
     let (pa, pb) = (pv(&a), pv(&b));
@@ -390,4 +410,102 @@ fn the_rbs_set_point_is_binary_and_switches_only_on_its_clock() {
     assert!(switches.iter().all(|k| k % 10 == 0), "{switches:?}");
     // About half of the 190 clock ticks flip the sign.
     assert!((60..130).contains(&switches.len()), "{}", switches.len());
+}
+
+/// An open-loop system at a 2 s log period (1 s simulation step), no noise;
+/// `changes` is the TOML of its `changes` key.
+fn system_scenario(changes: &str) -> Scenario {
+    Scenario::parse(&format!(
+        r#"
+name = "ss"
+seed = 11
+start = "2024-01-01T00:00:00Z"
+period_s = 2.0
+sim_step_s = 1.0
+samples = 600
+decimals = 12
+[[systems]]
+name = "P"
+a = [[0.7, 0.2, 0.0], [-0.1, 0.5, 0.1], [0.0, 0.3, 0.4]]
+b = [[1.0, 0.0], [0.5, -0.2], [0.0, 0.8]]
+c = [[1.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.5, 0.0, -1.0]]
+inputs = [{{ amplitude = 0.1, clock_s = 6.0 }}, {{ amplitude = 2.0, clock_s = 4.0 }}]
+{changes}
+"#
+    ))
+    .unwrap()
+}
+
+/// x(k+1) = A x(k) + B u(k), y(k) = C x(k) from x(0) = 0, with A from
+/// sample `change` on replaced by `a1`; outputs rounded like the log (12
+/// decimals). Sums in the runner's order, so equal to the last bit.
+fn state_space_run(s: &Scenario, u: &[Vec<f64>], change: Option<(usize, &[Vec<f64>])>) -> Vec<Vec<f64>> {
+    let sys = &s.systems[0];
+    let mv = |m: &[Vec<f64>], x: &[f64]| -> Vec<f64> { m.iter().map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum()).collect() };
+    let mut x = vec![0.0; sys.a.len()];
+    let mut y = vec![Vec::new(); sys.c.len()];
+    for k in 0..u[0].len() {
+        for (i, v) in mv(&sys.c, &x).into_iter().enumerate() {
+            let r = (v * 1e12).round() / 1e12;
+            y[i].push(if r == 0.0 { 0.0 } else { r });
+        }
+        let uk: Vec<f64> = u.iter().map(|c| c[k]).collect();
+        let a = match change {
+            Some((at, a1)) if k >= at => a1,
+            _ => &sys.a[..],
+        };
+        x = mv(a, &x).iter().zip(mv(&sys.b, &uk)).map(|(p, q)| p + q).collect();
+    }
+    y
+}
+
+#[test]
+fn a_state_space_system_is_its_difference_equation_on_a_prbs() {
+    let s = system_scenario("");
+    let out = run(&s).unwrap();
+    let u: Vec<Vec<f64>> = ["P.u1", "P.u2"].iter().map(|t| series(&out.log, t).value.clone()).collect();
+    // Random binary inputs: ±amplitude, switching only on their clocks (3 and 2 samples).
+    for (ui, (amp, every)) in u.iter().zip([(0.1, 3), (2.0, 2)]) {
+        assert!(ui.iter().all(|&v| v == amp || v == -amp));
+        let switches: Vec<usize> = (1..ui.len()).filter(|&k| ui[k] != ui[k - 1]).collect();
+        assert!(switches.iter().all(|k| k % every == 0), "{switches:?}");
+        let ticks = ui.len() / every;
+        assert!((ticks / 3..2 * ticks / 3).contains(&switches.len()), "{} of {ticks} ticks flip", switches.len());
+    }
+    assert_ne!(u[0], u[1], "independent streams");
+    let want = state_space_run(&s, &u, None);
+    for (i, w) in want.iter().enumerate() {
+        assert_eq!(&series(&out.log, &format!("P.y{}", i + 1)).value, w, "output {}", i + 1);
+    }
+    assert!(series(&out.log, "P.on").value.iter().all(|&v| v == 1.0));
+    assert!(out.truth.systems[0].changes.is_empty());
+    assert_eq!(out.truth.systems[0].nsr_pct, vec![Some(0.0); 3]);
+}
+
+#[test]
+fn a_change_of_a_takes_effect_at_its_time() {
+    let a1 = vec![vec![0.9, 0.2, 0.0], vec![-0.1, 0.5, 0.1], vec![0.0, 0.3, -0.6]];
+    let plain = system_scenario("");
+    let changed = system_scenario(&format!("changes = [{{ at_s = 400.0, a = {a1:?} }}]"));
+    let (p, c) = (run(&plain).unwrap(), run(&changed).unwrap());
+    // Same inputs; the change acts from sample 200 (400 s at 2 s): x(201) and
+    // y(201) are the first it reaches.
+    let u: Vec<Vec<f64>> = ["P.u1", "P.u2"].iter().map(|t| series(&c.log, t).value.clone()).collect();
+    assert_eq!(u[0], series(&p.log, "P.u1").value);
+    let want = state_space_run(&changed, &u, Some((200, &a1)));
+    for i in 0..3 {
+        let tag = format!("P.y{}", i + 1);
+        let (yp, yc) = (&series(&p.log, &tag).value, &series(&c.log, &tag).value);
+        assert_eq!(yc, &want[i], "{tag}");
+        assert_eq!(yp[..=200], yc[..=200], "{tag} before the change");
+        assert_ne!(yp[201], yc[201], "{tag} right after the change");
+    }
+    let ch = &c.truth.systems[0].changes;
+    assert_eq!((ch.len(), ch[0].at_sample, ch[0].matrices.clone()), (1, 200, vec!["A".to_string()]));
+    assert!(c.truth.to_markdown().contains("Its A changes at 2024-01-01 00:06:40 (sample 200)"), "{}", c.truth.to_markdown());
+    // The plant file keeps the nominal A.
+    match &c.plant.models["SS_P"] {
+        forensics::plant::Model::StateSpace { a, .. } => assert_eq!(a, &changed.systems[0].a),
+        m => panic!("{m:?}"),
+    }
 }

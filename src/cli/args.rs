@@ -373,6 +373,12 @@ pub struct ReplayArgs {
     /// Step between windows (samples or duration). Default: half a window.
     #[arg(long, requires = "window")]
     pub step: Option<String>,
+    /// Reference period for model validation and the mismatch test,
+    /// FROM..TO (RFC 3339 times, durations from the log start, or sample
+    /// indices): the stretch the models are trusted on. Default: the first
+    /// quarter of the log.
+    #[arg(long)]
+    pub reference: Option<String>,
     /// Print a JSON summary of the recording (schema: schemas/replay.schema.json).
     #[arg(long)]
     pub json: bool,

@@ -67,10 +67,13 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     let mut model_errors = Vec::new();
     let mut validation = None;
     let mut mismatch = Vec::new();
+    let reference = a.reference.as_deref().map(|s| crate::segment::parse_span("--reference", s, &frame)).transpose()?;
     if let (false, Some(p)) = (a.no_diagnostics, plant.as_ref()) {
         if !crate::diag::validation::loops::default_loops(p).is_empty() {
             let sp = spinner(g, "validating loop models".into());
-            match crate::diag::validation::loops::validate(&frame, p, &[], &crate::diag::validation::loops::Method::ALL, &Default::default()) {
+            let mut vo = crate::diag::validation::loops::ValidationOptions::default();
+            vo.reference = reference.clone();
+            match crate::diag::validation::loops::validate(&frame, p, &[], &crate::diag::validation::loops::Method::ALL, &vo) {
                 Ok(r) => validation = Some(r),
                 Err(e) => {
                     note(g, &format!("warning: loop validation skipped: {e}"));
@@ -80,7 +83,9 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             sp.finish_and_clear();
         }
         for app in p.file.mpc.iter().filter(|a| a.state_space.is_some()) {
-            match crate::diag::mismatch::app::analyse(&frame, p, app, &Default::default()) {
+            let mut mo = crate::diag::mismatch::app::AppOptions::default();
+            mo.reference = reference.clone();
+            match crate::diag::mismatch::app::analyse(&frame, p, app, &mo) {
                 Ok(r) => mismatch.push(r),
                 Err(e) => {
                     note(g, &format!("warning: mismatch test of {} skipped: {e}", app.name));

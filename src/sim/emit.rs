@@ -15,7 +15,13 @@
 //!   Couplings are `G_<FROM>_<op|pv>_<TO>`. An MPC model of a CV that is its
 //!   MV loop's own pv is `G_<APP>_<CV>_<MV>`, a unit gain with one sample of
 //!   delay (the loop is assumed to track its set point);
-//! - `controllers`: `pid` with the simulated Kc, Ti, Td.
+//! - `controllers`: `pid` with the simulated Kc, Ti, Td;
+//! - each open-loop system ([`super::system`]) as an MPC application of its
+//!   name with status `<name>.on`, MVs `u1…` (set point `<name>.u<i>`), CVs
+//!   `y1…` (pv `<name>.y<i>`), no limits or LP targets, control interval =
+//!   log period, horizon 1, and `state_space = "SS_<name>"`: the nominal
+//!   A, B, C (before any change) at the log period, for the parity-space
+//!   mismatch test (ch. 4).
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
@@ -221,6 +227,41 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             ff,
             models: entries,
             state_space: None,
+        });
+    }
+    for y in &s.systems {
+        let n = &y.name;
+        let what = y.description.clone().unwrap_or_else(|| format!("system {n}"));
+        let mv = (0..y.n_inputs())
+            .map(|i| {
+                let r = &y.inputs[i];
+                let d = format!("{what}: input {} (random binary ±{}, clock {} s)", i + 1, r.amplitude, r.clock_s);
+                tags.insert(y.input_tag(i), meta(None, None, d));
+                Mv { name: format!("u{}", i + 1), sp: y.input_tag(i), ..Default::default() }
+            })
+            .collect();
+        let cv = (0..y.n_outputs())
+            .map(|i| {
+                tags.insert(y.output_tag(i), meta(None, None, format!("{what}: output {}", i + 1)));
+                Cv { name: format!("y{}", i + 1), pv: y.output_tag(i), ..Default::default() }
+            })
+            .collect();
+        tags.insert(y.status_tag(), meta(None, None, format!("{what}: 1 (status of application {n})")));
+        let model = format!("SS_{n}");
+        models.insert(
+            model.clone(),
+            Model::StateSpace { a: y.a.clone(), b: y.b.clone(), c: y.c.clone(), d: None, period_s: Some(s.period_s) },
+        );
+        mpc.push(MpcApp {
+            name: n.clone(),
+            status: y.status_tag(),
+            control_interval_s: s.period_s,
+            prediction_horizon: 1,
+            mv,
+            cv,
+            ff: Vec::new(),
+            models: Vec::new(),
+            state_space: Some(model),
         });
     }
     let edges = edges(s).into_iter().map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() }).collect();

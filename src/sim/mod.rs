@@ -20,6 +20,9 @@
 //!   sinusoid, step; sensor decalibration;
 //! - [`supervisor`]: MPC-like set-point supervisor with LP-like targets at
 //!   limits (ch. 7);
+//! - [`system`]: open-loop multivariable discrete state-space systems
+//!   with random binary inputs, measurement noise and changes of A, B, C
+//!   (the plant of the parity-space mismatch test, §4.4);
 //! - [`scenario`]: the scenario file format and its checks;
 //! - `run`, `emit`, `faults`, [`truth`]: the runner, the emitted plant
 //!   file, fault injection, and the ground truth.
@@ -59,6 +62,7 @@ mod run;
 pub mod scenario;
 pub mod stiction;
 pub mod supervisor;
+pub mod system;
 pub mod tf;
 pub mod truth;
 

@@ -14,7 +14,9 @@
 //!
 //! Every `period_s / sim_step_s` steps the measured values, ops, set points,
 //! modes and MPC tags are recorded (snapshots, not averages), rounded to
-//! `decimals`.
+//! `decimals`. Open-loop state-space systems ([`super::system`]) do not
+//! interact with the rest and step once per logged sample; they are
+//! simulated after it and recorded last.
 
 use super::disturbance::DisturbanceGen;
 use super::pid::{Mode, Pid};
@@ -28,6 +30,10 @@ pub(crate) const STREAM_JITTER: u64 = 1;
 pub(crate) const STREAM_SCHEDULE: u64 = 100;
 pub(crate) const STREAM_DISTURBANCE: u64 = 1000;
 pub(crate) const STREAM_RBS: u64 = 5000;
+/// System inputs: this plus the running input number over all systems.
+pub(crate) const STREAM_SYSTEM_INPUT: u64 = 6000;
+/// System output noise: this plus the running output number.
+pub(crate) const STREAM_SYSTEM_NOISE: u64 = 7000;
 
 /// Where a coupling takes its input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,6 +91,8 @@ pub(crate) struct Recording {
     pub values: Vec<Vec<f64>>,
     /// Per MPC app, its on-spans [from_s, to_s).
     pub mpc_spans: Vec<Vec<(f64, f64)>>,
+    /// Per system, the noise-to-signal ratio of each output, %.
+    pub system_nsr_pct: Vec<Vec<Option<f64>>>,
 }
 
 impl Recording {
@@ -113,8 +121,8 @@ struct LoopState {
     changes: Vec<(f64, DiscreteTf, f64)>,
 }
 
-/// State of a random binary set-point signal.
-struct Rbs {
+/// State of a random binary signal (set-point RBS, system inputs).
+pub(crate) struct Rbs {
     spec: super::scenario::SpRbs,
     rng: rand_chacha::ChaCha8Rng,
     sign: f64,
@@ -122,8 +130,19 @@ struct Rbs {
 }
 
 impl Rbs {
-    /// The excitation at time t (0 outside its window).
-    fn value(&mut self, t: f64) -> f64 {
+    /// The signal of `spec` on ChaCha8 stream `stream` of `seed`, starting
+    /// at +amplitude before its first clock tick.
+    pub(crate) fn new(spec: super::scenario::SpRbs, seed: u64, stream: u64) -> Rbs {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(stream);
+        let next_s = spec.from_s;
+        Rbs { spec, rng, sign: 1.0, next_s }
+    }
+
+    /// The excitation at time t (0 outside its window); t must not
+    /// decrease between calls.
+    pub(crate) fn value(&mut self, t: f64) -> f64 {
         use rand::Rng;
         let active = t + 1e-9 >= self.spec.from_s && self.spec.to_s.is_none_or(|e| t < e);
         if !active {
@@ -247,12 +266,7 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
                 .stiction
                 .as_ref()
                 .map(|st| if st.from_s <= 0.0 { Stiction::new(st.s, st.j, l.op0) } else { Stiction::inactive(st.s, st.j, l.op0) });
-            let rbs = l.sp_rbs.as_ref().map(|spec| {
-                use rand::SeedableRng;
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s.seed);
-                rng.set_stream(STREAM_RBS + i as u64);
-                Rbs { spec: spec.clone(), rng, sign: 1.0, next_s: spec.from_s }
-            });
+            let rbs = l.sp_rbs.as_ref().map(|spec| Rbs::new(spec.clone(), s.seed, STREAM_RBS + i as u64));
             let u0 = l.op0.clamp(0.0, 100.0);
             let mut changes: Vec<(f64, DiscreteTf, f64)> = l
                 .model_changes
@@ -488,5 +502,20 @@ pub(crate) fn simulate(s: &Scenario) -> Recording {
             }
         }
     }
-    Recording { tags, values, mpc_spans: apps.into_iter().map(|a| a.spans).collect() }
+    // Open-loop systems: independent of the plant above, stepped once per
+    // logged sample; their tags come last (Scenario::tags).
+    let mut j = tags.len() - s.systems.iter().map(|y| y.tags().len()).sum::<usize>();
+    let (mut su, mut so) = (STREAM_SYSTEM_INPUT, STREAM_SYSTEM_NOISE);
+    let mut system_nsr_pct = Vec::with_capacity(s.systems.len());
+    for sys in &s.systems {
+        let r = super::system::simulate(sys, s.seed, su, so, s.samples, s.period_s);
+        su += sys.n_inputs() as u64;
+        so += sys.n_outputs() as u64;
+        for col in r.columns {
+            values[j] = col.into_iter().map(|v| round_to(v, scale)).collect();
+            j += 1;
+        }
+        system_nsr_pct.push(r.nsr_pct);
+    }
+    Recording { tags, values, mpc_spans: apps.into_iter().map(|a| a.spans).collect(), system_nsr_pct }
 }

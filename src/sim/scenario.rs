@@ -38,7 +38,10 @@
 //! ```
 //!
 //! plus `[[mpc]]` (see [`MpcSpec`]), `[[decalibrations]]`
-//! ([`Decalibration`]) and `[[faults]]` ([`FaultSpec`]).
+//! ([`Decalibration`]), `[[faults]]` ([`FaultSpec`]) and `[[systems]]`:
+//! open-loop multivariable discrete state-space systems with random binary
+//! inputs, measurement noise and changes of A, B, C (thesis §4.4, see
+//! [`super::system`]).
 //!
 //! **Values.** Each output is `base + Σ couplings + Σ disturbances`, with
 //! the base chosen so that the initial state is a steady state at the given
@@ -54,6 +57,7 @@ use serde::{Deserialize, Serialize};
 use super::disturbance::{Decalibration, Disturbance};
 use super::pid::{Mode, PidParams};
 use super::supervisor::Schedule;
+use super::system::SystemSpec;
 use super::tf::{self, DiscreteTf};
 use crate::error::{Error, Result, ResultExt};
 use crate::plant::{CostAction, Objective};
@@ -105,6 +109,10 @@ pub struct Scenario {
     /// Data-quality faults injected into the log.
     #[serde(default)]
     pub faults: Vec<FaultSpec>,
+    /// Open-loop discrete state-space systems (thesis §4.4), stepped once
+    /// per logged sample whatever `sim_step_s` (see [`super::system`]).
+    #[serde(default)]
+    pub systems: Vec<SystemSpec>,
 }
 
 fn default_decimals() -> u32 {
@@ -579,6 +587,9 @@ impl Scenario {
                 }
             }
         }
+        for y in &self.systems {
+            out.extend(y.tags());
+        }
         out
     }
 
@@ -742,6 +753,13 @@ impl Scenario {
                     return Err(bad(format!("{k}.signal"), format!("'{}' is not a loop or measurement", ff.signal)));
                 }
             }
+        }
+        for (i, y) in self.systems.iter().enumerate() {
+            let key = format!("systems[{i}]");
+            // One namespace with loops, measurements and MPCs: the system
+            // becomes an MPC application of the plant file and owns `<name>.*`.
+            check_name(&y.name, &format!("{key}.name"), &mut names)?;
+            y.check(&key)?;
         }
         for (i, d) in self.decalibrations.iter().enumerate() {
             let key = format!("decalibrations[{i}]");

@@ -134,6 +134,40 @@ pub struct ModelChangeTruth {
     pub model: crate::sim::scenario::ProcessModel,
 }
 
+/// An open-loop state-space system (§4.4) and the changes of its matrices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SystemTruth {
+    /// System name (also its MPC application in the plant file).
+    pub system: String,
+    /// Input tags.
+    pub inputs: Vec<String>,
+    /// Output tags.
+    pub outputs: Vec<String>,
+    /// The plant file's (nominal) model.
+    pub model: String,
+    /// Standard deviation of each output's measurement noise.
+    pub noise_std: Vec<f64>,
+    /// Per output, STD of the noise / STD of the noise-free output over
+    /// the whole log, % (the NSR of §4.4); `None` for a constant output.
+    pub nsr_pct: Vec<Option<f64>>,
+    /// Changes of the plant's matrices, in time order.
+    pub changes: Vec<SystemChangeTruth>,
+}
+
+/// A change of a system's matrices (model-plant mismatch from then on).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SystemChangeTruth {
+    /// When, RFC 3339.
+    pub at: String,
+    /// When, s from the log start.
+    pub at_s: f64,
+    /// First logged sample with the new matrices in force: a change of A
+    /// or B first shows in the output one sample later, one of C at once.
+    pub at_sample: usize,
+    /// The matrices that change, of `A`, `B`, `C`.
+    pub matrices: Vec<String>,
+}
+
 /// MV LP-target limit activation while the MPC is on (Table 7.7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MvTruth {
@@ -243,6 +277,9 @@ pub struct GroundTruth {
     pub model_changes: Vec<ModelChangeTruth>,
     /// MPC applications.
     pub mpc: Vec<MpcTruth>,
+    /// Open-loop state-space systems.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub systems: Vec<SystemTruth>,
     /// Sensor decalibrations.
     pub decalibrations: Vec<DecalibrationTruth>,
     /// Data-quality faults.
@@ -450,6 +487,29 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
             violations,
         });
     }
+    let systems = s
+        .systems
+        .iter()
+        .zip(&rec.system_nsr_pct)
+        .map(|(y, nsr)| SystemTruth {
+            system: y.name.clone(),
+            inputs: (0..y.n_inputs()).map(|i| y.input_tag(i)).collect(),
+            outputs: (0..y.n_outputs()).map(|i| y.output_tag(i)).collect(),
+            model: format!("SS_{}", y.name),
+            noise_std: (0..y.n_outputs()).map(|i| y.noise_std.get(i).copied().unwrap_or(0.0)).collect(),
+            nsr_pct: nsr.iter().map(|v| v.map(|x| round(x, 2))).collect(),
+            changes: y
+                .sorted_changes()
+                .into_iter()
+                .map(|c| SystemChangeTruth {
+                    at: rfc3339(start_ns + (c.at_s * 1e9).round() as i64),
+                    at_s: c.at_s,
+                    at_sample: (c.at_s / dt - 1e-9).ceil().max(0.0) as usize,
+                    matrices: c.matrices().into_iter().map(String::from).collect(),
+                })
+                .collect(),
+        })
+        .collect();
     let decalibrations = s
         .decalibrations
         .iter()
@@ -484,6 +544,7 @@ pub(crate) fn ground_truth(s: &Scenario, rec: &Recording) -> GroundTruth {
         steps,
         model_changes,
         mpc,
+        systems,
         decalibrations,
         faults,
         jitter_ms: s.jitter_ms,
@@ -550,7 +611,8 @@ fn num(x: f64) -> String {
 impl GroundTruth {
     /// One Markdown paragraph stating the truth: which loop sticks (S, J,
     /// measured period, reach), sinusoidal disturbances, when each MPC is on
-    /// (service factor, MV limit activation, CV violations), sensor
+    /// (service factor, MV limit activation, CV violations), open-loop
+    /// systems (noise-to-signal ratios, changes of A, B, C), sensor
     /// decalibrations, data-quality faults and timestamp jitter.
     pub fn to_markdown(&self) -> String {
         let mut p: Vec<String> = Vec::new();
@@ -659,6 +721,33 @@ impl GroundTruth {
                     v.span.clock(),
                     num(v.peak),
                     unit(&v.unit),
+                ));
+            }
+        }
+        for y in &self.systems {
+            let nsr: Vec<String> = y.nsr_pct.iter().map(|v| v.map_or_else(|| "–".into(), |x| format!("{} %", num(x)))).collect();
+            let tags = |t: &[String]| match t {
+                [first, _, _, .., last] => format!("{first} … {last}"),
+                _ => list(t),
+            };
+            p.push(format!(
+                "System {} runs open loop with inputs {} and outputs {} (measurement noise-to-signal ratios {}); the plant file's {} is its model before any change.",
+                y.system,
+                tags(&y.inputs),
+                tags(&y.outputs),
+                nsr.join(", "),
+                y.model
+            ));
+            if y.changes.is_empty() {
+                p.push(format!("System {} does not change.", y.system));
+            }
+            for c in &y.changes {
+                p.push(format!(
+                    "Its {} change{} at {} (sample {}).",
+                    list(&c.matrices),
+                    if c.matrices.len() == 1 { "s" } else { "" },
+                    short(&c.at),
+                    c.at_sample
                 ));
             }
         }
