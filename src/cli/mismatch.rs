@@ -6,13 +6,12 @@ use std::io::Write;
 use anyhow::Result;
 
 use super::args::{Global, MismatchArgs, MismatchFailOn};
-use super::output::{annotate_times, load, note, print_json, spinner};
+use super::output::{clock, load, print_json, record_diagnostic, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
-use crate::frame::{TagFrame, human_duration, rfc3339};
-use crate::segment::{parse_instant, parse_span};
+use crate::frame::{TagFrame, human_duration};
 use crate::sink::Sink;
-use crate::sink::rerun::{RerunOptions, RerunSink};
+use crate::segment::{parse_instant, parse_span};
 
 pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
     let (_, full) = load(&a.log, g)?;
@@ -38,13 +37,7 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
     let report = app::analyse(&frame, &plant, application, &o).map_err(|e| e.at_path(&a.log.log))?;
     sp.finish_and_clear();
     if let Some(target) = a.rerun.target() {
-        let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
-        let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
-        sink.write_frame(&frame, Some(&plant))?;
-        sink.focus_diagnostics();
-        sink.write_mismatch(&frame, &report)?;
-        let summary = sink.finish()?;
-        note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
+        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_mismatch(&frame, &report))?;
     }
     if a.json {
         print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
@@ -57,24 +50,14 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
 
 /// The JSON document: the report with log times beside every sample range.
 pub(super) fn document(log: &str, frame: &TagFrame, r: &AppMismatch) -> Result<serde_json::Value> {
-    let mut v = serde_json::to_value(r)?;
-    annotate_times(&mut v, frame);
-    let m = v.as_object_mut().expect("a struct serialises to an object");
-    m.insert("command".into(), "mismatch".into());
-    m.insert("log".into(), log.into());
-    m.insert("start".into(), rfc3339(frame.start_ns).into());
-    m.insert("period_s".into(), frame.period_secs().into());
-    Ok(v)
+    report_document("mismatch", log, frame, r)
 }
 
-fn at(frame: &TagFrame, k: usize) -> String {
-    rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
-}
 
 fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
     let mut out = std::io::stdout().lock();
     let rep = &r.report;
-    writeln!(out, "{file}: {} samples at {} from {}, application {}", frame.len, human_duration(frame.period_secs()), at(frame, 0), r.app)?;
+    writeln!(out, "{file}: {} samples at {} from {}, application {}", frame.len, human_duration(frame.period_secs()), clock(frame, 0), r.app)?;
     writeln!(out, "  inputs        {}", r.inputs.join(" "))?;
     writeln!(out, "  outputs       {}", r.outputs.join(" "))?;
     match &r.model {
@@ -83,7 +66,7 @@ fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
             writeln!(out, "  model         identified by N4SID on the reference period, order {order}, s = {}", rep.s)?
         }
     }
-    writeln!(out, "  reference     {} – {}", at(frame, rep.reference_start), at(frame, rep.reference_end.saturating_sub(1)))?;
+    writeln!(out, "  reference     {} – {}", clock(frame, rep.reference_start), clock(frame, rep.reference_end.saturating_sub(1)))?;
     for (tag, n) in &r.filled {
         writeln!(out, "  bridged       {n} invalid samples of {tag}")?;
     }
@@ -102,8 +85,8 @@ fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
                 "{} alarm{}, first {} – {} ({})",
                 ix.alarms.len(),
                 if ix.alarms.len() == 1 { "" } else { "s" },
-                at(frame, a.start_sample),
-                at(frame, a.end_sample),
+                clock(frame, a.start_sample),
+                clock(frame, a.end_sample),
                 human_duration(a.len() as f64 * frame.period_secs())
             )
         };
@@ -111,7 +94,7 @@ fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
     }
     writeln!(out, "  verdict       {}", rep.verdict_reason)?;
     for e in &rep.episodes {
-        writeln!(out, "    {} – {}: mismatch in {}", at(frame, e.start_sample), at(frame, e.end_sample), e.matrices.label())?;
+        writeln!(out, "    {} – {}: mismatch in {}", clock(frame, e.start_sample), clock(frame, e.end_sample), e.matrices.label())?;
     }
     Ok(())
 }

@@ -108,3 +108,41 @@ pub fn annotate_times(v: &mut serde_json::Value, frame: &TagFrame) {
         _ => {}
     }
 }
+
+/// A single-diagnostic recording: the tags of `frame`, then what `write`
+/// adds, opened on the diagnostics tab; notes where it went.
+pub fn record_diagnostic(
+    target: &crate::sink::rerun::RerunTarget,
+    plant: &crate::plant::Plant,
+    frame: &TagFrame,
+    g: &Global,
+    write: impl FnOnce(&mut crate::sink::rerun::RerunSink) -> Result<(), Error>,
+) -> Result<()> {
+    use crate::sink::Sink;
+    let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
+    let mut sink = crate::sink::rerun::RerunSink::open(target, &app_id, &crate::sink::rerun::RerunOptions::default(), Some(frame.start_ns))?;
+    sink.write_frame(frame, Some(plant))?;
+    sink.focus_diagnostics();
+    write(&mut sink)?;
+    let summary = sink.finish()?;
+    note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
+    Ok(())
+}
+
+/// A report as a JSON document for `command`: sample ranges annotated with
+/// log times, plus the command, the log and the time of sample 0.
+pub fn report_document<T: serde::Serialize>(command: &str, log: &str, frame: &TagFrame, r: &T) -> Result<serde_json::Value> {
+    let mut v = serde_json::to_value(r)?;
+    annotate_times(&mut v, frame);
+    let m = v.as_object_mut().expect("a struct serialises to an object");
+    m.insert("command".into(), command.into());
+    m.insert("log".into(), log.into());
+    m.insert("start".into(), crate::frame::rfc3339(frame.start_ns).into());
+    m.entry("period_s").or_insert_with(|| frame.period_secs().into());
+    Ok(v)
+}
+
+/// Sample `k`'s time as `2024-06-10 08:00:00` (for text reports).
+pub fn clock(frame: &TagFrame, k: usize) -> String {
+    crate::frame::rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
+}

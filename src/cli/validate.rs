@@ -6,15 +6,14 @@ use std::io::Write;
 use anyhow::{Context, Result};
 
 use super::args::{Global, ValidateArgs, ValidateFailOn, ValidateMethod};
-use super::output::{annotate_times, load, note, print_json, spinner};
+use super::output::{clock, load, print_json, record_diagnostic, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::validation::divergence;
 use crate::diag::validation::loops::{self, LoopValidation, Method, ValidationOptions, ValidationReport};
 use crate::error::Error;
-use crate::frame::{TagFrame, human_duration, rfc3339};
-use crate::segment::{parse_samples, parse_span};
+use crate::frame::{TagFrame, human_duration};
 use crate::sink::Sink;
-use crate::sink::rerun::{RerunOptions, RerunSink};
+use crate::segment::{parse_samples, parse_span};
 
 pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
     let (_, full) = load(&a.log, g)?;
@@ -29,13 +28,7 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
     let report = loops::validate(&frame, &plant, &a.loops, &methods, &o).map_err(|e| e.at_path(&a.log.log))?;
     sp.finish_and_clear();
     if let Some(target) = a.rerun.target() {
-        let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
-        let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
-        sink.write_frame(&frame, Some(&plant))?;
-        sink.focus_diagnostics();
-        sink.write_validation(&frame, &report)?;
-        let summary = sink.finish()?;
-        note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
+        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
     }
     if a.json {
         print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
@@ -90,13 +83,7 @@ fn options(a: &ValidateArgs, frame: &TagFrame) -> Result<ValidationOptions> {
 
 /// The JSON document: the report with log times beside every sample range.
 pub(super) fn document(log: &str, frame: &TagFrame, r: &ValidationReport) -> Result<serde_json::Value> {
-    let mut v = serde_json::to_value(r)?;
-    annotate_times(&mut v, frame);
-    let m = v.as_object_mut().expect("a struct serialises to an object");
-    m.insert("command".into(), "validate".into());
-    m.insert("log".into(), log.into());
-    m.insert("start".into(), rfc3339(frame.start_ns).into());
-    Ok(v)
+    report_document("validate", log, frame, r)
 }
 
 fn fail_code(f: Option<ValidateFailOn>, r: &ValidationReport) -> u8 {
@@ -110,9 +97,6 @@ fn fail_code(f: Option<ValidateFailOn>, r: &ValidationReport) -> u8 {
     u8::from(hit)
 }
 
-fn at(frame: &TagFrame, k: usize) -> String {
-    rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
-}
 
 fn alarms_text(frame: &TagFrame, a: &[crate::diag::alarm::AlarmInterval]) -> String {
     if a.is_empty() {
@@ -124,8 +108,8 @@ fn alarms_text(frame: &TagFrame, a: &[crate::diag::alarm::AlarmInterval]) -> Str
         .map(|i| {
             format!(
                 "{} – {} ({})",
-                at(frame, i.start_sample),
-                at(frame, i.end_sample),
+                clock(frame, i.start_sample),
+                clock(frame, i.end_sample),
                 human_duration(i.len() as f64 * frame.period_secs())
             )
         })
@@ -143,7 +127,7 @@ fn print_report(file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()
         "{file}: {} samples at {} from {}, {} loop{}",
         frame.len,
         human_duration(frame.period_secs()),
-        at(frame, 0),
+        clock(frame, 0),
         r.loops.len(),
         if r.loops.len() == 1 { "" } else { "s" }
     )?;
@@ -156,7 +140,7 @@ fn print_report(file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()
             l.op.as_deref().unwrap_or("-"),
             l.model_tf.as_deref().unwrap_or("none")
         )?;
-        writeln!(out, "  reference     {} – {}", at(frame, l.reference.start_sample), at(frame, l.reference.end_sample))?;
+        writeln!(out, "  reference     {} – {}", clock(frame, l.reference.start_sample), clock(frame, l.reference.end_sample))?;
         for f in &l.filled {
             writeln!(out, "  bridged       {} invalid samples of {}", f.samples, f.tag)?;
         }
