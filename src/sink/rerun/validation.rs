@@ -277,14 +277,22 @@ impl RerunSink {
             }
             shown.push(name);
         }
+        // One entry per η_ABC alarm with Table 4.1 over it (the per-sample
+        // verdicts flicker as η_AC crosses its limit; they are in the JSON).
         let p_iso = vpaths::of_app(app, &["isolation"]);
-        for run in r.report.isolation.iter().filter(|i| i.matrices != Isolation::None) {
-            self.at_sample(frame, run.start_sample);
-            let text = format!("{app}: Table 4.1 verdict from here: mismatch in {}", run.matrices.label());
-            self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(TextLogLevel::INFO)).map_err(rerun_err)?;
-            let e = self.entry(&p_iso, EntityKind::TextLog, None);
-            e.values += 1;
-            e.chunks += 1;
+        for e in &r.report.episodes {
+            self.at_sample(frame, e.start_sample);
+            let level = if e.matrices == Isolation::None { TextLogLevel::INFO } else { TextLogLevel::WARN };
+            let text = format!(
+                "{app}: mismatch in {} (Table 4.1 over the η_ABC alarm {} – {})",
+                e.matrices.label(),
+                rfc3339(frame.time_ns(e.start_sample)),
+                rfc3339(frame.time_ns(e.end_sample))
+            );
+            self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(level)).map_err(rerun_err)?;
+            let en = self.entry(&p_iso, EntityKind::TextLog, None);
+            en.values += 1;
+            en.chunks += 1;
         }
         let layout = self.val_layout.get_or_insert_with(ValidationLayout::default);
         layout.apps.retain(|(a, _)| a != app);
@@ -295,9 +303,12 @@ impl RerunSink {
     /// The validation tab.
     pub(super) fn validation_views(&self, plots: &mut Vec<(EntityPath, bool)>) -> Option<ContainerLike> {
         let l = self.val_layout.as_ref()?;
-        let mut rows: Vec<ContainerLike> = vec![TextLogView::new("Validation alarms").with_origin(vpaths::alarms()).into()];
-        // The log is a list; the plots need the height.
-        let mut shares: Vec<f32> = vec![1.0];
+        let (mut rows, mut shares): (Vec<ContainerLike>, Vec<f32>) = (Vec::new(), Vec::new());
+        if !l.loops.is_empty() {
+            // The log is a list; the plots need the height.
+            rows.push(TextLogView::new("Validation alarms").with_origin(vpaths::alarms()).into());
+            shares.push(1.0);
+        }
         let mut plot = |v: TimeSeriesView| -> ContainerLike {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
@@ -339,8 +350,13 @@ impl RerunSink {
         for (app, indices) in &l.apps {
             let mut views: Vec<ContainerLike> = Vec::new();
             for ix in indices {
+                let label = match *ix {
+                    "eta_abc" => "η_ABC (A, B or C)",
+                    "eta_ac" => "η_AC (A or C)",
+                    _ => "η_C (C)",
+                };
                 views.push(plot(
-                    TimeSeriesView::new(format!("{app}: {ix} vs its χ² limit"))
+                    TimeSeriesView::new(format!("{app}: {label} vs its χ² limit"))
                         .with_origin(vpaths::of_app(app, &[ix]))
                         .with_contents(["+ $origin/value", "+ $origin/limit"]),
                 ));
