@@ -46,18 +46,15 @@ thread_local! {
     static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Reads under [`no_panic`] now running (polars' worker threads have no
-/// thread-local flag).
-static QUIET_READS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-
 /// Run a polars read, turning a panic into an error. polars panics on some
 /// malformed files, on this thread (its Parquet footer decoder `expect`s
 /// well-formed thrift) or on its async worker threads, whose panics it
 /// re-raises here (a page decoder's `assert_eq!`; both found by fuzzing,
 /// `tests/fuzz_regressions.rs`). Their messages are kept off stderr (the
-/// CLI prints the one error line); other panics are reported as usual.
+/// CLI prints the one error line): this thread's during the read, polars
+/// workers' always (once a read has installed the hook); other panics are
+/// reported as usual.
 fn no_panic<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
-    use std::sync::atomic::Ordering;
     static HOOK: std::sync::Once = std::sync::Once::new();
     HOOK.call_once(|| {
         let previous = std::panic::take_hook();
@@ -67,16 +64,18 @@ fn no_panic<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
                 let name = t.name().unwrap_or("");
                 ["async-executor", "tokio-rt-worker", "polars"].iter().any(|p| name.starts_with(p))
             };
-            let quiet = QUIET_PANICS.with(std::cell::Cell::get) || (QUIET_READS.load(Ordering::SeqCst) > 0 && polars_worker());
+            // A polars worker's panic is re-raised on the reading thread,
+            // where `no_panic` turns it into an error; a worker can also
+            // panic a moment after the read returned (found by fuzzing,
+            // crash 8). Either way its text is not the user's to read.
+            let quiet = QUIET_PANICS.with(std::cell::Cell::get) || polars_worker();
             if !quiet {
                 previous(info);
             }
         }));
     });
     let was = QUIET_PANICS.with(|q| q.replace(true));
-    QUIET_READS.fetch_add(1, Ordering::SeqCst);
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
-    QUIET_READS.fetch_sub(1, Ordering::SeqCst);
     QUIET_PANICS.with(|q| q.set(was));
     result.unwrap_or_else(|panic| {
         let msg = panic
