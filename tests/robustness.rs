@@ -11,7 +11,12 @@ use forensics::diag::nonlinearity::{LoopInput, NonlinearityOptions, diagnose_loo
 use forensics::diag::oscillation::{
     EnvelopeOptions, Form, OciOptions, OscillationOptions, SpcaOptions, TagStatistic, oci, run, spectral_envelope, spectral_pca,
 };
+use forensics::diag::mismatch::{self, MismatchInput, MismatchOptions};
 use forensics::diag::plantwide::{self, PlantwideOptions, Selection};
+use forensics::diag::validation::divergence::{self, DivergenceOptions};
+use forensics::diag::validation::fm::{self, FmInputs, FmOptions};
+use forensics::diag::validation::robust::{self, LoopSignals, RobustOptions};
+use forensics::model::tf::Tf;
 use forensics::frame::TagFrame;
 use forensics::segment::Window;
 use proptest::prelude::*;
@@ -285,6 +290,7 @@ fn documented(e: &Error) -> bool {
             | Error::NotNumeric { .. }
             | Error::BadOption { .. }
             | Error::Singular { .. }
+            | Error::UnstableModel { .. }
     )
 }
 
@@ -440,6 +446,98 @@ fn zero_variance_statistic_is_finite() {
             for t in &p.tags {
                 assert!(t.statistic.is_finite() && t.statistic >= 0.0, "{t:?}");
             }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The model-validation diagnostics (ch. 4–6) on random finite signals: a
+// report with no NaN or infinity in it, or a documented error. Short records
+// with options scaled to them, so each case stays fast in a debug build.
+
+/// Three equally long signals (r, u, y) from `columns`.
+fn three(c: &Cols) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let n = c.cols[0].len();
+    let pick = |i: usize| c.cols.get(i).cloned().unwrap_or_else(|| c.cols[0].iter().map(|v| -v).collect());
+    (n >= 2).then(|| (pick(0), pick(1), pick(2)))
+}
+
+fn loop_models() -> (Tf, Tf) {
+    (Tf::new(vec![0.33], vec![1.0, -0.67], 4).unwrap(), Tf::new(vec![0.7, -0.47], vec![0.33, -0.10, 0.0, 0.0, -0.23], 0).unwrap())
+}
+
+fn validation_config() -> ProptestConfig {
+    ProptestConfig { cases: 24, max_shrink_iters: 50, failure_persistence: None, ..ProptestConfig::default() }
+}
+
+proptest! {
+    #![proptest_config(validation_config())]
+
+    #[test]
+    fn divergence_is_finite_or_a_documented_error(c in columns(1200)) {
+        let Some((r, _, y)) = three(&c) else { return Ok(()) };
+        let n = y.len();
+        let mut o = DivergenceOptions::default();
+        o.model_reference = 0..(n / 3).max(1);
+        o.sigma_reference = (n / 3).max(1)..(2 * n / 3).max(2);
+        o.burn_in = 0;
+        o.alarm_min_run = 10;
+        let (_, ctl) = loop_models();
+        match divergence::run(&r, &y, Some(&ctl), &o) {
+            Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
+            Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
+        }
+    }
+
+    #[test]
+    fn robust_propositions_are_finite_or_a_documented_error(c in columns(1500)) {
+        let Some((r, u, y)) = three(&c) else { return Ok(()) };
+        let mut o = RobustOptions::default();
+        o.window_len = 256;
+        o.step = 128;
+        o.welch = forensics::dsp::WelchOptions::new(64, 32, forensics::dsp::Window::Hann, forensics::dsp::Detrend::Mean);
+        let (g, ctl) = loop_models();
+        match robust::run(&LoopSignals { r: &r, u: &u, y: &y }, &g, &ctl, &o) {
+            Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
+            Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
+        }
+    }
+
+    #[test]
+    fn fm_is_finite_or_a_documented_error(c in columns(1500)) {
+        let Some((_, u, y)) = three(&c) else { return Ok(()) };
+        let mut o = FmOptions::default();
+        o.max_ar_order = 8;
+        o.window_len = Some(512);
+        o.step = 256;
+        o.grid_points = 129;
+        let (g, _) = loop_models();
+        let inputs = FmInputs { u: &u, y: &y, g_hat: &g, noise_model: None, benchmark_fm: Some(0.05), disturbance: None, true_inv_g_delta: None };
+        match fm::run(&inputs, &o) {
+            Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
+            Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
+        }
+    }
+
+    #[test]
+    fn parity_space_is_finite_or_a_documented_error(c in columns(800)) {
+        let n = c.cols[0].len();
+        let l = 1 + c.cols.len() % 2;
+        let m = 2;
+        let col = |i: usize| &c.cols[i % c.cols.len()];
+        let u = faer::Mat::<f64>::from_fn(n, l, |k, j| col(j)[k]);
+        let y = faer::Mat::<f64>::from_fn(n, m, |k, j| col(j + l)[k]);
+        let model = mismatch::Model::new(
+            faer::mat![[0.6082, -0.0100], [2.2668, 0.0364]],
+            faer::Mat::<f64>::from_fn(2, l, |i, j| [[0.5602, 0.0008], [1.3760, 0.3026]][i][j]),
+            faer::mat![[1.0, 0.0], [0.0, 1.0]],
+        )
+        .unwrap();
+        let mut o = MismatchOptions::default();
+        o.reference_end = (n / 3).max(1);
+        match mismatch::run(&MismatchInput { model: &model, u: u.as_ref(), y: y.as_ref(), noise: None }, &o) {
+            Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
+            Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
         }
     }
 }

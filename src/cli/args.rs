@@ -23,6 +23,8 @@ use crate::source::Format;
     forensics replay sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml --rrd out.rrd\n  \
     forensics oscillation sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
     forensics oscillation --no-data --plant sample-logs/plant-oscillation.plant.toml --oscillating LC1,LC2,TC1\n  \
+    forensics validate all sample-logs/loop-validation.mcap --plant sample-logs/loop-validation.plant.toml\n  \
+    forensics mismatch sample-logs/parity-demo.mcap --plant sample-logs/parity-demo.plant.toml --reference 0..500\n  \
     forensics convert run.parquet run.mcap")]
 pub struct Cli {
     /// Options shared by every command.
