@@ -119,6 +119,13 @@ pub struct RobustOptions {
     /// A frequency is excluded where the divisor spectrum is at or below
     /// this share of its largest value in the window. Default: 1e-3.
     pub relative_floor: f64,
+    /// Proposition 6.4.2 divides cross spectra: a frequency is excluded
+    /// where the squared coherence |Φ_ur|²/(Φ_u Φ_r) of u with r is below
+    /// this (the ratio |Φ_er|/|Φ_ur| is then mostly estimation noise: with
+    /// K Welch segments an incoherent pair still shows a coherence of about
+    /// 1/K; on the sample log 0.5 still let a false alarm through). In
+    /// [0, 1). Default: 0.7.
+    pub min_coherence: f64,
     /// Band analysed, cycles/sample, `[low, high]` within [0, ½]; DC is
     /// always excluded. Default: [0, 0.5].
     pub band: [f64; 2],
@@ -139,6 +146,7 @@ impl Default for RobustOptions {
             gamma: 0.5,
             welch: WelchOptions::new(256, 128, Window::Hann, Detrend::Mean),
             relative_floor: 1e-3,
+            min_coherence: 0.7,
             band: [0.0, 0.5],
             disturbance: DisturbanceSpectrum::FirstWindow,
             alarm_min_windows: 2,
@@ -187,6 +195,9 @@ impl RobustOptions {
         }
         if self.step == 0 {
             return bad("step", "the window step must be at least 1 sample".into());
+        }
+        if !(self.min_coherence >= 0.0 && self.min_coherence < 1.0) {
+            return bad("min_coherence", format!("{} must be in [0, 1)", self.min_coherence));
         }
         if !(self.relative_floor >= 0.0 && self.relative_floor < 1.0) {
             return bad("relative_floor", format!("{} must be in [0, 1)", self.relative_floor));
@@ -403,7 +414,12 @@ pub fn run_with_q(signals: &LoopSignals<'_>, g_hat: &Tf, q: impl Fn(f64) -> c64,
             let floor = opts.relative_floor * dmax;
             let mut values = Vec::with_capacity(bins.len());
             for (i, &dv) in div.iter().enumerate() {
-                let ok = usable && dv > floor && dv > 0.0 && dv.is_finite();
+                let k = bins[i];
+                let coherent = p != 1 || {
+                    let denom = phi_u[k].re * phi_r[k].re;
+                    denom > 0.0 && dv * dv / denom >= opts.min_coherence
+                };
+                let ok = usable && coherent && dv > floor && dv > 0.0 && dv.is_finite();
                 let v = if !ok {
                     None
                 } else {
