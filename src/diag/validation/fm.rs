@@ -317,6 +317,10 @@ pub struct FmReport {
     /// |1/G_Δ| (|1/(G_Δ N)| for N unknown) of the whole record at
     /// `frequencies`.
     pub inv_g_delta: Vec<f64>,
+    /// |T̂Δ_m(f)| = |1/G_Δ(f) − 1| on `frequencies` (Eq. 6.38; with N known
+    /// or N = 1): above 1 somewhere, the robust-stability condition of
+    /// Theorem 6.1 no longer holds.
+    pub t_delta_m: Vec<f64>,
     /// Frequencies of `inv_g_delta`, cycles/sample, 0 … ½.
     pub frequencies: Vec<f64>,
     /// How FM is normalised.
@@ -470,6 +474,9 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
     let rmqi = inputs.benchmark_fm.map(|b| b / fm.max(f64::MIN_POSITIVE));
     let grid = freq::linear_grid(opts.grid_points);
     let inv_curve: Vec<f64> = grid.iter().map(|&w| inv(w).norm()).collect();
+    // Eq. 6.38: 1/G_Δ = 1 + T̂Δ_m, so the identified G_Δ also shows the
+    // robust-stability product |T̂Δ_m| that Theorem 6.1 keeps below 1.
+    let t_delta_m: Vec<f64> = grid.iter().map(|&w| (inv(w) - c64::new(1.0, 0.0)).norm()).collect();
     let frequencies: Vec<f64> = grid.iter().map(|w| w / (2.0 * PI)).collect();
 
     // Windows, with the record's AR order.
@@ -546,6 +553,7 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
         series,
         windows,
         inv_g_delta: inv_curve,
+        t_delta_m,
         frequencies,
         normalisation: NORMALISATION,
         ar_order: order,

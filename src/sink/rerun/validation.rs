@@ -7,13 +7,14 @@
 //! | `diag/validation/<loop>/robust/<proposition>/spectrum` | the test value per frequency of each window | `BarChart` |
 //! | `diag/validation/<loop>/fm/{fm,rmqi,limit}` | FM and RMQI per window (Eqs. 6.40–6.42) and the alarm limit | `Scalars` |
 //! | `diag/validation/<loop>/fm/inv_g_delta` | \|1/G_Δ(f)\| of the whole record (1 = no modelling error) | `BarChart` (static) |
+//! | `diag/validation/<loop>/fm/t_delta_m` | \|T̂Δ_m(f)\| = \|1/G_Δ − 1\| (Eq. 6.38; Theorem 6.1 wants < 1) | `BarChart` (static) |
 //! | `diag/validation/alarms` | one entry per alarm interval, at its start | `TextLog` |
 //! | `diag/mismatch/<app>/<index>/{value,limit}` | η_ABC, η_AC, η_C (Eqs. 4.10–4.22) per sample and χ²_dof(α) beside them | `Scalars` |
 //! | `diag/mismatch/<app>/isolation` | the Table 4.1 verdict, one entry per run, and the alarms | `TextLog` |
 //!
 //! Values are the report's; nothing is computed here.
 
-use rerun::blueprint::{ContainerLike, Grid, TextLogView, TimeSeriesView, Vertical};
+use rerun::blueprint::{BarChartView, ContainerLike, Grid, TextLogView, TimeSeriesView, Vertical};
 use rerun::components::TextLogLevel;
 use rerun::{BarChart, EntityPath, EntityPathPart, SeriesLines, TextLog};
 
@@ -226,6 +227,15 @@ impl RerunSink {
                     e.values += fm.inv_g_delta.len();
                     e.chunks += 1;
                 }
+                if !fm.t_delta_m.is_empty() {
+                    let p_t = vpaths::of_loop(name, &["fm", "t_delta_m"]);
+                    let df = if fm.frequencies.len() > 1 { fm.frequencies[1] - fm.frequencies[0] } else { 1.0 };
+                    let chart = BarChart::new(fm.t_delta_m.as_slice()).with_abscissa(fm.frequencies.as_slice()).with_widths([df as f32]);
+                    self.rec.log_static(p_t.clone(), &chart).map_err(rerun_err)?;
+                    let e = self.entry(&p_t, EntityKind::BarChart, None);
+                    e.values += fm.t_delta_m.len();
+                    e.chunks += 1;
+                }
                 self.alarm_logs(frame, &format!("{name} FM"), &fm.alarms)?;
             }
             layout.loops.push((l.loop_name.clone(), algs, props, has_fm));
@@ -340,9 +350,14 @@ impl RerunSink {
                         .with_origin(vpaths::of_loop(name, &["fm"]))
                         .with_contents(["+ $origin/fm", "+ $origin/rmqi", "+ $origin/limit"]),
                 ));
+                views.push(
+                    BarChartView::new(format!("{name}: |T̂Δm| vs cycles/sample (Eq. 6.38; below 1 is robustly stable)"))
+                        .with_origin(vpaths::of_loop(name, &["fm", "t_delta_m"]))
+                        .into(),
+                );
             }
             if !views.is_empty() {
-                let cols = views.len().clamp(1, 3) as u32;
+                let cols = views.len().clamp(1, 4) as u32;
                 shares.push(1.5 * views.len().div_ceil(cols as usize) as f32);
                 rows.push(Grid::new(views).with_grid_columns(cols).into());
             }
