@@ -201,7 +201,8 @@ pub fn default_loops(plant: &Plant) -> Vec<String> {
     plant.file.loops.iter().filter(|l| l.model.is_some()).map(|l| l.name.clone()).collect()
 }
 
-/// Run `methods` on the named loops (all loops with a model when empty).
+/// Run `methods` on the named loops (when empty: all loops with a model, or
+/// all loops with `identify`).
 ///
 /// # Errors
 /// [`Error::BadOption`] for an unknown loop name or bad options, and
@@ -210,7 +211,12 @@ pub fn default_loops(plant: &Plant) -> Vec<String> {
 /// `skipped` entries instead.
 pub fn validate(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Method], o: &ValidationOptions) -> Result<ValidationReport> {
     o.validate()?;
-    let names = if loops.is_empty() { default_loops(plant) } else { loops.to_vec() };
+    let names = match (loops.is_empty(), o.identify) {
+        (false, _) => loops.to_vec(),
+        // With --identify every loop qualifies: those without a model get one.
+        (true, true) => plant.file.loops.iter().map(|l| l.name.clone()).collect(),
+        (true, false) => default_loops(plant),
+    };
     if names.is_empty() {
         return Err(Error::EmptySelection {
             what: "loops with a model".into(),
