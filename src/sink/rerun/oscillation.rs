@@ -152,8 +152,16 @@ impl RerunSink {
                 rec.log(paths::osc_envelope(), &chart).map_err(rerun_err)?;
                 self.count(&paths::osc_envelope(), super::EntityKind::BarChart, 1);
             }
+            // One value per oscillation and window: when two peaks of a
+            // window fall into one oscillation, the higher envelope's.
+            let mut strongest: std::collections::BTreeMap<usize, &crate::diag::plantwide::PeakReport> = std::collections::BTreeMap::new();
             for p in w.peaks.iter().filter(|p| p.oscillation > 0) {
-                let r = p.oscillation;
+                let e = strongest.entry(p.oscillation).or_insert(p);
+                if p.envelope > e.envelope {
+                    *e = p;
+                }
+            }
+            for (&r, p) in &strongest {
                 rec.log(paths::osc_limit(r), &Scalars::single(report.threshold)).map_err(rerun_err)?;
                 rec.log(paths::osc_oci_limit(r), &Scalars::single(1.0)).map_err(rerun_err)?;
                 for t in &p.tags {
