@@ -268,24 +268,45 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
             v.skipped.push(Skipped { method: m.name(), reason: reason.clone() });
         }
     };
-    // Models from the plant file, at the log period.
+    // Models from the plant file, at the log period. A model that cannot be
+    // used (another period, an unusable coefficient) skips what needs it,
+    // with the reason; the other loops and methods still run.
+    let mut model_problem: Option<String> = None;
+    let mut noise_problem: Option<String> = None;
     let g_hat = match &lp.model {
-        Some(name) => Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "model", name, e))?),
+        Some(name) => match continuous::discretise(&plant.file.models[name], period) {
+            Ok(g) => Some(g),
+            Err(e) => {
+                model_problem = Some(plant_error(&lp.name, "model", name, e).to_string());
+                None
+            }
+        },
         None => None,
     };
     let noise = match &lp.noise_model {
-        Some(name) => {
-            Some(continuous::discretise(&plant.file.models[name], period).map_err(|e| plant_error(&lp.name, "noise_model", name, e))?)
-        }
+        Some(name) => match continuous::discretise(&plant.file.models[name], period) {
+            Ok(n) => Some(n),
+            Err(e) => {
+                noise_problem = Some(plant_error(&lp.name, "noise_model", name, e).to_string());
+                None
+            }
+        },
         None => None,
     };
     let c = match &lp.controller {
-        Some(name) => Some(
-            continuous::discretise_controller(&plant.file.controllers[name], period)
-                .map_err(|e| plant_error(&lp.name, "controller", name, e))?,
-        ),
+        Some(name) => match continuous::discretise_controller(&plant.file.controllers[name], period) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                model_problem.get_or_insert(plant_error(&lp.name, "controller", name, e).to_string());
+                None
+            }
+        },
         None => None,
     };
+    if let Some(why) = model_problem {
+        skip_all(&mut v, why);
+        return Ok(v);
+    }
     let mut g_hat = g_hat;
     v.model_source = g_hat.as_ref().map(|_| "plant_file");
 
@@ -447,6 +468,10 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                 }
             }
             Method::Fm => {
+                if let Some(why) = &noise_problem {
+                    need(false, why.clone(), &mut v);
+                    continue;
+                }
                 if !need(g_hat.is_some(), no_model("model = \"G_…\""), &mut v)
                     || !need(u.is_some(), format!("loop {} needs an op tag: FM uses e = y − Ĝu", lp.name), &mut v)
                 {
