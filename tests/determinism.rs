@@ -82,3 +82,21 @@ fn parquet_output_is_byte_identical() {
         assert!(files[0] == files[2], "Parquet (long = {long}) differs between two runs");
     }
 }
+
+#[test]
+fn validate_and_mismatch_json_are_byte_identical() {
+    let s = |n: &str| root().join("sample-logs").join(n).display().to_string();
+    let out = same_everywhere(&[
+        "validate",
+        "all",
+        &s("loop-validation.mcap"),
+        "--plant",
+        &s("loop-validation.plant.toml"),
+        "--span",
+        "0..6000",
+        "--json",
+    ]);
+    assert!(out.len() > 10_000);
+    same_everywhere(&["mismatch", &s("parity-demo.mcap"), "--plant", &s("parity-demo.plant.toml"), "--reference", "0..500", "--json"]);
+    same_everywhere(&["mismatch", &s("mpc-unit.parquet"), "--plant", &s("mpc-unit.plant.toml"), "--identify", "--order", "4", "--json"]);
+}

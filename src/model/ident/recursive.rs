@@ -59,7 +59,6 @@
 
 use std::collections::VecDeque;
 
-use faer::linalg::solvers::SolveLstsq;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 
@@ -734,13 +733,16 @@ fn refit(model: &PolyModel, x: &[f64], y: &[f64]) -> Option<PolyModel> {
         -back(&nu, t, j + 1)
     });
     let rhs = Mat::<f64>::from_fn(rows, 1, |i, _| y[i + lag]);
-    let theta = phi.qr().solve_lstsq(&rhs);
+    // The crate's sequential QR: faer's default follows the rayon thread
+    // count, and its block splits change the last digits (determinism).
+    let theta = super::la::lstsq(phi.as_ref(), rhs.as_ref(), f64::INFINITY, || "the PLR refit".into()).ok()?.x;
     let th: Vec<f64> = (0..o.n_params()).map(|i| theta[(i, 0)]).collect();
     th.iter().all(|v| v.is_finite()).then(|| PolyModel::from_theta(o, &th))
 }
 
 #[cfg(test)]
 mod tests {
+    use faer::linalg::solvers::SolveLstsq;
     use super::*;
     use rand::{Rng, SeedableRng};
 
