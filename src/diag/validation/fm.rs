@@ -246,8 +246,8 @@ impl VarianceBounds {
 /// Measured variances and the bounds beside them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VarianceCheck {
-    /// Var(e) over the record.
-    pub var_e: f64,
+    /// Var(e) over the record (`null` when it exceeds the range of f64).
+    pub var_e: Option<f64>,
     /// Var(d) when d is known.
     pub var_d: Option<f64>,
     /// Var(e)/Var(d) when d is known.
@@ -449,7 +449,19 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
             detail: format!("{b} must be positive (RMQI = FM_benchmark/FM, Eq. 6.41)"),
         });
     }
-    let e = output_error(inputs.g_hat, inputs.u, inputs.y)?;
+    let e_raw = output_error(inputs.g_hat, inputs.u, inputs.y)?;
+    // G_Δ (a monic AR model) does not depend on e's scale: work at unit
+    // scale (an exact power of two) so that 1e300-sized signals neither
+    // overflow the fit nor the variances.
+    if let Some(k) = e_raw.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NotNumeric {
+            tag: "output error e = y − Ĝu".into(),
+            row: k,
+            value: format!("{} (the simulation output overflows; rescale u and y)", e_raw[k]),
+        });
+    }
+    let scale = crate::dsp::unit_scale(&e_raw);
+    let e: Vec<f64> = e_raw.iter().map(|v| v * scale).collect();
     let n = e.len();
     if let Some(d) = inputs.disturbance
         && d.len() != n
@@ -471,6 +483,12 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
     let h = ar.noise_tf();
     let inv = |w: f64| c64::new(1.0, 0.0) / h.freq_response(w);
     let fm = fm_index(inv, opts.grid_points);
+    if !fm.is_finite() {
+        return Err(Error::Singular {
+            what: format!("the AR({order}) model of G_Δ (its frequency response is not finite: e is too poor for the order)"),
+            condition: ar.condition,
+        });
+    }
     let rmqi = inputs.benchmark_fm.map(|b| b / fm.max(f64::MIN_POSITIVE));
     let grid = freq::linear_grid(opts.grid_points);
     let inv_curve: Vec<f64> = grid.iter().map(|&w| inv(w).norm()).collect();
@@ -487,7 +505,7 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
             let w_fm = fit_arx(&filtered[start..start + wl], &[], &ArxOrders::ar(order)).ok().map(|m| {
                 let hw = m.noise_tf();
                 fm_index(|w| c64::new(1.0, 0.0) / hw.freq_response(w), opts.grid_points)
-            });
+            }).filter(|f| f.is_finite());
             let w_rmqi = inputs.benchmark_fm.and_then(|b| w_fm.map(|f| b / f.max(f64::MIN_POSITIVE)));
             windows.push(FmWindow { start_sample: start, end_sample: start + wl - 1, fm: w_fm, rmqi: w_rmqi });
             start += opts.step;
@@ -531,12 +549,16 @@ pub fn run(inputs: &FmInputs<'_>, opts: &FmOptions) -> Result<FmReport> {
         series.push(Series { name: "rmqi".into(), values: per_sample(&|w| w.rmqi) });
     }
 
-    let var_e = variance(&e);
-    let var_d = inputs.disturbance.map(variance);
+    // Ratios at e's unit scale; the variances themselves only where f64
+    // holds them (`null` for a 1e300-sized signal).
+    let finite = |v: f64| v.is_finite().then_some(v);
+    let var_e_unit = variance(&e);
+    let d_unit: Option<Vec<f64>> = inputs.disturbance.map(|d| d.iter().map(|v| v * scale).collect());
+    let var_d_unit = d_unit.as_deref().map(variance);
     let variance_check = VarianceCheck {
-        var_e,
-        var_d,
-        measured_ratio: var_d.map(|vd| var_e / vd),
+        var_e: finite(var_e_unit / (scale * scale)),
+        var_d: var_d_unit.and_then(|v| finite(v / (scale * scale))),
+        measured_ratio: var_d_unit.and_then(|vd| finite(var_e_unit / vd)),
         from_identified: inputs.noise_model.map(|_| VarianceBounds::from_inv_g_delta(inv, opts.grid_points)),
         from_models: inputs.true_inv_g_delta.map(|f| VarianceBounds::from_inv_g_delta(f, opts.grid_points)),
     };
