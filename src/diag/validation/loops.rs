@@ -310,7 +310,8 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
     let mut g_hat = g_hat;
     v.model_source = g_hat.as_ref().map(|_| "plant_file");
 
-    // Signals.
+    // Signals. The longest bridged stretch (samples, first sample, tag).
+    let mut longest_gap: (usize, usize, String) = (0, 0, String::new());
     let mut column = |tag: &Option<String>| -> std::result::Result<Option<Vec<f64>>, String> {
         let Some(tag) = tag else { return Ok(None) };
         let j = frame.column(tag).ok_or_else(|| format!("tag {tag} is not in the log"))?;
@@ -326,6 +327,10 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         }
         if filled > 0 {
             v.filled.push(Filled { tag: tag.clone(), samples: filled });
+            let run = crate::frame::runs(&frame.valid[j], false).into_iter().map(|r| (r.len(), r.start)).max().unwrap_or((0, 0));
+            if run.0 > longest_gap.0 {
+                longest_gap = (run.0, run.1, tag.clone());
+            }
         }
         Ok(Some(x))
     };
@@ -408,6 +413,23 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                         reason: format!(
                             "the set point {} moves {moves} times in the reference period (at least {MIN_SP_MOVES} needed): the two-model test identifies S from r → y and needs set-point excitation (a step test or a random binary signal, §5.6)",
                             lp.sp.as_deref().unwrap_or("?")
+                        ),
+                    });
+                    continue;
+                }
+                // The recursive M̂1 adapts to whatever it is fed: a bridged
+                // stretch longer than its memory would be fitted as if it
+                // were data, and show as a change.
+                let memory = (1.0 / (1.0 - o.divergence.lambda).max(1e-9)).ceil() as usize;
+                if longest_gap.0 > memory {
+                    v.skipped.push(Skipped {
+                        method: m.name(),
+                        reason: format!(
+                            "{} has {} invalid samples in a row from sample {} (bridged by a straight line for the other tests); the recursive model (memory ~{memory} samples at λ = {}) would adapt to the bridge: validate the stretches around it with --span",
+                            longest_gap.2,
+                            longest_gap.0,
+                            longest_gap.1,
+                            o.divergence.lambda
                         ),
                     });
                     continue;
