@@ -515,3 +515,54 @@ fn bad_inputs_exit_2_with_one_line() {
         .unwrap();
     assert!(matches!(out.status.code(), Some(0 | 1)));
 }
+
+/// A 10 s log under a 1 min MPC: re-identification runs on one-minute block
+/// means (docs/audit.md), against the plant file's models taken to a minute,
+/// and finds what the same plant logged at 1 min gives.
+#[test]
+fn reidentification_runs_at_the_control_interval() {
+    let dir = tmp();
+    let run = |name: &str, text: &str| -> Vec<Value> {
+        let sc = dir.path().join(format!("{name}.scenario.toml"));
+        std::fs::write(&sc, text).unwrap();
+        let log = dir.path().join(format!("{name}.parquet"));
+        bin().args(["simulate", sc.to_str().unwrap(), "-o", log.to_str().unwrap(), "-q"]).assert().success();
+        let plant = dir.path().join(format!("{name}.plant.toml"));
+        let out = bin().args(["audit", log.to_str().unwrap(), "--plant", plant.to_str().unwrap(), "--json", "-q"]).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let doc: Value = serde_json::from_slice(&out.stdout).unwrap();
+        validate_schema("audit.schema.json", &doc);
+        doc["apps"][0]["reident"].as_array().unwrap().clone()
+    };
+    let slow = run("slow", &scenario());
+    let text = scenario().replace("period_s = 60.0\n", "period_s = 10.0\n").replace("samples = 4320 ", "samples = 25920 ");
+    assert!(text.contains("period_s = 10.0") && text.contains("samples = 25920"), "scenario edit");
+    // The same simulated plant (same seed and simulation step), logged every 10 s.
+    let fast = run("fast", &text);
+    assert_eq!(fast.len(), slow.len());
+    let mut compared = 0;
+    for (f, s) in fast.iter().zip(&slow) {
+        assert_eq!((f["period_s"].as_f64(), s["period_s"].as_f64()), (Some(60.0), Some(60.0)), "{}", f["cv"]);
+        // 25 920 samples of 10 s are 4 320 minutes, less the ARX's lags.
+        let n = f["samples"].as_u64().unwrap();
+        assert!(n > 4_000 && n <= 4_320, "{} samples", n);
+        for (cf, cs) in f["channels"].as_array().unwrap().iter().zip(s["channels"].as_array().unwrap()) {
+            assert_eq!(cf["input"], cs["input"]);
+            let step = cf["step"].as_array().unwrap();
+            assert!(step.is_empty() || step.len() == 120, "step_len counts minutes");
+            // The plant file's model, discrete at 10 s, taken to 1 min, has the gain of the 1 min one.
+            match (cf["old_gain"].as_f64(), cs["old_gain"].as_f64()) {
+                (Some(a), Some(b)) => assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "{}←{}: old gain {a} vs {b}", f["cv"], cf["input"]),
+                (a, b) => assert_eq!(a, b, "{}←{}", f["cv"], cf["input"]),
+            }
+            let good = |c: &Value| matches!(c["grade"].as_str(), Some("A" | "B"));
+            if good(cf) && good(cs) {
+                let (gf, bf) = (cf["gain"].as_f64().unwrap(), cf["gain_bound"].as_f64().unwrap());
+                let (gs, bs) = (cs["gain"].as_f64().unwrap(), cs["gain_bound"].as_f64().unwrap());
+                assert!((gf - gs).abs() <= bf.max(bs), "{}←{}: {gf} ± {bf} at 10 s vs {gs} ± {bs} at 1 min", f["cv"], cf["input"]);
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared >= 3, "too few well-graded channels to compare: {compared}");
+}

@@ -1,7 +1,8 @@
 //! Determinism (issue 7, item 4): the same input and options give
 //! byte-identical JSON and Parquet, run after run and whatever the thread
-//! count. The code is single-threaded today (faer and polars could use
-//! rayon); running with RAYON_NUM_THREADS=1 and =2 guards the future.
+//! count. Loops (validation, nonlinearity), oscillation windows and the
+//! audit's re-identified CVs run in parallel with rayon, each collected in
+//! plant or window order; running with RAYON_NUM_THREADS=1 and =2 checks it.
 
 mod common;
 

@@ -100,6 +100,9 @@ fn replay_carries_the_mismatch_test() {
     assert_eq!((m[0]["app"].as_str(), m[0]["model"]["source"].as_str()), (Some("SYS"), Some("plant_file")));
     // With the reference period before the change, as `mismatch` itself.
     assert_eq!(m[0]["verdict"], "A or AB");
+    // Per-sample series are in the recording, not the JSON.
+    assert_eq!(m[0]["series"], serde_json::json!([]));
+    assert!(m[0]["indices"].as_array().unwrap().iter().all(|i| i["series"]["values"] == serde_json::json!([])));
     assert!(m[0]["alarms"].as_array().unwrap().iter().all(|a| a["start_sample"].as_u64().unwrap() > 500));
     assert!(doc.get("model_errors").is_none(), "{}", doc["model_errors"]);
     assert!(std::fs::metadata(&rrd).unwrap().len() > 10_000);

@@ -106,7 +106,7 @@ fn run(log: &Log, old: &[Option<Tf>], usable: &[bool], opts: &ReidentOptions) ->
     let inputs: Vec<ReidentInput<'_>> =
         log.u.iter().enumerate().map(|(j, u)| ReidentInput { name: NAMES[j], tag: NAMES[j], u, old: old[j].clone() }).collect();
     let t = std::time::Instant::now();
-    let r = reidentify("CV1", "TI1.pv", &log.y, &inputs, usable, opts).unwrap();
+    let r = reidentify("CV1", "TI1.pv", &log.y, &inputs, usable, 60.0, opts).unwrap();
     println!("reidentify: {:.2} s, {} equations, ARX order {}", t.elapsed().as_secs_f64(), r.samples, r.arx_order);
     for c in &r.channels {
         println!(

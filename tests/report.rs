@@ -515,6 +515,7 @@ fn report() -> AuditReport {
             cv: "CV1".into(),
             tag: "TI201.PV".into(),
             samples: 0,
+            period_s: 60.0,
             arx_order: 0,
             channels: vec![],
             skipped: Some("too little excitation in the MVs with the MPC on".into()),
@@ -523,6 +524,7 @@ fn report() -> AuditReport {
             cv: "CV2".into(),
             tag: "PI202.PV".into(),
             samples: 27_600,
+            period_s: 60.0,
             arx_order: 30,
             channels: vec![
                 channel("MV1", "FIC101.SP", Grade::A, 0.075, Some(0.08), false, false),
@@ -541,6 +543,7 @@ fn report() -> AuditReport {
             cv: "CV4".into(),
             tag: "LIC19.OP".into(),
             samples: 27_600,
+            period_s: 60.0,
             arx_order: 30,
             channels: vec![
                 channel("MV1", "FIC101.SP", Grade::B, 3.1, Some(1.2), false, true),

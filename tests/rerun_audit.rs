@@ -458,6 +458,7 @@ fn report() -> AuditReport {
                 cv: "CV4".into(),
                 tag: "LIC19.OPT".into(),
                 samples: LEN - on_total,
+                period_s: 60.0,
                 arx_order: 30,
                 channels: vec![
                     channel("MV1", "FC10.SP", Grade::A, 0.55, Some(0.5), 12.0, 2, None),
@@ -470,6 +471,7 @@ fn report() -> AuditReport {
                 cv: "CV3".into(),
                 tag: "TI67.PV".into(),
                 samples: LEN - on_total,
+                period_s: 60.0,
                 arx_order: 30,
                 channels: vec![
                     channel("MV2", "FC11.SP", Grade::B, -1.0, Some(-1.2), 25.0, 5, None),
@@ -481,6 +483,7 @@ fn report() -> AuditReport {
                 cv: "CV1".into(),
                 tag: "LIC17.OP".into(),
                 samples: LEN - on_total,
+                period_s: 60.0,
                 arx_order: 30,
                 channels: vec![channel(
                     "MV1",

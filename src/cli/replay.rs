@@ -112,8 +112,9 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     let segments = report(&a.log.log.display().to_string(), &frame, &seg);
     if a.json {
         let log = a.log.log.display().to_string();
-        let validation = validation.as_ref().map(|r| super::validate::document(&log, &frame, r)).transpose()?;
-        let mismatch = mismatch.iter().map(|r| super::mismatch::document(&log, &frame, r)).collect::<Result<Vec<_>>>()?;
+        let validation = validation.as_ref().map(|r| super::validate::document(&log, &frame, r).map(without_series)).transpose()?;
+        let mismatch =
+            mismatch.iter().map(|r| super::mismatch::document(&log, &frame, r).map(without_series)).collect::<Result<Vec<_>>>()?;
         print_json(&ReplayReport { recording, segments, oscillation, diagnostics_error, validation, mismatch, model_errors })?;
     } else if !g.quiet {
         use std::io::Write;
@@ -156,4 +157,30 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         }
     }
     Ok(0)
+}
+
+/// Empty every `series` of a `validate`/`mismatch` document (an array of
+/// series becomes `[]`, one series keeps its name with `values: []`). Those are
+/// per-sample statistics, already in the recording; kept, they made the JSON
+/// of a quarter of 80 loops 2 GB (`validate --json` still prints them).
+fn without_series(mut v: serde_json::Value) -> serde_json::Value {
+    fn walk(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m.iter_mut() {
+                    if k == "series" && x.is_array() {
+                        *x = serde_json::Value::Array(Vec::new());
+                    } else if let (true, Some(values)) = (k == "series", x.get_mut("values")) {
+                        *values = serde_json::Value::Array(Vec::new());
+                    } else {
+                        walk(x);
+                    }
+                }
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(walk),
+            _ => {}
+        }
+    }
+    walk(&mut v);
+    v
 }

@@ -277,7 +277,12 @@ impl Tf {
     pub fn filter(&self, u: &[f64]) -> Vec<f64> {
         let (b, a, d) = (&self.num, &self.den, self.delay);
         let mut y = vec![0.0; u.len()];
-        for k in 0..u.len() {
+        // Past the first d + len(b) and len(a) samples every term exists: a
+        // loop without the bounds checks, summing in the same order (so the
+        // result is bit-identical), is several times faster; this filter runs
+        // over every sample of every loop and CV.
+        let warm = (d + b.len()).max(a.len()).min(u.len());
+        for k in 0..warm {
             let mut acc = 0.0;
             for (i, bi) in b.iter().enumerate() {
                 if let Some(j) = k.checked_sub(d + i) {
@@ -288,6 +293,19 @@ impl Tf {
                 if let Some(l) = k.checked_sub(j) {
                     acc -= aj * y[l];
                 }
+            }
+            y[k] = acc;
+        }
+        let a1 = a.get(1..).unwrap_or(&[]);
+        for k in warm..u.len() {
+            let mut acc = 0.0;
+            let us = &u[k + 1 - d - b.len()..k + 1 - d];
+            for (bi, uj) in b.iter().zip(us.iter().rev()) {
+                acc += bi * uj;
+            }
+            let ys = &y[k - a1.len()..k];
+            for (aj, yl) in a1.iter().zip(ys.iter().rev()) {
+                acc -= aj * yl;
             }
             y[k] = acc;
         }
@@ -429,6 +447,46 @@ mod tests {
         let conv: f64 = (0..50).map(|i| h[i] * u[49 - i]).sum();
         assert!((conv - y[49]).abs() < 1e-10);
         assert!((g.step(400)[399] - g.dc_gain()).abs() < 1e-9);
+    }
+
+    /// The checked per-sample recursion the fast path replaced.
+    fn filter_checked(g: &Tf, u: &[f64]) -> Vec<f64> {
+        let mut y = vec![0.0; u.len()];
+        for k in 0..u.len() {
+            let mut acc = 0.0;
+            for (i, bi) in g.num.iter().enumerate() {
+                if let Some(j) = k.checked_sub(g.delay + i) {
+                    acc += bi * u[j];
+                }
+            }
+            for (j, aj) in g.den.iter().enumerate().skip(1) {
+                if let Some(l) = k.checked_sub(j) {
+                    acc -= aj * y[l];
+                }
+            }
+            y[k] = acc;
+        }
+        y
+    }
+
+    #[test]
+    fn filter_is_bit_identical_to_the_checked_recursion() {
+        let u: Vec<f64> = (0..300).map(|k| ((k * 37 % 101) as f64 - 50.0) / 7.0).collect();
+        for (num, den, d) in [
+            (vec![0.33], vec![1.0, -0.67], 4),
+            (vec![1.0, 0.5, -0.2], vec![1.0, -0.9, 0.2], 0),
+            (vec![0.1; 9], vec![1.0], 3),
+            (vec![0.5], vec![1.0, -0.5, 0.1, 0.02, -0.01], 0),
+            (vec![0.2, 0.1], vec![1.0, -0.3], 299),
+            (vec![0.2, 0.1], vec![1.0, -0.3], 400),
+        ] {
+            let g = Tf::new(num, den, d).unwrap();
+            for n in [0, 1, 5, 300] {
+                let (fast, slow) = (g.filter(&u[..n]), filter_checked(&g, &u[..n]));
+                assert!(fast.iter().zip(&slow).all(|(a, b)| a.to_bits() == b.to_bits()), "{g:?} n={n}");
+                assert_eq!(fast.len(), n);
+            }
+        }
     }
 
     #[test]

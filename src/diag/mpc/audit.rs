@@ -225,6 +225,47 @@ fn models(plant: &Plant, app: &MpcApp, period_s: f64) -> Vec<std::result::Result
         .collect()
 }
 
+/// The MPC's models of `app` at `b` log periods, for re-identification at the
+/// control interval: each channel discretised at the interval from the plant
+/// file, or, for a model that is discrete at the log period (the form
+/// `simulate` writes), its held-input equivalent: the fine model's step
+/// response sampled every `b` samples as a FIR, exact for moves at interval
+/// boundaries, kept until it has settled to 1e-6 of its gain. A discrete model
+/// that does not settle within 20 000 samples (integrating) has no
+/// equivalent: `None`, so it is re-identified without a comparison.
+fn models_at_interval(plant: &Plant, app: &MpcApp, fine: &[std::result::Result<CvModel, String>], period_s: f64, b: usize) -> Vec<Vec<Option<Tf>>> {
+    let names: Vec<&str> = app.mv.iter().map(|m| m.name.as_str()).chain(app.ff.iter().map(|f| f.name.as_str())).collect();
+    app.cv
+        .iter()
+        .zip(fine)
+        .map(|(cv, fine)| {
+            let mut inputs = vec![None; names.len()];
+            let Ok(fine) = fine else { return inputs };
+            for e in app.models.iter().filter(|e| e.cv == cv.name) {
+                let j = names.iter().position(|n| *n == e.input).expect("validated plant");
+                inputs[j] = discretise(&plant.file.models[&e.model], period_s * b as f64).ok().or_else(|| fine.inputs[j].as_ref().and_then(|g| held(g, b)));
+            }
+            inputs
+        })
+        .collect()
+}
+
+/// `g` with its input held for `b` samples, seen every `b` samples (see
+/// [`models_at_interval`]); `None` when its step response does not settle.
+fn held(g: &Tf, b: usize) -> Option<Tf> {
+    const CAP: usize = 20_000;
+    let s = g.step(CAP);
+    let fin = *s.last()?;
+    let tol = 1e-6 * fin.abs().max(1e-300);
+    let settle = s.iter().rposition(|v| (v - fin).abs() > tol).map_or(0, |k| k + 1);
+    if settle >= CAP - b {
+        return None;
+    }
+    let coarse: Vec<f64> = (0..=settle.div_ceil(b) + 1).map(|n| s[(n * b).min(CAP - 1)]).collect();
+    let num: Vec<f64> = coarse.iter().enumerate().map(|(n, v)| v - if n == 0 { 0.0 } else { coarse[n - 1] }).collect();
+    Tf::new(num, vec![1.0], 0).ok()
+}
+
 /// Samples for a step response of `g` to settle within 1 % (capped).
 fn settling(g: &Tf, cap: usize) -> usize {
     let s = g.step(cap);
@@ -286,7 +327,7 @@ pub fn audit(frame: &TagFrame, plant: &Plant, o: &AuditOptions) -> Result<AuditR
                 .collect(),
         });
         let episodes = ctx.episodes();
-        let reident = if o.reidentify { ctx.reidentify(&mut report.skipped) } else { Vec::new() };
+        let reident = if o.reidentify { ctx.reidentify(plant, &mut report.skipped) } else { Vec::new() };
         report.apps.push(AppAudit {
             app: app.name.clone(),
             status_tag: app.status.clone(),
@@ -465,11 +506,36 @@ impl Ctx<'_> {
     /// Re-identification of every CV, the CVs in parallel (rayon; each CV's
     /// result depends on its own data only, and they are collected in plant
     /// order, so the output does not depend on the thread count).
-    fn reidentify(&self, skipped: &mut Vec<Skipped>) -> Vec<CvReident> {
+    ///
+    /// It runs at the application's control interval: a faster log is cut
+    /// into blocks of [`Ctx::spi`] samples aligned to the span's start, and
+    /// each signal is the mean of its block (a block with any unusable sample
+    /// is unusable). The MPC's models are taken to the same interval
+    /// ([`models_at_interval`]) for comparison. The MPC acts once per interval, its models and the
+    /// identification's delay and order ranges are meant in intervals, and
+    /// at 1 s an ARX with a 15-sample delay range cannot see a minute of dead
+    /// time; block means rather than every `spi`-th sample keep the noise
+    /// that point sampling would alias.
+    fn reidentify(&self, plant: &Plant, skipped: &mut Vec<Skipped>) -> Vec<CvReident> {
         use rayon::prelude::*;
         let n = self.frame.len;
         let last = (self.o.reident_last_s / self.frame.period_secs()).round() as usize;
         let span = self.o.reident_span.clone().unwrap_or(n.saturating_sub(last)..n);
+        let b = self.spi;
+        let blocks = span.len() / b;
+        let interval_s = self.frame.period_secs() * b as f64;
+        let old_models: Vec<Vec<Option<Tf>>> = if b > 1 {
+            models_at_interval(plant, self.app, self.models, self.frame.period_secs(), b)
+        } else {
+            self.models.iter().map(|m| m.as_ref().map_or_else(|_| vec![None; self.ins.series.len()], |m| m.inputs.clone())).collect()
+        };
+        // Block means of `x` over the span (b = 1: the span itself).
+        let decimate = |x: &[f64]| -> Vec<f64> {
+            let x = &x[span.start..span.start + blocks * b];
+            if b == 1 { x.to_vec() } else { x.chunks_exact(b).map(|c| c.iter().sum::<f64>() / b as f64).collect() }
+        };
+        let inputs_valid: Vec<bool> = (span.start..span.start + blocks * b).map(|t| self.ins.valid.iter().all(|v| v[t])).collect();
+        let ins: Vec<Vec<f64>> = self.ins.series.iter().map(|u| decimate(u)).collect();
         let results: Vec<Result<CvReident>> = self
             .app
             .cv
@@ -477,21 +543,14 @@ impl Ctx<'_> {
             .enumerate()
             .map(|(i, cv)| {
                 let y = &self.s.cvs[i].value;
-                let usable: Vec<bool> = span.clone().map(|t| y.at(t).is_some() && self.ins.valid.iter().all(|v| v[t])).collect();
-                let yv = &y.value[span.clone()];
-                let old: Vec<Option<Tf>> = match &self.models[i] {
-                    Ok(m) => m.inputs.clone(),
-                    Err(_) => vec![None; self.ins.series.len()],
-                };
-                let inputs: Vec<ReidentInput<'_>> = (0..self.ins.series.len())
-                    .map(|j| ReidentInput {
-                        name: &self.ins.names[j],
-                        tag: &self.ins.tags[j],
-                        u: &self.ins.series[j][span.clone()],
-                        old: old[j].clone(),
-                    })
+                let fine: Vec<bool> = (0..blocks * b).map(|k| y.at(span.start + k).is_some() && inputs_valid[k]).collect();
+                let usable: Vec<bool> = fine.chunks_exact(b).map(|c| c.iter().all(|&v| v)).collect();
+                let yv = decimate(y.value);
+                let old = &old_models[i];
+                let inputs: Vec<ReidentInput<'_>> = (0..ins.len())
+                    .map(|j| ReidentInput { name: &self.ins.names[j], tag: &self.ins.tags[j], u: &ins[j], old: old[j].clone() })
                     .collect();
-                reident::reidentify(&cv.name, &cv.pv, yv, &inputs, &usable, &self.o.identification)
+                reident::reidentify(&cv.name, &cv.pv, &yv, &inputs, &usable, interval_s, &self.o.identification)
             })
             .collect();
         let mut out = Vec::new();

@@ -106,7 +106,7 @@
 //! let y: Vec<f64> = g.filter(&u).iter().map(|v| v + 0.05 * rnd()).collect();
 //! let input = ReidentInput { name: "MV1", tag: "FC1.sp", u: &u, old: Some(g.scaled(-1.0)) };
 //! let opts = ReidentOptions::default().with_arx_order(Some(4)).with_max_delay(4);
-//! let r = reidentify("CV1", "TI1.pv", &y, &[input], &vec![true; n], &opts).unwrap();
+//! let r = reidentify("CV1", "TI1.pv", &y, &[input], &vec![true; n], 60.0, &opts).unwrap();
 //! let ch = &r.channels[0];
 //! assert!(ch.grade <= Grade::B && (ch.gain - 2.0).abs() <= ch.gain_bound);
 //! assert!(ch.sign_change); // the "MPC model" had the sign wrong
@@ -365,6 +365,7 @@ pub fn reidentify(
     y: &[f64],
     inputs: &[ReidentInput<'_>],
     usable: &[bool],
+    period_s: f64,
     opts: &ReidentOptions,
 ) -> Result<CvReident> {
     opts.validate()?;
@@ -382,7 +383,7 @@ pub fn reidentify(
         });
     }
     let mut report =
-        CvReident { cv: cv_name.to_string(), tag: cv_tag.to_string(), samples: 0, arx_order: 0, channels: Vec::new(), skipped: None };
+        CvReident { cv: cv_name.to_string(), tag: cv_tag.to_string(), samples: 0, period_s, arx_order: 0, channels: Vec::new(), skipped: None };
     if inputs.is_empty() {
         report.skipped = Some("no MV or FF input to identify from; hint: list the MVs and FFs of the application in the plant file".into());
         return Ok(report);
@@ -817,12 +818,12 @@ mod tests {
         let u: Vec<f64> = (0..50).map(|t| (t % 3) as f64).collect();
         let inp = [ReidentInput { name: "MV1", tag: "a", u: &u, old: None }];
         let o = ReidentOptions::default();
-        let r = reidentify("CV1", "b", &y, &inp, &[true; 50], &o).unwrap();
+        let r = reidentify("CV1", "b", &y, &inp, &[true; 50], 1.0, &o).unwrap();
         assert!(r.skipped.as_deref().is_some_and(|s| s.contains("min_samples")), "{r:?}");
-        assert!(matches!(reidentify("CV1", "b", &y, &inp, &[true; 49], &o), Err(Error::BadLayout { .. })));
+        assert!(matches!(reidentify("CV1", "b", &y, &inp, &[true; 49], 1.0, &o), Err(Error::BadLayout { .. })));
         let flat = vec![2.0; 50];
         let inp = [ReidentInput { name: "MV1", tag: "a", u: &flat, old: Some(Tf::gain(1.0)) }];
-        let r = reidentify("CV1", "b", &u, &inp, &[true; 50], &o.clone().with_min_samples(10)).unwrap();
+        let r = reidentify("CV1", "b", &u, &inp, &[true; 50], 1.0, &o.clone().with_min_samples(10)).unwrap();
         assert!(r.skipped.is_some() && r.channels.len() == 1 && r.channels[0].grade == Grade::D);
         assert!(r.channels[0].skipped.as_deref().is_some_and(|s| s.contains("did not move")));
         assert_eq!(r.channels[0].old_gain, Some(1.0));
@@ -830,13 +831,13 @@ mod tests {
         let (y, u): (Vec<f64>, Vec<f64>) = (0..400).map(|t| (3.0, ((t * 7919) % 13) as f64)).unzip();
         let inp = [ReidentInput { name: "MV1", tag: "a", u: &u, old: Some(Tf::gain(1.0)) }];
         let o = o.with_min_samples(10).with_max_delay(3);
-        let r = reidentify("CV1", "b", &y, &inp, &[true; 400], &o).unwrap();
+        let r = reidentify("CV1", "b", &y, &inp, &[true; 400], 1.0, &o).unwrap();
         assert!(r.skipped.as_deref().is_some_and(|s| s.contains("CV1 did not move")), "{r:?}");
         // Pure noise on the CV, unrelated to the input: no information, grade
         // D, nothing non-finite.
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let y: Vec<f64> = (0..400).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let r = reidentify("CV1", "b", &y, &inp, &[true; 400], &o).unwrap();
+        let r = reidentify("CV1", "b", &y, &inp, &[true; 400], 1.0, &o).unwrap();
         let c = &r.channels[0];
         assert!(c.grade >= Grade::C && c.skipped.is_none(), "{r:?}");
         assert!([c.relative_bound, c.gain, c.gain_bound].iter().chain(&c.step).all(|v| v.is_finite()));

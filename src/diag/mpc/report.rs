@@ -325,8 +325,12 @@ pub struct CvReident {
     pub cv: String,
     /// Measured tag.
     pub tag: String,
-    /// Samples used.
+    /// Samples used (of `period_s` each).
     pub samples: usize,
+    /// Sampling period of the identification, s: the application's control
+    /// interval when the log is faster (block means; see `docs/audit.md`),
+    /// else the log period. Delays and step responses count these periods.
+    pub period_s: f64,
     /// Order of the high-order ARX model.
     pub arx_order: usize,
     /// One per input (MVs then FFs) with a model in the plant file or an
@@ -371,9 +375,9 @@ pub struct ChannelReident {
     pub num: Vec<f64>,
     /// Denominator.
     pub den: Vec<f64>,
-    /// Delay, samples.
+    /// Delay, samples of [`CvReident::period_s`].
     pub delay: usize,
-    /// Step response of the new model (one value per sample).
+    /// Step response of the new model (one value per [`CvReident::period_s`]).
     pub step: Vec<f64>,
     /// Step response of the old model.
     pub old_step: Option<Vec<f64>>,

@@ -350,10 +350,17 @@ pub fn analyse(
     let threshold = o.oscillation.categorise.threshold()?;
     let period_s = frame.period_secs();
     let loop_of = LoopMap::new(plant);
+    // Windows in parallel, a batch of a few per thread at a time so progress
+    // is still reported in order; each window's report depends on its own
+    // samples only, so the result does not depend on the thread count.
+    use rayon::prelude::*;
+    let batch = 4 * rayon::current_num_threads();
     let mut windows = Vec::with_capacity(sel.windows.len());
-    for (i, w) in sel.windows.iter().enumerate() {
-        windows.push(analyse_window(frame, &loop_of, &sel.columns, w, o));
-        on_window(i);
+    for (b, ws) in sel.windows.chunks(batch).enumerate() {
+        windows.par_extend(ws.par_iter().map(|w| analyse_window(frame, &loop_of, &sel.columns, w, o)));
+        for i in b * batch..b * batch + ws.len() {
+            on_window(i);
+        }
     }
     let groups = diagnosis::group(&windows, o.same_frequency);
     for (rank, g) in groups.iter().enumerate() {
@@ -527,10 +534,11 @@ fn analyse_loops(
     let Some(plant) = plant else { return Vec::new() };
     let start = sel.iter().map(|w| w.start).min().unwrap_or(0);
     let end = sel.iter().map(|w| w.end).max().unwrap_or(frame.len);
+    use rayon::prelude::*;
     plant
         .file
         .loops
-        .iter()
+        .par_iter()
         .map(|l| {
             // The strongest oscillation in which this loop takes part.
             let frequency = groups.iter().find(|g| g.loops(windows).iter().any(|x| x == &l.name)).map(|g| g.cycles_per_sample(windows));

@@ -223,17 +223,23 @@ pub fn validate(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Me
             hint: "no loop of the plant file has a model: add `model = \"G_…\"` (and `controller`) to the loops to validate".into(),
         });
     }
-    let mut out = Vec::with_capacity(names.len());
-    for name in &names {
-        let lp = plant.find_loop(name).ok_or_else(|| Error::BadOption {
-            option: "--loop",
-            detail: format!(
-                "no loop '{name}' in the plant file; loops: {}",
-                plant.file.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        })?;
-        out.push(validate_loop(frame, plant, lp, methods, o)?);
-    }
+    let lps = names
+        .iter()
+        .map(|name| {
+            plant.find_loop(name).ok_or_else(|| Error::BadOption {
+                option: "--loop",
+                detail: format!(
+                    "no loop '{name}' in the plant file; loops: {}",
+                    plant.file.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    // Loops in parallel: each depends on its own tags only, and results (and
+    // the first error) are taken in plant order, whatever the thread count.
+    use rayon::prelude::*;
+    let results: Vec<Result<LoopValidation>> = lps.par_iter().map(|lp| validate_loop(frame, plant, lp, methods, o)).collect();
+    let out = results.into_iter().collect::<Result<Vec<_>>>()?;
     Ok(ValidationReport { methods: methods.to_vec(), period_s: frame.period_secs(), samples: frame.len, loops: out })
 }
 

@@ -1279,7 +1279,6 @@ impl<'a> Builder<'a> {
 
     fn reident(&mut self) -> Section {
         let r = self.report;
-        let period = self.frame.period_secs();
         let mut blocks = vec![Block::Note(vec![t(
             "Models re-identified from routine operating data (§7.7, high-order ARX reduced per channel), graded A (very good) \
              to D (poor) by the error bound relative to the model's size over the control band. Grade A and B channels are \
@@ -1361,7 +1360,7 @@ impl<'a> Builder<'a> {
                                 "Unit step response of {} to {}: re-identified (solid) and plant file (dashed); {gain_text}.",
                                 cv.cv, ch.input
                             ),
-                            period,
+                            cv.period_s,
                             &ch.step,
                             ch.old_step.as_deref(),
                             (grade_letter(ch.grade), grade_color(ch.grade)),

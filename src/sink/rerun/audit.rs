@@ -309,7 +309,7 @@ impl RerunSink {
                 self.send_text(frame, &apaths::of_app(&a.app, &["episodes"]), &entries)?;
                 al.episodes = true;
             }
-            self.audit_reident(frame, a, &mut al)?;
+            self.audit_reident(a, &mut al)?;
             self.text_doc(apaths::of_app(&a.app, &["summary"]), app_summary(frame, a))?;
             layout.apps.retain(|x| x.app != a.app);
             layout.apps.push(al);
@@ -448,9 +448,9 @@ impl RerunSink {
     }
 
     /// Step responses, old and new, per channel.
-    fn audit_reident(&mut self, frame: &TagFrame, a: &AppAudit, al: &mut AppLayout) -> Result<()> {
-        let minutes = frame.period_secs() / 60.0;
+    fn audit_reident(&mut self, a: &AppAudit, al: &mut AppLayout) -> Result<()> {
         for cr in &a.reident {
+            let minutes = cr.period_s / 60.0;
             let mut channels = Vec::new();
             for ch in &cr.channels {
                 let mut shown = false;
