@@ -162,3 +162,63 @@ fn mismatch_without_a_model_says_what_to_do_and_identifies_when_asked() {
     // m(s + 1) − n with m = 4 outputs, s = n = 4.
     assert_eq!(dofs[0], 16);
 }
+
+/// Empty every `series` the way `replay --json` does (schemas/replay.schema.json).
+fn without_series(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m.iter_mut() {
+                if k == "series" && x.is_array() {
+                    *x = Value::Array(Vec::new());
+                } else if k == "series" && x.get("values").is_some() {
+                    x["values"] = Value::Array(Vec::new());
+                } else {
+                    without_series(x);
+                }
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(without_series),
+        _ => {}
+    }
+}
+
+/// `replay` validates the loops in batches (two per thread), draws each batch
+/// and drops its per-sample series: the five loops of the two-tank sample
+/// come out as `validate all` finds them, every one drawn in the recording,
+/// and the same for 1 and 2 threads (3 and 2 batches).
+#[test]
+fn replay_validates_every_loop_in_batches_as_validate_does() {
+    let dir = tmp();
+    let (log, plant) = (sample("plant-oscillation.mcap"), sample("plant-oscillation.plant.toml"));
+    let out = bin().args(["validate", "all", &log, "--plant", &plant, "--json", "-q"]).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut want = json(&out);
+    without_series(&mut want);
+    let mut docs = Vec::new();
+    for threads in ["1", "2"] {
+        let rrd = dir.path().join("r.rrd");
+        let out = bin()
+            .args(["replay", &log, "--plant", &plant, "--json", "-q", "--rrd"])
+            .arg(&rrd)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        let mut doc = json(&out);
+        validate_schema("replay.schema.json", &doc);
+        let loops = doc["validation"]["loops"].as_array().unwrap();
+        assert_eq!(loops.len(), 5, "every loop with a model");
+        assert_eq!(doc["validation"], want, "replay's validation is validate's, series aside");
+        let entities: Vec<&str> = doc["recording"]["entities"].as_array().unwrap().iter().map(|e| e["path"].as_str().unwrap()).collect();
+        for l in loops {
+            let name = l["loop"].as_str().unwrap();
+            for what in ["fm/fm", "robust/proposition_6_4_1/worst"] {
+                let path = format!("/diag/validation/{name}/{what}");
+                assert!(entities.contains(&path.as_str()), "{path} not drawn");
+            }
+        }
+        doc["recording"]["recording_id"] = Value::Null;
+        docs.push(doc);
+    }
+    assert_eq!(docs[0], docs[1], "1 and 2 threads");
+}

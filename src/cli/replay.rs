@@ -63,37 +63,10 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             }
         }
     };
-    // Model validation and mismatch wherever the plant file has the models.
-    let mut model_errors = Vec::new();
-    let mut validation = None;
-    let mut mismatch = Vec::new();
-    let reference = a.reference.as_deref().map(|s| crate::segment::parse_span("--reference", s, &frame)).transpose()?;
-    if let (false, Some(p)) = (a.no_diagnostics, plant.as_ref()) {
-        if !crate::diag::validation::loops::default_loops(p).is_empty() {
-            let sp = spinner(g, "validating loop models".into());
-            let mut vo = crate::diag::validation::loops::ValidationOptions::default();
-            vo.reference = reference.clone();
-            match crate::diag::validation::loops::validate(&frame, p, &[], &crate::diag::validation::loops::Method::ALL, &vo) {
-                Ok(r) => validation = Some(r),
-                Err(e) => {
-                    note(g, &format!("warning: loop validation skipped: {e}"));
-                    model_errors.push(format!("validation: {e}"));
-                }
-            }
-            sp.finish_and_clear();
-        }
-        for app in p.file.mpc.iter().filter(|a| a.state_space.is_some()) {
-            let mut mo = crate::diag::mismatch::app::AppOptions::default();
-            mo.reference = reference.clone();
-            match crate::diag::mismatch::app::analyse(&frame, p, app, &mo) {
-                Ok(r) => mismatch.push(r),
-                Err(e) => {
-                    note(g, &format!("warning: mismatch test of {} skipped: {e}", app.name));
-                    model_errors.push(format!("mismatch {}: {e}", app.name));
-                }
-            }
-        }
-    }
+    // The recording is written as results come: tags and periods first, then
+    // each diagnostic, the loops' validation in batches whose per-sample
+    // series are dropped once drawn, so memory holds the frame and a batch,
+    // not every loop's series (3 GB for 32 loops over a week at 1 s).
     let sp = spinner(g, format!("logging {} tags × {} samples to Rerun", frame.tags.len(), frame.len));
     let mut sink = RerunSink::open(&target, &app_id(plant.as_ref(), &a.log.log), &RerunOptions::default(), Some(frame.start_ns))?;
     sink.write_frame(&frame, plant.as_ref())?;
@@ -101,14 +74,58 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     if let Some(r) = &oscillation {
         sink.write_oscillation(&frame, r)?;
     }
-    if let Some(r) = &validation {
-        sink.write_validation(&frame, r)?;
-    }
-    for r in &mismatch {
-        sink.write_mismatch(&frame, r)?;
+    sp.finish_and_clear();
+    // Model validation and mismatch wherever the plant file has the models.
+    let mut model_errors = Vec::new();
+    let mut validation = None;
+    let mut mismatch = Vec::new();
+    let reference = a.reference.as_deref().map(|s| crate::segment::parse_span("--reference", s, &frame)).transpose()?;
+    if let (false, Some(p)) = (a.no_diagnostics, plant.as_ref()) {
+        use crate::diag::validation::loops::{self as vloops, Method, ValidationOptions};
+        let names = vloops::default_loops(p);
+        if !names.is_empty() {
+            let mut vo = ValidationOptions::default();
+            vo.reference = reference.clone();
+            let batch = 2 * rayon::current_num_threads();
+            let mut all: Option<vloops::ValidationReport> = None;
+            for (b, chunk) in names.chunks(batch).enumerate() {
+                let sp = spinner(g, format!("validating loop models ({} of {})", (b * batch + chunk.len()), names.len()));
+                match vloops::validate(&frame, p, chunk, &Method::ALL, &vo) {
+                    Ok(mut r) => {
+                        sink.write_validation(&frame, &r)?;
+                        r.loops.iter_mut().for_each(vloops::LoopValidation::drop_series);
+                        match &mut all {
+                            Some(all) => all.loops.append(&mut r.loops),
+                            None => all = Some(r),
+                        }
+                    }
+                    Err(e) => {
+                        // The loops already drawn stay in the JSON too.
+                        note(g, &format!("warning: loop validation stopped: {e}"));
+                        model_errors.push(format!("validation: {e}"));
+                        break;
+                    }
+                }
+                sp.finish_and_clear();
+            }
+            validation = all;
+        }
+        for app in p.file.mpc.iter().filter(|a| a.state_space.is_some()) {
+            let mut mo = crate::diag::mismatch::app::AppOptions::default();
+            mo.reference = reference.clone();
+            match crate::diag::mismatch::app::analyse(&frame, p, app, &mo) {
+                Ok(r) => {
+                    sink.write_mismatch(&frame, &r)?;
+                    mismatch.push(r);
+                }
+                Err(e) => {
+                    note(g, &format!("warning: mismatch test of {} skipped: {e}", app.name));
+                    model_errors.push(format!("mismatch {}: {e}", app.name));
+                }
+            }
+        }
     }
     let recording = sink.finish()?;
-    sp.finish_and_clear();
     let segments = report(&a.log.log.display().to_string(), &frame, &seg);
     if a.json {
         let log = a.log.log.display().to_string();

@@ -166,6 +166,21 @@ pub struct LoopValidation {
 }
 
 impl LoopValidation {
+    /// Drop the per-sample series (keeping every number, alarm and window):
+    /// what a caller does once they are drawn, so a long log's loops do not
+    /// all hold theirs (16 bytes a sample each) at once.
+    pub fn drop_series(&mut self) {
+        for a in self.divergence.iter_mut().flat_map(|d| d.algorithms.iter_mut()) {
+            a.series = Vec::new();
+        }
+        for p in self.robust.iter_mut().flat_map(|r| r.propositions.iter_mut()) {
+            p.series = Vec::new();
+        }
+        if let Some(f) = &mut self.fm {
+            f.series = Vec::new();
+        }
+    }
+
     /// True when any method that ran raised an alarm.
     pub fn alarmed(&self) -> bool {
         self.divergence.as_ref().is_some_and(|d| d.algorithms.iter().any(|a| !a.alarms.is_empty()))

@@ -86,8 +86,10 @@ impl RerunSink {
     /// # Errors
     /// [`crate::Error::Rerun`] when the recording refuses the data.
     pub fn write_validation_report(&mut self, frame: &TagFrame, report: &ValidationReport) -> Result<()> {
+        // Callable once per batch of loops (replay streams them): a loop
+        // drawn again replaces its layout entry, the others stay in order.
         let mut layout = self.val_layout.take().unwrap_or_default();
-        layout.loops.clear();
+        layout.loops.retain(|(n, ..)| !report.loops.iter().any(|l| &l.loop_name == n));
         let series = |s: &[Series], name: &str| s.iter().find(|x| x.name == name).map(|x| x.values.clone());
         for l in &report.loops {
             let name = l.loop_name.as_str();
