@@ -69,7 +69,14 @@ pub enum Command {
     /// loop, and the control-loop digraph.
     ///
     /// Prints the diagnosis in words; --json for the full findings, --rrd
-    /// for a Rerun recording of them.
+    /// for a Rerun recording of them, -o DIR for oscillation.json and
+    /// findings.parquet. Several logs or --manifest: one job per log
+    /// (docs/fleet.md).
+    #[command(after_help = "Examples:\n  \
+        forensics oscillation sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
+        forensics oscillation run.mcap --plant plant.toml --window 2h --step 1h --json\n  \
+        forensics oscillation --no-data --plant plant.toml --oscillating LC2,TC1\n  \
+        forensics oscillation --manifest fleet.csv --jobs 2 -o fleet   (findings under fleet/findings/plant=/app=/week=/)")]
     Oscillation(OscillationArgs),
     /// Validate loop models against the data, closed loop (thesis ch. 5–6):
     /// two-model divergence with CUSUM (divergence), robust-stability
@@ -83,7 +90,8 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         forensics validate all sample-logs/loop-validation.mcap --plant sample-logs/loop-validation.plant.toml\n  \
         forensics validate divergence sample-logs/loop-validation.mcap --plant sample-logs/loop-validation.plant.toml --loop TC1 --reference 0..1h\n  \
-        forensics validate robust run.mcap --plant p.toml --window 1024 --gamma 0.5 --json")]
+        forensics validate robust run.mcap --plant p.toml --window 1024 --gamma 0.5 --json\n  \
+        forensics validate all --manifest fleet.toml -o fleet --json > fleet.json   (one job per log; docs/fleet.md)")]
     Validate(ValidateArgs),
     /// Detect and isolate model-plant mismatch of an MPC application in the
     /// parity space (thesis ch. 4): η_ABC (mismatch in A, B or C), η_AC
@@ -112,7 +120,13 @@ pub enum Command {
     #[command(after_help = "Examples:\n  \
         forensics audit sample-logs/mpc-unit.parquet --plant sample-logs/mpc-unit.plant.toml -o audit\n  \
         forensics audit q3.mcap --plant khu.toml --period week --step-test 2024-05-01T00:00:00Z..2024-05-10T00:00:00Z -o khu-q3\n  \
-        forensics audit q3.parquet --plant nhu.toml --json --fail-on alarm > audit.json")]
+        forensics audit q3.parquet --plant nhu.toml --json --fail-on alarm > audit.json\n  \
+        forensics audit logs/khu-*.parquet --plant khu.toml -o fleet      (one job per log, in parallel)\n  \
+        forensics audit --manifest fleet.toml --jobs 4 --memory-budget 8GiB -o fleet\n  \
+        forensics audit --manifest fleet.toml --entry $SLURM_ARRAY_TASK_ID -o /shared/fleet\n\n\
+        A fleet (--manifest, or several logs) writes DIR/<plant>/<log>/ per log and the findings as\n\
+        DIR/findings/plant=<p>/app=<a>/week=<YYYY-Www>/*.parquet for polars, DuckDB or Spark; a bad\n\
+        log fails alone (exit 2 at the end). See docs/fleet.md.")]
     Audit(AuditArgs),
     /// Run a closed-loop simulation scenario and write the log, its plant
     /// file and its ground truth.
@@ -125,13 +139,17 @@ pub struct ValidateArgs {
     /// Which test: divergence (ch. 5), robust (§6.4), fm (§6.5) or all.
     #[arg(value_enum)]
     pub method: ValidateMethod,
+    /// The logs: .mcap, .parquet or .csv (format detected from content).
+    /// Several logs (or --manifest) run as a fleet: see -o and docs/fleet.md.
+    #[arg(value_name = "LOG", required_unless_present = "manifest", conflicts_with = "manifest")]
+    pub logs: Vec<PathBuf>,
     #[command(flatten)]
     #[allow(missing_docs)]
-    pub log: LogArgs,
+    pub read: ReadArgs,
     /// Plant description (TOML) with the loops' tags, models, noise models
-    /// and controllers.
-    #[arg(long)]
-    pub plant: PathBuf,
+    /// and controllers (for a manifest: the default of entries without one).
+    #[arg(long, required_unless_present = "manifest")]
+    pub plant: Option<PathBuf>,
     /// Loops to validate (comma-separated or repeated). Default: every loop
     /// with a model.
     #[arg(long = "loop", value_delimiter = ',')]
@@ -180,26 +198,40 @@ pub struct ValidateArgs {
     /// Exit with code 1 when any test raises an alarm.
     #[arg(long, value_enum)]
     pub fail_on: Option<ValidateFailOn>,
-    /// Print one JSON document (schema: schemas/validate.schema.json).
+    /// Print one JSON document (schema: schemas/validate.schema.json; for a
+    /// fleet schemas/fleet.schema.json, one entry per log).
     #[arg(long)]
     pub json: bool,
+    /// Write validate.json and findings.parquet into this directory; for a
+    /// fleet DIR/<plant>/<log>/validate.json and the findings as
+    /// hive-partitioned Parquet under DIR/findings/ (docs/fleet.md).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub fleet: FleetArgs,
 }
 
 /// `audit`.
 #[derive(Debug, Args)]
 pub struct AuditArgs {
-    /// The log: .mcap, .parquet or .csv (format detected from content).
-    pub log: PathBuf,
+    /// The logs: .mcap, .parquet or .csv (format detected from content).
+    /// Several logs (or --manifest) run as a fleet: see -o and docs/fleet.md.
+    #[arg(value_name = "LOG", required_unless_present = "manifest", conflicts_with = "manifest")]
+    pub logs: Vec<PathBuf>,
     /// Plant description (TOML) with the MPC applications: MVs, CVs, FFs,
-    /// limits, ranks, cost actions and the model matrix.
-    #[arg(long)]
-    pub plant: PathBuf,
+    /// limits, ranks, cost actions and the model matrix (for a manifest: the
+    /// default of entries without one).
+    #[arg(long, required_unless_present = "manifest")]
+    pub plant: Option<PathBuf>,
     /// Calendar windows of the trends (UTC days or ISO weeks).
     #[arg(long, value_enum, default_value = "week")]
     pub period: crate::segment::Calendar,
     /// Write the report, findings and recording into this directory
-    /// (created if needed).
-    #[arg(long, short = 'o')]
+    /// (created if needed). For a fleet: DIR/<plant>/<log>/ per log and the
+    /// findings as hive-partitioned Parquet under
+    /// DIR/findings/plant=/app=/week=/ (docs/fleet.md).
+    #[arg(long, short = 'o', value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Audit only this stretch, FROM..TO (RFC 3339 times, durations from the
     /// log start such as 2d, or sample indices).
@@ -223,7 +255,8 @@ pub struct AuditArgs {
     /// Exit with code 1 when the audit finds this.
     #[arg(long, value_enum)]
     pub fail_on: Option<AuditFailOn>,
-    /// Print one JSON document (schema: schemas/audit.schema.json).
+    /// Print one JSON document (schema: schemas/audit.schema.json; for a
+    /// fleet schemas/fleet.schema.json, one entry per log).
     #[arg(long)]
     pub json: bool,
     /// Tags to read (globs, comma-separated). Default: all.
@@ -250,6 +283,9 @@ pub struct AuditArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub rerun: RerunArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub fleet: FleetArgs,
 }
 
 impl AuditArgs {
@@ -356,6 +392,37 @@ pub enum ValidateFailOn {
     Alarm,
     /// A plant change (both divergence algorithms alarm).
     PlantChange,
+}
+
+/// Several logs at once: the manifest, which entry, how many jobs and how much memory.
+#[derive(Debug, Args, Clone, Default)]
+pub struct FleetArgs {
+    /// A fleet manifest listing the logs (TOML `[[log]]` tables or CSV with a
+    /// `path,plant,plant_name,app` header; relative paths from the manifest's
+    /// folder; docs/fleet.md). Replaces the LOG arguments.
+    #[arg(long, value_name = "FILE", help_heading = "Fleet (several logs)")]
+    pub manifest: Option<PathBuf>,
+    /// Run only this entry of the manifest (1-based, or the log's path as
+    /// written there): one job per log on a batch system (Slurm array, GNU
+    /// parallel, Kubernetes indexed Job), every job writing its own files.
+    #[arg(long, value_name = "N|LOG", requires = "manifest", help_heading = "Fleet (several logs)")]
+    pub entry: Option<String>,
+    /// Logs processed at the same time. Default: the number of cores, fewer
+    /// when their estimated memory exceeds --memory-budget.
+    #[arg(long, short = 'j', value_name = "N", value_parser = clap::value_parser!(u32).range(1..), help_heading = "Fleet (several logs)")]
+    pub jobs: Option<u32>,
+    /// Memory the running jobs may use together (512MiB, 8GiB). A log is
+    /// started only when the running logs' estimates plus its own fit (a log
+    /// bigger than the budget runs alone). Default: half the available memory.
+    #[arg(long, value_name = "SIZE", help_heading = "Fleet (several logs)")]
+    pub memory_budget: Option<String>,
+}
+
+impl FleetArgs {
+    /// Whether this is a fleet run: a manifest, or more than one log.
+    pub fn is_fleet(&self, logs: usize) -> bool {
+        self.manifest.is_some() || logs > 1
+    }
 }
 
 /// A log, which part of it to read, and how to put it on a grid.
@@ -537,9 +604,10 @@ impl RerunArgs {
 /// `oscillation`.
 #[derive(Debug, Args)]
 pub struct OscillationArgs {
-    /// The log: .mcap, .parquet or .csv. Not needed with --no-data.
-    #[arg(required_unless_present = "no_data")]
-    pub log: Option<PathBuf>,
+    /// The logs: .mcap, .parquet or .csv. Not needed with --no-data.
+    /// Several logs (or --manifest) run as a fleet: see -o and docs/fleet.md.
+    #[arg(value_name = "LOG", required_unless_present_any = ["no_data", "manifest"], conflicts_with = "manifest")]
+    pub logs: Vec<PathBuf>,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub read: ReadArgs,
@@ -578,7 +646,7 @@ pub struct OscillationArgs {
     pub options: Option<PathBuf>,
     /// Use only the plant file's digraph: which loops can reach every
     /// oscillating loop (§3.5), without reading any data.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "manifest")]
     pub no_data: bool,
     /// With --no-data: the loops seen oscillating (comma-separated).
     /// Default: all loops.
@@ -592,9 +660,18 @@ pub struct OscillationArgs {
     /// sticky), stiction (a loop judged sticky), root-cause (a root cause named).
     #[arg(long, value_enum)]
     pub fail_on: Option<FailOn>,
-    /// Print one JSON document (schema: schemas/oscillation.schema.json).
+    /// Print one JSON document (schema: schemas/oscillation.schema.json; for
+    /// a fleet schemas/fleet.schema.json, one entry per log).
     #[arg(long)]
     pub json: bool,
+    /// Write oscillation.json and findings.parquet into this directory; for
+    /// a fleet DIR/<plant>/<log>/oscillation.json and the findings as
+    /// hive-partitioned Parquet under DIR/findings/ (docs/fleet.md).
+    #[arg(long, short = 'o', value_name = "DIR", conflicts_with = "no_data")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub fleet: FleetArgs,
 }
 
 /// `--fail-on` of `oscillation`.

@@ -1,10 +1,13 @@
-//! `forensics audit LOG --plant P [--period week] [-o DIR] [--json]`.
+//! `forensics audit LOG --plant P [--period week] [-o DIR] [--json]`, and
+//! `forensics audit LOG… | --manifest FILE` for a fleet (`fleet.rs`).
 
 use std::io::Write;
+use std::path::Path;
 
 use anyhow::{Context, Result};
 
 use super::args::{AuditArgs, AuditFailOn, Global};
+use super::fleet;
 use super::output::{clock, load_path, note, print_json, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::mpc::{AuditOptions, AuditReport, ModelVerdict, Severity, audit};
@@ -15,14 +18,45 @@ use crate::sink::Sink;
 use crate::sink::rerun::{RerunOptions, RerunSink, RerunTarget};
 
 pub fn run(a: &AuditArgs, g: &Global) -> Result<u8> {
-    let (_, full) = load_path(&a.log, &a.read(), g)?;
-    let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
+    if a.fleet.is_fleet(a.logs.len()) {
+        return run_fleet(a, g);
+    }
+    let log_path = &a.logs[0];
+    let plant_path = a.plant.as_deref().expect("clap requires --plant without --manifest");
+    let x = compute(log_path, plant_path, a, g)?;
+    if let Some(dir) = &a.out {
+        write_dir(dir, plant_path, &x, g)?;
+    }
+    let target = a.rerun.target().or_else(|| a.out.as_ref().map(|d| RerunTarget::Save(d.join("audit.rrd"))));
+    if let Some(target) = target {
+        record_to(&target, &x, g)?;
+    }
+    if a.json {
+        print_json(&x.doc)?;
+    } else if !g.quiet {
+        print_summary(&mut std::io::stdout().lock(), &x.log, &x.frame, &x.report)?;
+    }
+    Ok(fail_code(a.fail_on, &x.report))
+}
+
+/// One log audited: its frame, plant, report and JSON document.
+struct Audited {
+    log: String,
+    frame: TagFrame,
+    plant: crate::plant::Plant,
+    report: AuditReport,
+    doc: serde_json::Value,
+}
+
+fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Result<Audited> {
+    let (_, full) = load_path(log_path, &a.read(), g)?;
+    let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     if plant.file.mpc.is_empty() {
         return Err(Error::Plant {
             key: "mpc".into(),
             detail: "the plant file has no [[mpc]] application; the audit needs one (see docs/plant.md)".into(),
         }
-        .at_path(&a.plant)
+        .at_path(plant_path)
         .into());
     }
     let frame = match &a.span {
@@ -31,41 +65,94 @@ pub fn run(a: &AuditArgs, g: &Global) -> Result<u8> {
     };
     let o = options(a, &frame)?;
     let sp = spinner(g, format!("auditing {} MPC application(s) over {} samples", plant.file.mpc.len(), frame.len));
-    let report = audit(&frame, &plant, &o).map_err(|e| e.at_path(&a.plant))?;
+    let report = audit(&frame, &plant, &o).map_err(|e| e.at_path(plant_path))?;
     sp.finish_and_clear();
-    let log = a.log.display().to_string();
+    let log = log_path.display().to_string();
     let doc = report_document("audit", &log, &frame, &report)?;
-    if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
-        let path = dir.join("audit.json");
-        let mut text = serde_json::to_string_pretty(&doc)?;
-        text.push('\n');
-        std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
-        let meta = crate::sink::report::ReportMeta {
-            log: log.clone(),
-            plant: a.plant.display().to_string(),
-            forensics_version: env!("CARGO_PKG_VERSION").to_string(),
-            command: std::env::args().skip(1).collect::<Vec<_>>().join(" "),
-        };
-        let sp = spinner(g, "writing the report".into());
-        crate::sink::report::write_report(dir, &frame, &plant, &report, &meta)?;
-        let rows = crate::sink::findings::write_findings(&dir.join("findings.parquet"), &frame, &report)?;
-        sp.finish_and_clear();
-        note(g, &format!("report: {} (and report.md, audit.json, findings.parquet with {rows} rows)", dir.join("report.html").display()));
+    Ok(Audited { log, frame, plant, report, doc })
+}
+
+/// `-o DIR`: audit.json, report.html, report.md, findings.parquet.
+fn write_dir(dir: &Path, plant_path: &Path, x: &Audited, g: &Global) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
+    let path = dir.join("audit.json");
+    let mut text = serde_json::to_string_pretty(&x.doc)?;
+    text.push('\n');
+    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    let meta = crate::sink::report::ReportMeta {
+        log: x.log.clone(),
+        plant: plant_path.display().to_string(),
+        forensics_version: env!("CARGO_PKG_VERSION").to_string(),
+        command: command_line(),
+    };
+    let sp = spinner(g, "writing the report".into());
+    crate::sink::report::write_report(dir, &x.frame, &x.plant, &x.report, &meta)?;
+    let rows = crate::sink::findings::write_findings(&dir.join("findings.parquet"), &x.frame, &x.report)?;
+    sp.finish_and_clear();
+    note(g, &format!("report: {} (and report.md, audit.json, findings.parquet with {rows} rows)", dir.join("report.html").display()));
+    Ok(())
+}
+
+/// The command line for the report, without the options that only decide
+/// how a fleet is scheduled (`--jobs`, `--memory-budget`): the report does
+/// not depend on them.
+fn command_line() -> String {
+    let mut out = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        if matches!(a.as_str(), "--jobs" | "-j" | "--memory-budget") {
+            args.next();
+        } else if !(a.starts_with("--jobs=")
+            || a.starts_with("--memory-budget=")
+            || (a.starts_with("-j") && a.len() > 2 && a[2..].bytes().all(|b| b.is_ascii_digit())))
+        {
+            out.push(a);
+        }
     }
-    let target = a.rerun.target().or_else(|| a.out.as_ref().map(|d| RerunTarget::Save(d.join("audit.rrd"))));
-    if let Some(target) = target {
-        let sp = spinner(g, "writing the recording".into());
-        let r = record(&target, &plant, &frame, &report);
-        sp.finish_and_clear();
-        note(g, &r?);
+    out.join(" ")
+}
+
+fn record_to(target: &RerunTarget, x: &Audited, g: &Global) -> Result<()> {
+    let sp = spinner(g, "writing the recording".into());
+    let r = record(target, &x.plant, &x.frame, &x.report);
+    sp.finish_and_clear();
+    note(g, &r?);
+    Ok(())
+}
+
+/// Several logs or a manifest: one audit per log (docs/fleet.md).
+fn run_fleet(a: &AuditArgs, g: &Global) -> Result<u8> {
+    if a.rerun.target().is_some() {
+        return Err(Error::BadOption {
+            option: "--rrd/--rerun/--connect",
+            detail: "one recording cannot hold several logs; hint: -o DIR writes DIR/<plant>/<log>/audit.rrd per log".into(),
+        }
+        .into());
     }
-    if a.json {
-        print_json(&doc)?;
-    } else if !g.quiet {
-        print_summary(&log, &frame, &report)?;
-    }
-    Ok(fail_code(a.fail_on, &report))
+    let f =
+        fleet::Fleet { command: "audit", args: &a.fleet, logs: &a.logs, plant: a.plant.as_deref(), out: a.out.as_deref(), json: a.json };
+    fleet::run(&f, g, |e, q| {
+        let plant_path = e.plant.as_deref().ok_or_else(|| Error::BadOption {
+            option: "--plant",
+            detail: format!("{}: no plant file; hint: give the manifest entry a plant, or pass --plant", e.shown),
+        })?;
+        let x = compute(&e.log, plant_path, a, q)?;
+        let plant_name = fleet::plant_name(e, Some(&x.plant));
+        if let Some(out) = &a.out {
+            let dir = fleet::log_dir(out, plant_name.as_deref(), e);
+            write_dir(&dir, plant_path, &x, q)?;
+            record_to(&RerunTarget::Save(dir.join("audit.rrd")), &x, q)?;
+        }
+        let mut summary = Vec::new();
+        print_summary(&mut summary, &x.log, &x.frame, &x.report)?;
+        Ok(fleet::Done {
+            code: fail_code(a.fail_on, &x.report),
+            plant_name,
+            report: serde_json::value::to_raw_value(&x.doc)?,
+            findings: Some(crate::sink::findings::audit_table(&x.frame, &x.report)?),
+            summary,
+        })
+    })
 }
 
 /// The recording: the tags, the operating periods, the audit; returns the note for the user.
@@ -116,8 +203,7 @@ fn pct(x: Option<f64>) -> String {
     x.map_or_else(|| "–".into(), |v| format!("{v:.1}"))
 }
 
-fn print_summary(file: &str, frame: &TagFrame, r: &AuditReport) -> Result<()> {
-    let mut out = std::io::stdout().lock();
+fn print_summary(out: &mut impl Write, file: &str, frame: &TagFrame, r: &AuditReport) -> Result<()> {
     writeln!(
         out,
         "{file}: {} samples at {} from {}, {} window(s)",

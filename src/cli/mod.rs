@@ -7,6 +7,7 @@
 mod args;
 mod audit;
 mod convert;
+mod fleet;
 mod info;
 mod mismatch;
 mod oscillation;

@@ -31,11 +31,11 @@ pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
         }
         return Ok(fail_code(a.fail_on, &report));
     }
-    let log = a.log.as_deref().expect("clap requires LOG without --no-data");
-    let (_, frame) = load_path(log, &a.read, g)?;
-    let plant = load_plant(a.plant.as_deref(), &frame, g)?;
-    let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
-    let report = analyse(&frame, plant.as_ref(), &sel, &opts, g).map_err(|e| e.at_path(log))?;
+    if a.fleet.is_fleet(a.logs.len()) {
+        return run_fleet(a, &opts, g);
+    }
+    let log = a.logs.first().expect("clap requires LOG without --no-data");
+    let (frame, plant, report) = compute(log, a.plant.as_deref(), a, &opts, g)?;
     if let Some(target) = a.rerun.target() {
         let app_id = app_id(plant.as_ref(), log);
         let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
@@ -45,12 +45,77 @@ pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
         let summary = sink.finish()?;
         note(g, &format!("recording: {} entities written to {}", summary.entities.len(), summary.target));
     }
+    if let Some(dir) = &a.out {
+        write_dir(dir, &frame, &report, g)?;
+    }
     if a.json {
         print_json(&report)?;
     } else if !g.quiet {
-        print_report(&log.display().to_string(), &frame, &report)?;
+        print_report(&mut std::io::stdout().lock(), &log.display().to_string(), &frame, &report)?;
     }
     Ok(fail_code(a.fail_on, &report))
+}
+
+fn compute(
+    log: &Path,
+    plant_path: Option<&Path>,
+    a: &OscillationArgs,
+    opts: &PlantwideOptions,
+    g: &Global,
+) -> Result<(TagFrame, Option<Plant>, OscillationReport)> {
+    let (_, frame) = load_path(log, &a.read, g)?;
+    let plant = load_plant(plant_path, &frame, g)?;
+    let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
+    let report = analyse(&frame, plant.as_ref(), &sel, opts, g).map_err(|e| e.at_path(log))?;
+    Ok((frame, plant, report))
+}
+
+/// `-o DIR`: oscillation.json (the --json document) and findings.parquet.
+fn write_dir(dir: &Path, frame: &TagFrame, report: &OscillationReport, g: &Global) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
+    let path = dir.join("oscillation.json");
+    let mut text = serde_json::to_string_pretty(report)?;
+    text.push('\n');
+    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    let mut df = crate::sink::findings::oscillation_table(frame, report)?;
+    let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
+    note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
+    Ok(())
+}
+
+/// Several logs or a manifest: one analysis per log (docs/fleet.md).
+fn run_fleet(a: &OscillationArgs, opts: &PlantwideOptions, g: &Global) -> Result<u8> {
+    if a.rerun.target().is_some() {
+        return Err(Error::BadOption {
+            option: "--rrd/--rerun/--connect",
+            detail: "one recording cannot hold several logs; hint: replay each log (forensics replay LOG --rrd FILE)".into(),
+        }
+        .into());
+    }
+    let f = super::fleet::Fleet {
+        command: "oscillation",
+        args: &a.fleet,
+        logs: &a.logs,
+        plant: a.plant.as_deref(),
+        out: a.out.as_deref(),
+        json: a.json,
+    };
+    super::fleet::run(&f, g, |e, q| {
+        let (frame, plant, report) = compute(&e.log, e.plant.as_deref(), a, opts, q)?;
+        let plant_name = super::fleet::plant_name(e, plant.as_ref());
+        if let Some(out) = &a.out {
+            write_dir(&super::fleet::log_dir(out, plant_name.as_deref(), e), &frame, &report, q)?;
+        }
+        let mut summary = Vec::new();
+        print_report(&mut summary, &e.log.display().to_string(), &frame, &report)?;
+        Ok(super::fleet::Done {
+            code: fail_code(a.fail_on, &report),
+            plant_name,
+            report: serde_json::value::to_raw_value(&report)?,
+            findings: Some(crate::sink::findings::oscillation_table(&frame, &report)?),
+            summary,
+        })
+    })
 }
 
 /// The analysis options: the TOML file, then the flags on top.
@@ -155,8 +220,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".into(), |x| format!("{x:.digits$}"))
 }
 
-fn print_report(file: &str, frame: &TagFrame, r: &OscillationReport) -> Result<()> {
-    let mut out = std::io::stdout().lock();
+fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &OscillationReport) -> Result<()> {
     let samples = r.windows.first().map_or(0, |w| w.samples);
     writeln!(
         out,

@@ -2,22 +2,46 @@
 //! [--span A..B] [--reference A..B] [--json] [--rrd FILE]`.
 
 use std::io::Write;
+use std::path::Path;
 
 use anyhow::{Context, Result};
 
 use super::args::{Global, ValidateArgs, ValidateFailOn, ValidateMethod};
-use super::output::{clock, load, print_json, record_diagnostic, report_document, spinner};
+use super::output::{clock, load_path, note, print_json, record_diagnostic, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::validation::divergence;
 use crate::diag::validation::loops::{self, LoopValidation, Method, ValidationOptions, ValidationReport};
 use crate::error::Error;
 use crate::frame::{TagFrame, human_duration};
+use crate::plant::Plant;
 use crate::segment::{parse_samples, parse_span};
 use crate::sink::Sink;
 
 pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
-    let (_, full) = load(&a.log, g)?;
-    let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
+    if a.fleet.is_fleet(a.logs.len()) {
+        return run_fleet(a, g);
+    }
+    let log = &a.logs[0];
+    let plant_path = a.plant.as_deref().expect("clap requires --plant without --manifest");
+    let (frame, plant, report) = compute(log, plant_path, a, g)?;
+    if let Some(target) = a.rerun.target() {
+        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
+    }
+    let doc = document(&log.display().to_string(), &frame, &report)?;
+    if let Some(dir) = &a.out {
+        write_dir(dir, &doc, &frame, &report, g)?;
+    }
+    if a.json {
+        print_json(&doc)?;
+    } else if !g.quiet {
+        print_report(&mut std::io::stdout().lock(), &log.display().to_string(), &frame, &report)?;
+    }
+    Ok(fail_code(a.fail_on, &report))
+}
+
+fn compute(log: &Path, plant_path: &Path, a: &ValidateArgs, g: &Global) -> Result<(TagFrame, Plant, ValidationReport)> {
+    let (_, full) = load_path(log, &a.read, g)?;
+    let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     let frame = match &a.span {
         Some(s) => full.slice(parse_span("--span", s, &full)?),
         None => full,
@@ -25,17 +49,62 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
     let o = options(a, &frame)?;
     let methods = methods(a.method);
     let sp = spinner(g, format!("validating loop models over {} samples", frame.len));
-    let report = loops::validate(&frame, &plant, &a.loops, &methods, &o).map_err(|e| e.at_path(&a.log.log))?;
+    let report = loops::validate(&frame, &plant, &a.loops, &methods, &o).map_err(|e| e.at_path(log))?;
     sp.finish_and_clear();
-    if let Some(target) = a.rerun.target() {
-        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
+    Ok((frame, plant, report))
+}
+
+/// `-o DIR`: validate.json (the --json document) and findings.parquet.
+fn write_dir(dir: &Path, doc: &serde_json::Value, frame: &TagFrame, report: &ValidationReport, g: &Global) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
+    let path = dir.join("validate.json");
+    let mut text = serde_json::to_string_pretty(doc)?;
+    text.push('\n');
+    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    let mut df = crate::sink::findings::validation_table(frame, report)?;
+    let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
+    note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
+    Ok(())
+}
+
+/// Several logs or a manifest: one validation per log (docs/fleet.md).
+fn run_fleet(a: &ValidateArgs, g: &Global) -> Result<u8> {
+    if a.rerun.target().is_some() {
+        return Err(Error::BadOption {
+            option: "--rrd/--rerun/--connect",
+            detail: "one recording cannot hold several logs; hint: replay each log (forensics replay LOG --plant P --rrd FILE)".into(),
+        }
+        .into());
     }
-    if a.json {
-        print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
-    } else if !g.quiet {
-        print_report(&a.log.log.display().to_string(), &frame, &report)?;
-    }
-    Ok(fail_code(a.fail_on, &report))
+    let f = super::fleet::Fleet {
+        command: "validate",
+        args: &a.fleet,
+        logs: &a.logs,
+        plant: a.plant.as_deref(),
+        out: a.out.as_deref(),
+        json: a.json,
+    };
+    super::fleet::run(&f, g, |e, q| {
+        let plant_path = e.plant.as_deref().ok_or_else(|| Error::BadOption {
+            option: "--plant",
+            detail: format!("{}: no plant file; hint: give the manifest entry a plant, or pass --plant", e.shown),
+        })?;
+        let (frame, plant, report) = compute(&e.log, plant_path, a, q)?;
+        let plant_name = super::fleet::plant_name(e, Some(&plant));
+        let doc = document(&e.log.display().to_string(), &frame, &report)?;
+        if let Some(out) = &a.out {
+            write_dir(&super::fleet::log_dir(out, plant_name.as_deref(), e), &doc, &frame, &report, q)?;
+        }
+        let mut summary = Vec::new();
+        print_report(&mut summary, &e.log.display().to_string(), &frame, &report)?;
+        Ok(super::fleet::Done {
+            code: fail_code(a.fail_on, &report),
+            plant_name,
+            report: serde_json::value::to_raw_value(&doc)?,
+            findings: Some(crate::sink::findings::validation_table(&frame, &report)?),
+            summary,
+        })
+    })
 }
 
 fn methods(m: ValidateMethod) -> Vec<Method> {
@@ -119,8 +188,7 @@ fn alarms_text(frame: &TagFrame, a: &[crate::diag::alarm::AlarmInterval]) -> Str
     format!("alarm {}", parts.join(", "))
 }
 
-fn print_report(file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()> {
-    let mut out = std::io::stdout().lock();
+fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &ValidationReport) -> Result<()> {
     writeln!(
         out,
         "{file}: {} samples at {} from {}, {} loop{}",

@@ -50,14 +50,14 @@ struct Rows {
     kind: Vec<&'static str>,
     name: Vec<String>,
     tag: Vec<Option<String>>,
-    metric: Vec<&'static str>,
+    metric: Vec<String>,
     k: Vec<Option<u32>>,
     value: Vec<Option<f64>>,
     text: Vec<Option<String>>,
 }
 
 impl Rows {
-    fn push(&mut self, key: Key<'_>, metric: &'static str, k: Option<u32>, value: Option<f64>, text: Option<String>) {
+    fn push(&mut self, key: Key<'_>, metric: &str, k: Option<u32>, value: Option<f64>, text: Option<String>) {
         self.app.push(key.app.map(str::to_string));
         self.window.push(key.window.to_string());
         self.start.push(key.start_ns);
@@ -65,25 +65,25 @@ impl Rows {
         self.kind.push(key.kind);
         self.name.push(key.name.to_string());
         self.tag.push(key.tag.map(str::to_string));
-        self.metric.push(metric);
+        self.metric.push(metric.to_string());
         self.k.push(k);
         self.value.push(value);
         self.text.push(text);
     }
 
-    fn num(&mut self, key: Key<'_>, metric: &'static str, value: Option<f64>) {
+    fn num(&mut self, key: Key<'_>, metric: &str, value: Option<f64>) {
         self.push(key, metric, None, value, None);
     }
 
-    fn count(&mut self, key: Key<'_>, metric: &'static str, value: usize) {
+    fn count(&mut self, key: Key<'_>, metric: &str, value: usize) {
         self.push(key, metric, None, Some(value as f64), None);
     }
 
-    fn flag(&mut self, key: Key<'_>, metric: &'static str, value: bool) {
+    fn flag(&mut self, key: Key<'_>, metric: &str, value: bool) {
         self.push(key, metric, None, Some(f64::from(u8::from(value))), None);
     }
 
-    fn text(&mut self, key: Key<'_>, metric: &'static str, text: Option<&str>) {
+    fn text(&mut self, key: Key<'_>, metric: &str, text: Option<&str>) {
         self.push(key, metric, None, None, text.map(str::to_string));
     }
 
@@ -273,9 +273,240 @@ fn to_frame(rows: Rows) -> Result<DataFrame> {
 /// # Errors
 /// I/O and Parquet encoding errors, wrapped with the path.
 pub fn write_findings(path: &Path, frame: &TagFrame, report: &AuditReport) -> Result<usize> {
-    let mut df = to_frame(collect(frame, report))?;
+    let mut df = audit_table(frame, report)?;
+    write_table(path, &mut df)
+}
+
+/// The audit's metrics as a [`DataFrame`] (the columns of the module docs).
+///
+/// # Errors
+/// Polars errors building the columns.
+pub fn audit_table(frame: &TagFrame, report: &AuditReport) -> Result<DataFrame> {
+    to_frame(collect(frame, report))
+}
+
+/// Write a findings table to `path` as Parquet (zstd); returns the row count.
+///
+/// # Errors
+/// I/O and Parquet encoding errors, wrapped with the path.
+pub fn write_table(path: &Path, df: &mut DataFrame) -> Result<usize> {
     let n = df.height();
     let f = std::fs::File::create(path).at_path(path)?;
-    ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(&mut df).at_path(path)?;
+    ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(df).at_path(path)?;
     Ok(n)
+}
+
+/// A serialised enum as its JSON label (`"stiction"`, `"plant_change"`).
+fn label<T: serde::Serialize>(v: &T) -> Option<String> {
+    serde_json::to_value(v).ok()?.as_str().map(str::to_string)
+}
+
+/// The oscillation analysis in the same long layout (`app` is null):
+/// per window (`kind = "window"`, the window's label and span) its sample
+/// and peak counts; per peak of a window (`kind = "peak"`, `name` the
+/// oscillation's rank, `tag` null) its period, frequency, envelope and
+/// ratio, and per tag significant at it (`kind = "tag"`) the χ² statistic
+/// and OCI; per oscillation over the whole log (`window = "all"`,
+/// `kind = "oscillation"`, `name` its rank) period, envelope, windows seen,
+/// the oscillating tags and loops (count, and the names comma-separated in
+/// `text`) and the root cause (`text`); per loop (`kind = "loop"`, `tag` its
+/// pv) NGI, NLI, apparent stiction and the verdict (`text`).
+///
+/// # Errors
+/// Polars errors building the columns.
+pub fn oscillation_table(frame: &TagFrame, r: &crate::diag::plantwide::OscillationReport) -> Result<DataFrame> {
+    let mut rows = Rows::default();
+    let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
+    for w in &r.windows {
+        fn key<'a>(w: &'a crate::diag::plantwide::WindowReport, kind: &'static str, name: &'a str, tag: Option<&'a str>) -> Key<'a> {
+            Key { app: None, window: &w.label, start_ns: w.start_ns, end_ns: w.end_ns, kind, name, tag }
+        }
+        let k = key(w, "window", &w.label, None);
+        rows.count(k, "samples", w.samples);
+        rows.count(k, "peaks", w.peaks.len());
+        if let Some(why) = &w.not_computable {
+            rows.text(k, "not_computable", Some(why));
+        }
+        for p in &w.peaks {
+            let rank = p.oscillation.to_string();
+            let k = key(w, "peak", &rank, None);
+            rows.num(k, "period_s", Some(p.period_s));
+            rows.num(k, "cycles_per_sample", Some(p.cycles_per_sample));
+            rows.num(k, "envelope", Some(p.envelope));
+            rows.num(k, "ratio", Some(p.ratio));
+            rows.count(k, "oscillating_tags", p.oscillating.len());
+            for t in p.tags.iter().filter(|t| t.significant) {
+                let k = key(w, "tag", &t.tag, Some(&t.tag));
+                rows.push(k, "chi2_statistic", None, Some(t.statistic), Some(rank.clone()));
+                rows.push(k, "oci", None, t.oci, Some(rank.clone()));
+            }
+        }
+    }
+    for d in &r.diagnosis {
+        let rank = d.rank.to_string();
+        let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "oscillation", name: &rank, tag: None };
+        rows.num(k, "period_s", Some(d.period_s));
+        rows.num(k, "period_samples", Some(d.period_samples));
+        rows.num(k, "envelope", Some(d.envelope));
+        rows.count(k, "windows", d.windows);
+        rows.push(k, "oscillating_tags", None, Some(d.oscillating_tags.len() as f64), Some(d.oscillating_tags.join(",")));
+        rows.push(k, "oscillating_loops", None, Some(d.oscillating_loops.len() as f64), Some(d.oscillating_loops.join(",")));
+        rows.text(k, "root_cause", d.root_cause.as_deref());
+    }
+    for l in &r.loops {
+        let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &l.name, tag: Some(&l.pv) };
+        rows.count(k, "samples", l.samples);
+        rows.num(k, "ngi", l.result.ngi);
+        rows.num(k, "nli", l.result.nli);
+        rows.num(k, "apparent_stiction_pct", l.result.apparent_stiction_pct);
+        rows.text(k, "verdict", label(&l.verdict()).as_deref());
+    }
+    to_frame(rows)
+}
+
+/// Loop-model validation in the same long layout (`app` null, one group of
+/// rows per loop over the analysed stretch, `window = "all"`, `kind =
+/// "loop"`, `tag` the pv): `alarmed` (0/1); `divergence_verdict` (`text`)
+/// and `divergence_alarms` per algorithm (`k` = 1, 2); per robust-stability
+/// proposition `proposition_6_4_x_max` (largest test value),
+/// `…_alarms` and `…_verdict`; `fm`, `benchmark_fm`, `rmqi`, `fm_alarms`,
+/// `fm_verdict`; `skipped` (`text` = `method: reason`).
+///
+/// # Errors
+/// Polars errors building the columns.
+pub fn validation_table(frame: &TagFrame, r: &crate::diag::validation::loops::ValidationReport) -> Result<DataFrame> {
+    let mut rows = Rows::default();
+    let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
+    for l in &r.loops {
+        let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &l.loop_name, tag: Some(&l.pv) };
+        rows.flag(k, "alarmed", l.alarmed());
+        if let Some(d) = &l.divergence {
+            rows.text(k, "divergence_verdict", label(&d.verdict).as_deref());
+            for a in &d.algorithms {
+                rows.push(k, "divergence_alarms", Some(u32::from(a.algorithm)), Some(a.alarms.len() as f64), label(&a.verdict));
+            }
+        }
+        if let Some(rb) = &l.robust {
+            for p in &rb.propositions {
+                rows.num(k, &format!("{}_max", p.method), p.max_value);
+                rows.count(k, &format!("{}_alarms", p.method), p.alarms.len());
+                rows.text(k, &format!("{}_verdict", p.method), label(&p.verdict).as_deref());
+            }
+        }
+        if let Some(fm) = &l.fm {
+            rows.num(k, "fm", Some(fm.fm));
+            rows.num(k, "benchmark_fm", fm.benchmark_fm);
+            rows.num(k, "rmqi", fm.rmqi);
+            rows.count(k, "fm_alarms", fm.alarms.len());
+            rows.text(k, "fm_verdict", label(&fm.verdict).as_deref());
+        }
+        for s in &l.skipped {
+            rows.text(k, "skipped", Some(&format!("{}: {}", s.method, s.reason)));
+        }
+    }
+    to_frame(rows)
+}
+
+/// Where one log's findings go in a hive-partitioned tree.
+pub struct HivePart<'a> {
+    /// The command that made them (`audit`, `oscillation`, `validate`): the
+    /// `command` column.
+    pub command: &'a str,
+    /// The log as listed: the `log` column.
+    pub log: &'a str,
+    /// The `plant=` partition (null when unknown).
+    pub plant: Option<&'a str>,
+    /// The `app=` partition of rows without an application.
+    pub default_app: Option<&'a str>,
+    /// The file name without `.parquet`, unique per log and command, so
+    /// jobs never collide and a re-run replaces its own files.
+    pub file_stem: &'a str,
+}
+
+/// The value Hive, Spark, polars and DuckDB read as null.
+pub const HIVE_NULL: &str = "__HIVE_DEFAULT_PARTITION__";
+
+/// A partition value as a path segment: ASCII letters, digits, `.`, `_`,
+/// `-` and non-ASCII characters as they are, every other byte `%XX` (as
+/// Hive escapes; polars, DuckDB and Spark decode it); null or empty →
+/// [`HIVE_NULL`].
+pub fn hive_escape(v: Option<&str>) -> String {
+    match v {
+        None | Some("") => HIVE_NULL.to_string(),
+        Some(v) => {
+            let mut out = String::new();
+            for c in v.chars() {
+                if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') || !c.is_ascii() {
+                    out.push(c);
+                } else {
+                    out.push_str(&format!("%{:02X}", c as u32));
+                }
+            }
+            out
+        }
+    }
+}
+
+/// ISO week (UTC) of a time in ns: `2024-W20`.
+pub fn iso_week(ns: i64) -> String {
+    use chrono::Datelike;
+    let w = chrono::DateTime::from_timestamp_nanos(ns).date_naive().iso_week();
+    format!("{:04}-W{:02}", w.year(), w.week())
+}
+
+/// Write a findings table (the long layout, with `app`) as hive partitions
+/// under `root`: `plant=<p>/app=<a>/week=<YYYY-Www>/<file_stem>.parquet`,
+/// `week` the ISO week of each row's `window_start`, `app` the row's
+/// application or `part.default_app`. The partition columns are not in the
+/// files (hive readers add them from the path); `log` and `command` are
+/// added in front. Any earlier file of the same name under `root` is removed
+/// first; files are written beside and renamed into place. Returns the
+/// files written, sorted.
+///
+/// # Errors
+/// I/O and Parquet errors, wrapped with the path.
+pub fn write_hive(root: &Path, df: &DataFrame, part: &HivePart<'_>) -> Result<Vec<std::path::PathBuf>> {
+    let name = format!("{}.parquet", part.file_stem);
+    remove_named(root, &name, 3)?;
+    let apps = df.column("app")?.str()?.clone();
+    let starts = df.column("window_start")?.as_materialized_series().to_physical_repr().i64()?.clone();
+    let mut groups: std::collections::BTreeMap<(String, String), Vec<IdxSize>> = std::collections::BTreeMap::new();
+    for i in 0..df.height() {
+        let app = apps.get(i).or(part.default_app);
+        let week = starts.get(i).map_or_else(|| HIVE_NULL.to_string(), iso_week);
+        groups.entry((hive_escape(app), week)).or_default().push(i as IdxSize);
+    }
+    let plant_dir = format!("plant={}", hive_escape(part.plant));
+    let mut written = Vec::new();
+    for ((app, week), idx) in groups {
+        let dir = root.join(&plant_dir).join(format!("app={app}")).join(format!("week={week}"));
+        std::fs::create_dir_all(&dir).at_path(&dir)?;
+        let idx = IdxCa::from_vec("idx".into(), idx);
+        let mut body = df.take(&idx)?.drop("app")?;
+        let n = body.height();
+        body.insert_column(0, Column::new("command".into(), vec![part.command; n]))?;
+        body.insert_column(0, Column::new("log".into(), vec![part.log; n]))?;
+        let path = dir.join(&name);
+        let tmp = dir.join(format!(".{name}.tmp"));
+        write_table(&tmp, &mut body)?;
+        std::fs::rename(&tmp, &path).at_path(&path)?;
+        written.push(path);
+    }
+    written.sort();
+    Ok(written)
+}
+
+/// Remove files called `name` at most `depth` folders below `dir`.
+fn remove_named(dir: &Path, name: &str, depth: usize) -> Result<()> {
+    let Ok(rd) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in rd.flatten() {
+        let p = e.path();
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        if is_dir && depth > 0 {
+            remove_named(&p, name, depth - 1)?;
+        } else if !is_dir && e.file_name() == name {
+            std::fs::remove_file(&p).at_path(&p)?;
+        }
+    }
+    Ok(())
 }
