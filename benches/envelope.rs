@@ -15,7 +15,12 @@
 //! is set. The dense route takes ~1 s per call at 48 × 8 640 and grows as
 //! m³·n, so it runs only for m ≤ 64 and n ≤ 16 384;
 //! `FORENSICS_BENCH_DENSE=1` forces it (at 48 × 65 536, ~8 s a call),
-//! `FORENSICS_BENCH_DENSE=0` skips it.
+//! `FORENSICS_BENCH_DENSE=0` skips it. `spectral_envelope` holds β̂ and the
+//! statistics at every frequency (24 bytes per tag and frequency) and every
+//! DFT, so `envelope MxN` is skipped above 2 GiB of those (1 000 × 2^20
+//! would need 21 GB); `run` streams the tags (`docs/oscillation.md`) and
+//! runs at every size. `detection MxN/run, 1 thread` is `run` in a one-thread
+//! rayon pool (m·n ≤ 2^22), to show what the parallelism buys.
 
 use std::hint::black_box;
 
@@ -72,18 +77,23 @@ fn bench(c: &mut Criterion) {
             Some("0") => false,
             _ => m <= 64 && n <= 16_384,
         };
-        let mut g = c.benchmark_group(format!("envelope {m}x{n}"));
-        g.sample_size(10);
-        let solvers: &[(&str, Solver)] =
-            if dense { &[("low-rank", Solver::LowRank), ("dense", Solver::Dense)] } else { &[("low-rank", Solver::LowRank)] };
-        for &(name, solver) in solvers {
-            let opts = EnvelopeOptions::default().with_solver(solver);
-            g.bench_function(name, |b| b.iter(|| black_box(spectral_envelope(&cols, &opts).unwrap())));
+        let held = m * (n / 2) * 24 + m * (n / 2 + 1) * 16;
+        if held <= 2 << 30 {
+            let mut g = c.benchmark_group(format!("envelope {m}x{n}"));
+            g.sample_size(10);
+            let solvers: &[(&str, Solver)] =
+                if dense { &[("low-rank", Solver::LowRank), ("dense", Solver::Dense)] } else { &[("low-rank", Solver::LowRank)] };
+            for &(name, solver) in solvers {
+                let opts = EnvelopeOptions::default().with_solver(solver);
+                g.bench_function(name, |b| b.iter(|| black_box(spectral_envelope(&cols, &opts).unwrap())));
+            }
+            if !dense {
+                eprintln!("envelope {m}x{n}/dense: skipped (m > 64 or n > 16 384; FORENSICS_BENCH_DENSE=1 forces it)");
+            }
+            g.finish();
+        } else {
+            eprintln!("envelope {m}x{n}: skipped (spectral_envelope would hold {:.1} GB of β̂, statistics and DFTs)", held as f64 / 1e9);
         }
-        if !dense {
-            eprintln!("envelope {m}x{n}/dense: skipped (m > 64 or n > 16 384; FORENSICS_BENCH_DENSE=1 forces it)");
-        }
-        g.finish();
 
         let mut g = c.benchmark_group(format!("detection {m}x{n}"));
         g.sample_size(10);
@@ -92,6 +102,10 @@ fn bench(c: &mut Criterion) {
         let f = run(&cols, PERIOD_S, &opts).unwrap();
         assert!(f.peaks.iter().any(|p| (p.peak.index as f64 - 0.01 * n as f64).abs() <= 1.0), "no peak at 0.01 cycles/sample");
         g.bench_function("run", |b| b.iter(|| black_box(run(&cols, PERIOD_S, &opts).unwrap())));
+        if m * n <= 1 << 22 {
+            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
+            g.bench_function("run, 1 thread", |b| b.iter(|| one.install(|| black_box(run(&cols, PERIOD_S, &opts).unwrap()))));
+        }
         g.finish();
     }
 }

@@ -90,8 +90,16 @@ if [[ ${FORENSICS_PEER_SKIP_CARGO:-0} != 1 ]]; then
     touch "$OUT/stamp"
     sleep 1
     say "cargo bench --bench envelope (FORENSICS_BENCH_SIZES=$csv_sizes) -- ${CRIT[*]}"
-    FORENSICS_BENCH_SIZES=$csv_sizes cargo bench --bench envelope -- "${CRIT[@]}" 2>&1 | tee "$OUT/cargo-envelope.log" >&2 \
+    # Built first so that the peak RSS below is the bench's, not the compiler's.
+    cargo bench --bench envelope --no-run 2>&1 | tee "$OUT/cargo-envelope-build.log" >&2 \
+        || die "cargo bench --bench envelope --no-run failed (see $OUT/cargo-envelope-build.log)"
+    uptime >"$OUT/load.txt"
+    timed=()
+    [[ -x /usr/bin/time ]] && timed=(/usr/bin/time -v -o "$OUT/envelope-time.txt")
+    FORENSICS_BENCH_SIZES=$csv_sizes "${timed[@]}" cargo bench --bench envelope -- "${CRIT[@]}" 2>&1 | tee "$OUT/cargo-envelope.log" >&2 \
         || die "cargo bench --bench envelope failed (see $OUT/cargo-envelope.log)"
+    uptime >>"$OUT/load.txt"
+    [[ -f $OUT/envelope-time.txt ]] && say "envelope bench: $(grep -E 'Maximum resident' "$OUT/envelope-time.txt" | sed 's/^[[:space:]]*//') (all sizes, one process)"
     say "cargo bench --bench bicoherence -- ${CRIT[*]}"
     cargo bench --bench bicoherence -- "${CRIT[@]}" 2>&1 | tee "$OUT/cargo-bicoherence.log" >&2 \
         || die "cargo bench --bench bicoherence failed (see $OUT/cargo-bicoherence.log)"
@@ -191,6 +199,7 @@ targets = []
 for s in sizes + extra:
     m, n = map(int, s.split("x"))
     run = ours.get(f"detection {m}x{n}/run")
+    run1 = ours.get(f"detection {m}x{n}/run, 1 thread")
     low = ours.get(f"envelope {m}x{n}/low-rank")
     den = ours.get(f"envelope {m}x{n}/dense")
     npk, spk = peers.get(("numpy", m, n), {}), peers.get(("spenv", m, n), {})
@@ -199,7 +208,7 @@ for s in sizes + extra:
     nps = ("≥ " if bound else "") + fmt(npt) + (f" ({npk['kind']})" if bound else "")
     sps = fmt(spt) if spt is not None else ("n/a" + (f" ({spk['kind']})" if spk else ""))
     lines.append(f"| {m} × {n} | {fmt(run)} | {fmt(low)} | {fmt(den) if den else 'not run'} | {nps} | {sps} | {'≥ ' if bound else ''}{ratio(npt, run)} | {ratio(spt, run)} |")
-    rows.append({"m": m, "n": n, "ours_run_s": run, "ours_envelope_lowrank_s": low, "ours_envelope_dense_s": den,
+    rows.append({"m": m, "n": n, "ours_run_s": run, "ours_run_1thread_s": run1, "ours_envelope_lowrank_s": low, "ours_envelope_dense_s": den,
                  "numpy_s": npt, "numpy_kind": npk.get("kind"), "spenv_s": spt, "spenv_kind": spk.get("kind")})
     if s in sizes:
         if spt is not None and run:
@@ -214,6 +223,10 @@ if bic:
     for k, v in sorted(bic):
         lines.append(f"| {k} | {fmt(v)} |")
 lines.append("")
+one = [(r["m"], r["n"], r["ours_run_1thread_s"]) for r in rows if r["ours_run_1thread_s"]]
+if one:
+    lines.append("Ours, `run` in a one-thread rayon pool: " + ", ".join(f"{m} × {n}: {fmt(t)}" for m, n, t in one) + ".")
+    lines.append("")
 lines.append("Ours: criterion median. Peers: best of the Python wall times of the compute (no import, no data generation).")
 lines += [""] + [f"- {t}" for t in targets]
 text = "\n".join(lines)

@@ -34,11 +34,11 @@ pub fn detrend_in_place(x: &mut [f64], mode: Detrend) {
     match mode {
         Detrend::None => {}
         Detrend::Mean => {
-            let mean = x.iter().sum::<f64>() / n as f64;
+            let mean = super::sum_by(x, |v| v) / n as f64;
             x.iter_mut().for_each(|v| *v -= mean);
         }
         Detrend::Linear => {
-            let mean = x.iter().sum::<f64>() / n as f64;
+            let mean = super::sum_by(x, |v| v) / n as f64;
             // Centred time u = t − (n−1)/2 makes slope and intercept uncorrelated.
             let c = (n as f64 - 1.0) / 2.0;
             let (mut sxy, mut sxx) = (0.0, 0.0);

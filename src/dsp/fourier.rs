@@ -82,7 +82,10 @@ pub(crate) fn check_columns<C: AsRef<[f64]>>(columns: &[C], min_len: usize) -> R
                 hint: "spectral analysis needs equally long columns (one window of one TagFrame)",
             });
         }
-        if let Some(row) = c.iter().position(|v| !v.is_finite()) {
+        // x · 0 is 0 for finite x and NaN for ±∞ and NaN: one vectorised pass.
+        if super::sum_by(c, |v| v * 0.0) != 0.0
+            && let Some(row) = c.iter().position(|v| !v.is_finite())
+        {
             return Err(Error::NotNumeric { tag: format!("column {j}"), row, value: c[row].to_string() });
         }
     }
@@ -229,6 +232,57 @@ impl MultiDft {
             .map(|k| self.smoothing_terms(k, kernel).iter().map(|&(bin, w)| self.dft(bin)[a].norm_sqr() * w * s).sum())
             .collect()
     }
+}
+
+/// The forward DFT of one real series of n samples zero-padded to N
+/// (realfft): only bins 0 … ⌊N/2⌋ are computed, the others follow from
+/// d(N − b) = conj d(b). One plan serves every series and thread; each
+/// thread brings its own [`RealDftBuffers`].
+pub(crate) struct RealDft {
+    n: usize,
+    plan: std::sync::Arc<dyn realfft::RealToComplex<f64>>,
+}
+
+/// Input and scratch space of one [`RealDft`] call, reused across series.
+pub(crate) struct RealDftBuffers {
+    input: Vec<f64>,
+    scratch: Vec<c64>,
+}
+
+impl RealDft {
+    pub(crate) fn new(n: usize, n_fft: usize) -> RealDft {
+        assert!(n >= 1 && n <= n_fft, "{n} samples do not fit an FFT of length {n_fft}");
+        RealDft { n, plan: realfft::RealFftPlanner::<f64>::new().plan_fft_forward(n_fft) }
+    }
+
+    /// Number of bins held, ⌊N/2⌋ + 1.
+    pub(crate) fn half_len(&self) -> usize {
+        self.plan.complex_len()
+    }
+
+    pub(crate) fn buffers(&self) -> RealDftBuffers {
+        RealDftBuffers { input: self.plan.make_input_vec(), scratch: self.plan.make_scratch_vec() }
+    }
+
+    /// The series to transform: the first n values of the input buffer
+    /// (the rest stays zero, the padding).
+    pub(crate) fn input<'b>(&self, b: &'b mut RealDftBuffers) -> &'b mut [f64] {
+        &mut b.input[..self.n]
+    }
+
+    /// d(0) … d(⌊N/2⌋) of what [`input`](Self::input) holds, into `out`.
+    /// The padding is zeroed again (realfft uses the input as scratch).
+    pub(crate) fn forward(&self, b: &mut RealDftBuffers, out: &mut [c64]) {
+        self.plan.process_with_scratch(&mut b.input, out, &mut b.scratch).expect("buffers made by this plan have the right lengths");
+        b.input[self.n..].fill(0.0);
+    }
+}
+
+/// d(b) for any bin 1 ≤ b < N of a real series from its half spectrum
+/// (`half[0 ..= N/2]`): d(N − b) = conj d(b).
+#[inline]
+pub(crate) fn half_bin(half: &[c64], n_fft: usize, b: usize) -> c64 {
+    if b < half.len() { half[b] } else { half[n_fft - b].conj() }
 }
 
 /// See [`MultiDft::smoothing_terms`].

@@ -29,7 +29,7 @@ mod welch;
 
 pub use detrend::{Detrend, detrend, detrend_in_place};
 pub use fourier::{MultiDft, Padding, fourier_frequencies, next_fast_len};
-pub(crate) use fourier::{check_columns, smoothing_terms};
+pub(crate) use fourier::{RealDft, check_columns, half_bin, smoothing_terms};
 pub use kernel::{Kernel, KernelSpec};
 pub use regularity::oscillation_period;
 pub use welch::{WelchOptions, WelchSpectrum, Window, welch_auto, welch_cross};
@@ -39,10 +39,59 @@ pub use welch::{WelchOptions, WelchSpectrum, Window, welch_auto, welch_cross};
 /// scale-free results (normalised series, their spectra) are unchanged,
 /// while 1e300 no longer overflows a sum of squares nor 1e-300 underflows it.
 pub fn unit_scale(x: &[f64]) -> f64 {
-    let m = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let m = max_abs(x);
     if !(m > 0.0 && m.is_finite()) {
         return 1.0;
     }
     let e = (m.log2().floor() as i64 + 1).clamp(-1000, 1000);
     f64::from_bits(((1023 - e) as u64) << 52)
+}
+
+/// Σ f(x_i) with eight interleaved accumulators: the additions pipeline and
+/// vectorise instead of each waiting on the last (a plain left-to-right sum
+/// runs at one addition per 4 cycles). Rounding differs from that sum by a
+/// few ulps of the total.
+pub(crate) fn sum_by(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let chunks = x.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += f(v);
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for &v in rest {
+        s += f(v);
+    }
+    s
+}
+
+/// The smallest and largest value (lane-wise, so it vectorises; exact in any
+/// order). NaN is skipped as by `f64::min`/`max`; (∞, −∞) for an empty slice.
+pub(crate) fn min_max(x: &[f64]) -> (f64, f64) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 8], [f64::NEG_INFINITY; 8]);
+    let chunks = x.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for i in 0..8 {
+            // Compare-and-select vectorises (f64::min's NaN rule does not);
+            // a NaN compares false and is skipped all the same.
+            if c[i] < lo[i] {
+                lo[i] = c[i];
+            }
+            if c[i] > hi[i] {
+                hi[i] = c[i];
+            }
+        }
+    }
+    let lo = rest.iter().fold(lo.iter().copied().fold(f64::INFINITY, f64::min), |a, &v| a.min(v));
+    let hi = rest.iter().fold(hi.iter().copied().fold(f64::NEG_INFINITY, f64::max), |a, &v| a.max(v));
+    (lo, hi)
+}
+
+/// max |x_i| (0 for an empty slice), NaN skipped.
+fn max_abs(x: &[f64]) -> f64 {
+    let (lo, hi) = min_max(x);
+    if x.is_empty() { 0.0 } else { lo.abs().max(hi.abs()).max(0.0) }
 }

@@ -28,6 +28,28 @@
 //! (zero ones contribute λ_i = 0). [`Solver::Dense`] does the m × m
 //! eigensolve of the same P̂ for comparison.
 //!
+//! # Streaming and parallelism
+//!
+//! G(ω_k) = A^*A = Σ_tags a_t^* a_t (a_t the tag's row of A) is a sum over
+//! tags, so the envelope is computed tag block by tag block: each block's
+//! real-input DFTs (realfft, bins 0 … ⌊N/2⌋, the rest by conjugate symmetry)
+//! are added into every frequency's packed p × p Gram matrix, then dropped.
+//! λ̂ comes from the Gram matrices alone (a small faer Hermitian eigensolve
+//! each, workspace reused).
+//! β̂ = A u₁/√μ₁ and the Eq. 2.12–2.13 statistics need each tag's bins again,
+//! but [`super::run`] needs them only at the peaks: it reads them from the
+//! kept DFTs when all of them fit in 1 GiB, else a second pass transforms
+//! each tag again. Memory is then one block of 32 tags' DFTs plus
+//! ⌊N/2⌋ · p(p+1)/2 complex numbers (1 000 × 2^20, r = 1: 0.3 GB, where the
+//! DFT of every tag would be 8.4 GB). [`spectral_envelope`] returns β̂ at
+//! every frequency, so it keeps every DFT. The full form (Eq. 2.9) whitens
+//! by R^{−½}, which mixes all tags at every sample: it whitens in memory
+//! first, then runs the same way.
+//!
+//! Work is split over tags (DFTs) and over fixed blocks of 256 frequencies
+//! (Gram sums, eigensolves) with rayon; each sum runs in tag order inside one
+//! work item, so the results are bit-identical for any thread count.
+//!
 //! # Singular covariance
 //!
 //! The full form needs R^{−½}. Its condition number κ = e_max/e_min (from
@@ -54,10 +76,15 @@
 //! periodogram periodically at the ends ([`crate::dsp`]). β's phase is fixed
 //! so that its largest-modulus element is real and positive.
 
-use faer::{Mat, MatRef, Side, c64};
+use faer::diag::Diag;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
+use faer::{Mat, MatRef, Par, Side, c64};
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::{Detrend, Kernel, MultiDft, Padding, check_columns, detrend_in_place, smoothing_terms};
+use rayon::prelude::*;
+
+use crate::dsp::{Detrend, Kernel, Padding, RealDft, check_columns, detrend_in_place, half_bin, smoothing_terms, sum_by};
 use crate::error::{Error, Result};
 
 /// Which normalisation matrix the envelope uses.
@@ -209,6 +236,9 @@ pub struct SpectralEnvelope {
     kernel: Kernel,
     condition: Option<f64>,
     lambda: Vec<f64>,
+    /// Fourier indices where β̂ and the statistics are held, ascending;
+    /// `None`: every index.
+    held: Option<Vec<usize>>,
     beta: Vec<c64>,
     raw_statistic: Option<Vec<f64>>,
 }
@@ -265,12 +295,19 @@ impl SpectralEnvelope {
     pub fn lambda_at(&self, k: usize) -> f64 {
         self.lambda[self.pos(k)]
     }
+    /// The Fourier indices where [`beta_at`](Self::beta_at) and
+    /// [`raw_statistic_at`](Self::raw_statistic_at) answer, ascending; `None`
+    /// for every index ([`spectral_envelope`] solves them all;
+    /// [`super::run`] only at the peaks, which is what lets it stream).
+    pub fn beta_indices(&self) -> Option<&[usize]> {
+        self.held.as_deref()
+    }
     /// β̂(ω_k) at Fourier index k: one complex scaling per series.
     ///
     /// # Panics
-    /// If k is out of range.
+    /// If k is out of range or not among [`beta_indices`](Self::beta_indices).
     pub fn beta_at(&self, k: usize) -> &[c64] {
-        let p = self.pos(k);
+        let p = self.held_pos(k);
         &self.beta[p * self.m..(p + 1) * self.m]
     }
     /// The χ² statistic 2|β̂_j|²/σ_j of Eq. 2.13 *before* the ν_n factor of
@@ -281,9 +318,9 @@ impl SpectralEnvelope {
     /// `f64::MAX` where σ_j = 0 but β_j ≠ 0. [`super::categorise`] applies ν_n.
     ///
     /// # Panics
-    /// If k is out of range.
+    /// If k is out of range or not among [`beta_indices`](Self::beta_indices).
     pub fn raw_statistic_at(&self, k: usize) -> Option<&[f64]> {
-        let p = self.pos(k);
+        let p = self.held_pos(k);
         self.raw_statistic.as_ref().map(|s| &s[p * self.m..(p + 1) * self.m])
     }
 
@@ -292,13 +329,42 @@ impl SpectralEnvelope {
         assert!(k >= 1 && k <= self.n_freqs(), "Fourier index {k} outside 1..={}", self.n_freqs());
         k - 1
     }
+
+    #[track_caller]
+    fn held_pos(&self, k: usize) -> usize {
+        let p = self.pos(k);
+        match &self.held {
+            None => p,
+            Some(h) => h
+                .binary_search(&k)
+                .unwrap_or_else(|_| panic!("β̂ is held only at Fourier indices {h:?}, not {k} (spectral_envelope solves every index)")),
+        }
+    }
 }
 
-/// Eigenpairs of A A^*, largest first.
-struct Eig {
-    values: Vec<f64>,
-    /// values.len() × m, row i = eigenvector i.
-    vectors: Vec<c64>,
+/// Tags whose DFTs are held at once while the Gram matrices accumulate: the
+/// streaming route's memory is one block (plus the Gram matrices), whatever m.
+const BLOCK_TAGS: usize = 32;
+/// Fourier indices per parallel work item. Fixed, and every sum runs in tag
+/// order inside one item, so results do not depend on the thread count.
+const CHUNK_FREQS: usize = 256;
+/// The half spectra of all tags are kept between the passes up to this many
+/// bytes (48 × 65 536: 25 MB); beyond, the second pass recomputes each tag's
+/// DFT (1 000 × 2^20 would hold 8.4 GB).
+const KEEP_DFT_BYTES: usize = 1 << 30;
+
+/// Writes the transformed series j (n values) and returns its 1/σ_j factor.
+type Fill<'a> = dyn Fn(usize, &mut [f64]) -> Result<f64> + Sync + 'a;
+
+/// What a call of [`envelope_impl`] solves for β̂.
+enum Mode<'s> {
+    /// λ̂, β̂ and the statistics at every Fourier index.
+    All,
+    /// Only at these indices (λ̂ = 0 elsewhere).
+    Only(&'s [usize]),
+    /// λ̂ everywhere; β̂ and the statistics where the closure says after
+    /// seeing λ̂ (the peaks).
+    Select(Box<dyn FnOnce(&[f64], usize) -> Result<Vec<usize>> + 's>),
 }
 
 fn evd_error(k: usize) -> Error {
@@ -308,44 +374,11 @@ fn evd_error(k: usize) -> Error {
     }
 }
 
-/// Non-zero eigenpairs of A A^* from the Gram matrix A^* A.
-fn eig_low_rank(a: MatRef<'_, c64>, k: usize) -> Result<Eig> {
-    let (m, p) = (a.nrows(), a.ncols());
-    let mut g = Mat::<c64>::zeros(p, p);
-    for j in 0..p {
-        let cj = a.col(j);
-        for i in j..p {
-            let ci = a.col(i);
-            let mut s = c64::new(0.0, 0.0);
-            for t in 0..m {
-                s += ci[t].conj() * cj[t];
-            }
-            g[(i, j)] = s;
-            g[(j, i)] = s.conj();
-        }
-    }
-    let e = g.self_adjoint_eigen(Side::Lower).map_err(|_| evd_error(k))?;
-    let s = e.S().column_vector();
-    let u = e.U();
-    let mu_max = s[p - 1].re.max(0.0);
-    let mut values = Vec::with_capacity(p);
-    let mut vectors = Vec::with_capacity(p * m);
-    for idx in (0..p).rev() {
-        let mu = s[idx].re;
-        if !(mu > mu_max * 1e-12 && mu > 0.0) {
-            break;
-        }
-        let sc = 1.0 / mu.sqrt();
-        values.push(mu);
-        for t in 0..m {
-            let mut v = c64::new(0.0, 0.0);
-            for c in 0..p {
-                v += a[(t, c)] * u[(c, idx)];
-            }
-            vectors.push(v * sc);
-        }
-    }
-    Ok(Eig { values, vectors })
+/// Eigenpairs of A A^*, largest first (dense route).
+struct Eig {
+    values: Vec<f64>,
+    /// values.len() × m, row i = eigenvector i.
+    vectors: Vec<c64>,
 }
 
 /// All m eigenpairs of A A^* by the dense Hermitian eigensolve.
@@ -372,6 +405,43 @@ fn eig_dense(a: MatRef<'_, c64>, k: usize) -> Result<Eig> {
     Ok(Eig { values, vectors })
 }
 
+/// faer's Hermitian eigensolver for the small Gram matrices (p ≤ pmax),
+/// with its matrices and workspace allocated once per work item: at
+/// 48 × 65 536 there are 32 768 of them, and the allocating
+/// `self_adjoint_eigen` would spend more on set-up than on the solve.
+/// Sequential inside (the frequency blocks are the parallel work).
+struct SmallEvd {
+    g: Mat<c64>,
+    s: Diag<c64>,
+    u: Option<Mat<c64>>,
+    mem: MemBuffer,
+}
+
+impl SmallEvd {
+    fn new(pmax: usize, vectors: bool) -> SmallEvd {
+        let compute = if vectors { ComputeEigenvectors::Yes } else { ComputeEigenvectors::No };
+        let req = self_adjoint_evd_scratch::<c64>(pmax, compute, Par::Seq, Default::default());
+        SmallEvd { g: Mat::zeros(pmax, pmax), s: Diag::zeros(pmax), u: vectors.then(|| Mat::zeros(pmax, pmax)), mem: MemBuffer::new(req) }
+    }
+
+    /// Eigen-decomposition of the p × p lower triangle in `g`: eigenvalues
+    /// ascending in `s`, eigenvectors (if asked at `new`) as columns of `u`.
+    fn solve(&mut self, p: usize) -> std::result::Result<(), faer::linalg::evd::EvdError> {
+        let a = self.g.as_ref().submatrix(0, 0, p, p);
+        let s = self.s.as_mut().column_vector_mut().subrows_mut(0, p).as_diagonal_mut();
+        let u = self.u.as_mut().map(|u| u.as_mut().submatrix_mut(0, 0, p, p));
+        self_adjoint_evd(a, s, u, Par::Seq, MemStack::new(&mut self.mem), Default::default())
+    }
+}
+
+/// The non-zero eigenpairs of one Gram matrix G = A^* A, largest first.
+struct GramEig {
+    p: usize,
+    values: Vec<f64>,
+    /// values.len() × p, row i = eigenvector u_i of G.
+    u: Vec<c64>,
+}
+
 /// Rotate `v` so that its largest-modulus element is real and positive.
 fn fix_phase(v: &mut [c64]) {
     let Some(big) = v.iter().copied().max_by(|a, b| a.norm_sqr().total_cmp(&b.norm_sqr())) else {
@@ -381,6 +451,409 @@ fn fix_phase(v: &mut [c64]) {
     if r > 0.0 {
         let ph = big.conj() / r;
         v.iter_mut().for_each(|x| *x *= ph);
+    }
+}
+
+/// The raw χ² statistic of one series (Eqs. 2.12–2.13 before ν_n) from its
+/// elements `v(i)` of the eigenvectors i of P̂ with eigenvalues `values`.
+fn tag_statistic(values: &[f64], v: impl Fn(usize) -> c64) -> f64 {
+    let l1 = values[0];
+    let distinct = values.get(1).is_none_or(|&l2| l1 - l2 > 1e-10 * l1);
+    if !distinct {
+        return 0.0;
+    }
+    let mut sigma = 0.0;
+    for (i, &li) in values.iter().enumerate().skip(1) {
+        sigma += li / (l1 - li).powi(2) * v(i).norm_sqr();
+    }
+    sigma *= l1;
+    let num = 2.0 * v(0).norm_sqr();
+    if num == 0.0 {
+        0.0
+    } else if sigma > 0.0 {
+        (num / sigma).min(f64::MAX)
+    } else {
+        f64::MAX
+    }
+}
+
+/// The spectral-envelope computation over series produced one at a time
+/// (module docs, "The low-rank route"): pass 1 transforms the series block
+/// by block and adds each block's A^*A to every Fourier index's Gram matrix
+/// G(ω_k) = Σ_tags (Eq. 2.8 is a sum over tags of rank-one terms, so G is
+/// too); the eigenvalues of G give λ̂ (Eq. 2.11). The eigenvectors in tag
+/// space, β̂ and the Eq. 2.12–2.13 statistics need each tag's DFT bins again:
+/// from the kept half spectra, or by a second pass where they were not kept.
+struct Engine<'a> {
+    m: usize,
+    n_fft: usize,
+    /// Re P̂ (astsa): Re d and Im d as separate real columns of A.
+    real: bool,
+    solver: Solver,
+    dft: RealDft,
+    fill: &'a Fill<'a>,
+    /// Fourier indices solved, ascending; q below is a position in it.
+    ks: Vec<usize>,
+    /// terms[off[q]..off[q + 1]] = (bin, √(w/n)) of Eq. 2.8 at ks[q].
+    off: Vec<usize>,
+    terms: Vec<(usize, f64)>,
+    pmax: usize,
+    /// Packed lower triangles of the Gram matrices, ks.len() × pmax(pmax+1)/2.
+    gram: Vec<c64>,
+    /// Half spectra of all tags, per block of BLOCK_TAGS (tag-major), when kept.
+    kept: Option<Vec<Vec<c64>>>,
+    /// 1/σ_j per series from `fill`.
+    factors: Vec<f64>,
+}
+
+fn tri(p: usize) -> usize {
+    p * (p + 1) / 2
+}
+
+impl<'a> Engine<'a> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        m: usize,
+        n: usize,
+        n_fft: usize,
+        opts: &EnvelopeOptions,
+        ks: Vec<usize>,
+        keep: bool,
+        keep_bytes: usize,
+        fill: &'a Fill<'a>,
+    ) -> Engine<'a> {
+        let real = opts.convention == Convention::Astsa;
+        let mut off = Vec::with_capacity(ks.len() + 1);
+        let mut terms = Vec::with_capacity(ks.len() * (opts.kernel.len() + 1));
+        off.push(0);
+        for &k in &ks {
+            terms.extend(smoothing_terms(k, n_fft, &opts.kernel).into_iter().map(|(b, w)| (b, (w / n as f64).sqrt())));
+            off.push(terms.len());
+        }
+        let pmax = (1..=ks.len()).map(|q| off[q] - off[q - 1]).max().unwrap_or(0) * if real { 2 } else { 1 };
+        let dft = RealDft::new(n, n_fft);
+        let dense_possible = match opts.solver {
+            Solver::Dense => true,
+            Solver::LowRank => false,
+            Solver::Auto => pmax >= m,
+        };
+        let keep = keep || dense_possible || m * dft.half_len() * std::mem::size_of::<c64>() <= keep_bytes;
+        let gram = if opts.solver == Solver::Dense { Vec::new() } else { vec![c64::new(0.0, 0.0); ks.len() * tri(pmax)] };
+        Engine {
+            m,
+            n_fft,
+            real,
+            solver: opts.solver,
+            dft,
+            fill,
+            ks,
+            off,
+            terms,
+            pmax,
+            gram,
+            kept: keep.then(Vec::new),
+            factors: Vec::with_capacity(m),
+        }
+    }
+
+    fn terms(&self, q: usize) -> &[(usize, f64)] {
+        &self.terms[self.off[q]..self.off[q + 1]]
+    }
+
+    fn p(&self, q: usize) -> usize {
+        (self.off[q + 1] - self.off[q]) * if self.real { 2 } else { 1 }
+    }
+
+    fn dense_at(&self, q: usize) -> bool {
+        match self.solver {
+            Solver::Dense => true,
+            Solver::LowRank => false,
+            Solver::Auto => self.p(q) >= self.m,
+        }
+    }
+
+    /// Row t of A at ks[q] from tag t's half spectrum; returns p.
+    #[inline(always)]
+    fn a_row(&self, q: usize, half: &[c64], a: &mut [c64]) -> usize {
+        let mut p = 0;
+        for &(bin, s) in self.terms(q) {
+            let d = half_bin(half, self.n_fft, bin);
+            if self.real {
+                a[p] = c64::new(d.re * s, 0.0);
+                a[p + 1] = c64::new(d.im * s, 0.0);
+                p += 2;
+            } else {
+                a[p] = d * s;
+                p += 1;
+            }
+        }
+        p
+    }
+
+    fn kept_half(&self, t: usize) -> &[c64] {
+        let h = self.dft.half_len();
+        let blk = &self.kept.as_ref().expect("half spectra kept")[t / BLOCK_TAGS];
+        &blk[(t % BLOCK_TAGS) * h..][..h]
+    }
+
+    /// Half spectra of tags b0 … b0 + bt − 1 (tag-major), and their 1/σ factors.
+    fn transform_block(&self, b0: usize, bt: usize) -> Result<(Vec<c64>, Vec<f64>)> {
+        let h = self.dft.half_len();
+        let mut blk = vec![c64::new(0.0, 0.0); bt * h];
+        let res: Vec<Result<f64>> = blk
+            .par_chunks_mut(h)
+            .enumerate()
+            .map_init(
+                || self.dft.buffers(),
+                |buf, (i, out)| {
+                    let f = (self.fill)(b0 + i, self.dft.input(buf))?;
+                    self.dft.forward(buf, out);
+                    Ok(f)
+                },
+            )
+            .collect();
+        Ok((blk, res.into_iter().collect::<Result<Vec<f64>>>()?))
+    }
+
+    /// Pass 1: every tag's DFT, block by block, into the Gram matrices.
+    fn accumulate(&mut self) -> Result<()> {
+        let h = self.dft.half_len();
+        for b0 in (0..self.m).step_by(BLOCK_TAGS) {
+            let bt = BLOCK_TAGS.min(self.m - b0);
+            let (blk, f) = self.transform_block(b0, bt)?;
+            self.factors.extend(f);
+            if !self.gram.is_empty() {
+                let tp = tri(self.pmax);
+                let mut gram = std::mem::take(&mut self.gram);
+                let this = &*self;
+                gram.par_chunks_mut(CHUNK_FREQS * tp).enumerate().for_each(|(ci, g)| {
+                    let mut a = vec![c64::new(0.0, 0.0); this.pmax];
+                    for t in 0..bt {
+                        let half = &blk[t * h..(t + 1) * h];
+                        for (dq, gq) in g.chunks_mut(tp).enumerate() {
+                            let p = this.a_row(ci * CHUNK_FREQS + dq, half, &mut a);
+                            let mut idx = 0;
+                            for i in 0..p {
+                                let ai = a[i].conj();
+                                for aj in &a[..=i] {
+                                    gq[idx] += ai * *aj;
+                                    idx += 1;
+                                }
+                            }
+                        }
+                    }
+                });
+                self.gram = gram;
+            }
+            if let Some(k) = &mut self.kept {
+                k.push(blk);
+            }
+        }
+        Ok(())
+    }
+
+    /// G(ω) at position q into the lower triangle of `g`; returns p.
+    fn unpack(&self, q: usize, g: &mut Mat<c64>) -> usize {
+        let p = self.p(q);
+        let packed = &self.gram[q * tri(self.pmax)..];
+        let mut idx = 0;
+        for i in 0..p {
+            for j in 0..=i {
+                g[(i, j)] = packed[idx];
+                idx += 1;
+            }
+        }
+        p
+    }
+
+    /// λ₁ of the Gram route at q (0 when G = 0).
+    fn gram_lambda(&self, q: usize, evd: &mut SmallEvd) -> Result<f64> {
+        let p = self.unpack(q, &mut evd.g);
+        if p == 0 {
+            return Ok(0.0);
+        }
+        evd.solve(p).map_err(|_| evd_error(self.ks[q]))?;
+        Ok(evd.s[p - 1].re.max(0.0))
+    }
+
+    /// The non-zero eigenpairs of G at q (those above 1e-12 of the largest).
+    fn gram_eig(&self, q: usize, evd: &mut SmallEvd) -> Result<GramEig> {
+        let p = self.unpack(q, &mut evd.g);
+        let mut values = Vec::with_capacity(p);
+        let mut u = Vec::with_capacity(p * p);
+        if p > 0 {
+            evd.solve(p).map_err(|_| evd_error(self.ks[q]))?;
+            let vecs = evd.u.as_ref().expect("eigenvectors asked");
+            let mu_max = evd.s[p - 1].re.max(0.0);
+            // faer returns the eigenvalues ascending.
+            for i in (0..p).rev() {
+                let mu = evd.s[i].re;
+                if !(mu > mu_max * 1e-12 && mu > 0.0) {
+                    break;
+                }
+                values.push(mu);
+                u.extend((0..p).map(|c| vecs[(c, i)]));
+            }
+        }
+        Ok(GramEig { p, values, u })
+    }
+
+    /// β (element of the top eigenvector of P̂ = A A^*, v = A u/√μ) and the
+    /// raw statistic of one tag at q, from its half spectrum.
+    fn tag_solution(&self, q: usize, eig: &GramEig, half: &[c64], a: &mut [c64], want_stat: bool) -> (c64, f64) {
+        let p = self.a_row(q, half, a);
+        debug_assert_eq!(p, eig.p);
+        let v = |i: usize| {
+            let u = &eig.u[i * p..(i + 1) * p];
+            let mut s = c64::new(0.0, 0.0);
+            for c in 0..p {
+                s += a[c] * u[c];
+            }
+            s * (1.0 / eig.values[i].sqrt())
+        };
+        let b = v(0);
+        (b, if want_stat { tag_statistic(&eig.values, v) } else { 0.0 })
+    }
+
+    /// A (m × p) at q from the kept half spectra (dense route).
+    fn a_matrix(&self, q: usize) -> Mat<c64> {
+        let p = self.p(q);
+        let mut a = Mat::<c64>::zeros(self.m, p);
+        let mut row = vec![c64::new(0.0, 0.0); self.pmax];
+        for t in 0..self.m {
+            self.a_row(q, self.kept_half(t), &mut row);
+            for c in 0..p {
+                a[(t, c)] = row[c];
+            }
+        }
+        a
+    }
+
+    /// λ₁ at every q (unscaled).
+    fn lambdas(&self) -> Result<Vec<f64>> {
+        let nq = self.ks.len();
+        let mut lambda = vec![0.0; nq];
+        let res: Vec<Result<()>> = lambda
+            .par_chunks_mut(CHUNK_FREQS)
+            .enumerate()
+            .map(|(ci, out)| {
+                let mut evd = SmallEvd::new(self.pmax, false);
+                for (dq, l) in out.iter_mut().enumerate() {
+                    let q = ci * CHUNK_FREQS + dq;
+                    *l = if self.dense_at(q) {
+                        eig_dense(self.a_matrix(q).as_ref(), self.ks[q])?.values[0]
+                    } else {
+                        self.gram_lambda(q, &mut evd)?
+                    };
+                }
+                Ok(())
+            })
+            .collect();
+        res.into_iter().collect::<Result<()>>()?;
+        Ok(lambda)
+    }
+
+    /// λ₁, the top eigenvector of P̂ (m) and the raw statistics (m) at q,
+    /// from the kept half spectra.
+    fn solve_kept(&self, q: usize, v1: &mut [c64], stat: &mut [f64], want_stat: bool) -> Result<f64> {
+        let m = self.m;
+        if self.dense_at(q) {
+            let eig = eig_dense(self.a_matrix(q).as_ref(), self.ks[q])?;
+            let l1 = eig.values[0];
+            if l1 > 0.0 {
+                v1.copy_from_slice(&eig.vectors[..m]);
+                if want_stat {
+                    for (j, s) in stat.iter_mut().enumerate() {
+                        *s = tag_statistic(&eig.values, |i| eig.vectors[i * m + j]);
+                    }
+                }
+            }
+            return Ok(l1);
+        }
+        let eig = self.gram_eig(q, &mut SmallEvd::new(self.pmax, true))?;
+        let Some(&l1) = eig.values.first() else { return Ok(0.0) };
+        let mut a = vec![c64::new(0.0, 0.0); self.pmax];
+        for t in 0..m {
+            (v1[t], stat[t]) = self.tag_solution(q, &eig, self.kept_half(t), &mut a, want_stat);
+        }
+        Ok(l1)
+    }
+
+    /// Everything at every q from the kept half spectra, one parallel pass.
+    fn solve_all(&self, want_stat: bool) -> Result<(Vec<f64>, Vec<c64>, Vec<f64>)> {
+        let (nq, m) = (self.ks.len(), self.m);
+        let mut lambda = vec![0.0; nq];
+        let mut v1 = vec![c64::new(0.0, 0.0); nq * m];
+        let mut stat = vec![0.0; nq * m];
+        let res: Vec<Result<()>> = lambda
+            .par_chunks_mut(CHUNK_FREQS)
+            .zip(v1.par_chunks_mut(CHUNK_FREQS * m))
+            .zip(stat.par_chunks_mut(CHUNK_FREQS * m))
+            .enumerate()
+            .map(|(ci, ((l, v), s))| {
+                for (dq, lq) in l.iter_mut().enumerate() {
+                    let q = ci * CHUNK_FREQS + dq;
+                    *lq = self.solve_kept(q, &mut v[dq * m..(dq + 1) * m], &mut s[dq * m..(dq + 1) * m], want_stat)?;
+                }
+                Ok(())
+            })
+            .collect();
+        res.into_iter().collect::<Result<()>>()?;
+        Ok((lambda, v1, stat))
+    }
+
+    /// λ₁, top eigenvectors and statistics at the positions `qs`: from the
+    /// kept half spectra, or by pass 2 (each tag transformed again, its bins
+    /// near the wanted frequencies used, then dropped).
+    fn solve_at(&self, qs: &[usize], want_stat: bool) -> Result<(Vec<f64>, Vec<c64>, Vec<f64>)> {
+        let m = self.m;
+        let mut lambda = vec![0.0; qs.len()];
+        let mut v1 = vec![c64::new(0.0, 0.0); qs.len() * m];
+        let mut stat = vec![0.0; qs.len() * m];
+        if self.kept.is_some() {
+            let res: Vec<Result<f64>> = qs
+                .par_iter()
+                .zip(v1.par_chunks_mut(m).zip(stat.par_chunks_mut(m)))
+                .map(|(&q, (v, s))| self.solve_kept(q, v, s, want_stat))
+                .collect();
+            for (l, r) in lambda.iter_mut().zip(res) {
+                *l = r?;
+            }
+            return Ok((lambda, v1, stat));
+        }
+        // Not kept means not dense (dense keeps): Gram route only.
+        let eigs: Vec<GramEig> =
+            qs.par_iter().map_init(|| SmallEvd::new(self.pmax, true), |evd, &q| self.gram_eig(q, evd)).collect::<Result<_>>()?;
+        for (l, e) in lambda.iter_mut().zip(&eigs) {
+            *l = e.values.first().copied().unwrap_or(0.0);
+        }
+        let h = self.dft.half_len();
+        let per_tag: Vec<Result<Vec<(c64, f64)>>> = (0..m)
+            .into_par_iter()
+            .map_init(
+                || (self.dft.buffers(), vec![c64::new(0.0, 0.0); h], vec![c64::new(0.0, 0.0); self.pmax]),
+                |(buf, half, a), t| {
+                    (self.fill)(t, self.dft.input(buf))?;
+                    self.dft.forward(buf, half);
+                    Ok(qs
+                        .iter()
+                        .zip(&eigs)
+                        .map(
+                            |(&q, e)| {
+                                if e.values.is_empty() { (c64::new(0.0, 0.0), 0.0) } else { self.tag_solution(q, e, half, a, want_stat) }
+                            },
+                        )
+                        .collect())
+                },
+            )
+            .collect();
+        for (t, r) in per_tag.into_iter().enumerate() {
+            for (i, (b, s)) in r?.into_iter().enumerate() {
+                v1[i * m + t] = b;
+                stat[i * m + t] = s;
+            }
+        }
+        Ok((lambda, v1, stat))
     }
 }
 
@@ -398,6 +871,12 @@ fn fix_phase(v: &mut [c64]) {
 /// assert!((env.frequency(kmax) - 0.2).abs() < 2.0 / n as f64);
 /// ```
 ///
+/// β̂ and the statistics are solved at every Fourier index, so this holds
+/// all the series' DFTs at once; [`super::run`] solves them at the peaks only
+/// and streams the diagonal form (Eq. 2.11) through one block of tags.
+/// Parallel (rayon) over tags and frequency blocks with a fixed partition:
+/// the result does not depend on the number of threads.
+///
 /// # Errors
 /// [`Error::EmptySelection`] for no columns; [`Error::BadLayout`] for unequal
 /// lengths; [`Error::NotNumeric`] for a non-finite value; [`Error::BadOption`]
@@ -405,7 +884,7 @@ fn fix_phase(v: &mut [c64]) {
 /// [`Error::Singular`] for a constant series, or (full form) a correlation
 /// matrix with condition number above `max_condition`.
 pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions) -> Result<SpectralEnvelope> {
-    envelope_impl(columns, opts, None)
+    envelope_impl(columns, opts, Mode::All, KEEP_DFT_BYTES)
 }
 
 /// [`spectral_envelope`] solved only at the Fourier indices `only` (λ, β and
@@ -413,12 +892,31 @@ pub fn spectral_envelope<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions)
 /// peaks alone, so a second kernel for it costs one DFT, not a second
 /// envelope.
 pub(crate) fn spectral_envelope_at<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: &[usize]) -> Result<SpectralEnvelope> {
-    envelope_impl(columns, opts, Some(only))
+    envelope_impl(columns, opts, Mode::Only(only), KEEP_DFT_BYTES)
 }
 
-fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: Option<&[usize]>) -> Result<SpectralEnvelope> {
+/// λ̂ at every Fourier index; β̂ and the statistics only at the indices
+/// `select` picks from λ̂ (`lambda[k − 1]`, in the units of
+/// [`SpectralEnvelope::lambda`]) and the FFT length N. For [`Form::Diagonal`] (Eq. 2.11) only one
+/// block of tags' DFTs is in memory at a time unless all of them fit in
+/// 1 GiB: the Gram matrices are summed tag by tag, and the tags' bins near
+/// the selected indices are recomputed in a second pass. [`Form::Full`]
+/// (Eq. 2.9) whitens with R^{−½}, which mixes all tags at every sample, so it
+/// holds the whitened series in memory first (streaming it would need a
+/// second pass for R and a third for R^{−½} x; not done).
+pub(crate) fn spectral_envelope_select<'s, C: AsRef<[f64]>>(
+    columns: &[C],
+    opts: &EnvelopeOptions,
+    select: impl FnOnce(&[f64], usize) -> Result<Vec<usize>> + 's,
+) -> Result<SpectralEnvelope> {
+    envelope_impl(columns, opts, Mode::Select(Box::new(select)), KEEP_DFT_BYTES)
+}
+
+/// `keep_bytes`: the largest half-spectrum store kept between the passes.
+fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, mode: Mode<'_>, keep_bytes: usize) -> Result<SpectralEnvelope> {
     opts.validate()?;
     let n = check_columns(columns, 2)?;
+    let columns: Vec<&[f64]> = columns.iter().map(AsRef::as_ref).collect();
     let m = columns.len();
     let pad = opts.padding();
     let n_fft = match pad {
@@ -435,46 +933,49 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: O
             ),
         });
     }
-
-    // Detrend, then the covariance (centred; divisor by convention).
-    // Eq. 2.11 normalises every series, so it is scale-free: work at unit
-    // scale (exact, see `unit_scale`) and 1e300 and 1e-300 tags normalise
-    // like any other. The full form's β̂ is in the series' own units: as is.
-    let mut x: Vec<Vec<f64>> = columns
-        .iter()
-        .map(|c| {
-            let s = if opts.form == Form::Diagonal { crate::dsp::unit_scale(c.as_ref()) } else { 1.0 };
-            c.as_ref().iter().map(|v| v * s).collect()
-        })
-        .collect();
-    let mean_sq: Vec<f64> = x.iter().map(|c| c.iter().map(|v| v * v).sum::<f64>() / n as f64).collect();
-    for c in x.iter_mut() {
-        detrend_in_place(c, opts.detrend);
-    }
     let div = match opts.convention {
         Convention::Thesis => n as f64,
         Convention::Astsa => (n - 1) as f64,
     };
-    let means: Vec<f64> = x.iter().map(|c| c.iter().sum::<f64>() / n as f64).collect();
-    let var: Vec<f64> = x.iter().zip(&means).map(|(c, mu)| c.iter().map(|v| (v - mu).powi(2)).sum::<f64>() / div).collect();
-    for (j, (&v, &ms)) in var.iter().zip(&mean_sq).enumerate() {
-        if !(v > 1e-24 * ms && v > 0.0) {
+    // Detrend, then the variance (centred; divisor by convention), then
+    // normalise. Eq. 2.11 is scale-free: work at unit scale (exact, see
+    // `unit_scale`) so 1e300 and 1e-300 tags normalise like any other. The
+    // full form's β̂ is in the series' own units: as is.
+    let unit = opts.form == Form::Diagonal;
+    let normalise = |j: usize, c: &[f64], out: &mut [f64]| -> Result<(f64, f64)> {
+        let s = if unit { crate::dsp::unit_scale(c) } else { 1.0 };
+        for (o, v) in out.iter_mut().zip(c) {
+            *o = v * s;
+        }
+        let mean_sq = sum_by(out, |v| v * v) / n as f64;
+        detrend_in_place(out, opts.detrend);
+        let mean = sum_by(out, |v| v) / n as f64;
+        let var = sum_by(out, |v| (v - mean).powi(2)) / div;
+        if !(var > 1e-24 * mean_sq && var > 0.0) {
             return Err(Error::Singular {
                 what: format!("variance of column {j} (a constant series has no spectrum; leave it out)"),
                 condition: f64::INFINITY,
             });
         }
-    }
-    let inv_sd: Vec<f64> = var.iter().map(|v| 1.0 / v.sqrt()).collect();
-    for (c, s) in x.iter_mut().zip(&inv_sd) {
-        c.iter_mut().for_each(|v| *v *= s);
-    }
+        let inv_sd = 1.0 / var.sqrt();
+        out.iter_mut().for_each(|v| *v *= inv_sd);
+        Ok((inv_sd, mean))
+    };
 
-    // Full form: whiten the normalised series with R^{-1/2}.
+    // Full form: whiten the normalised series with R^{-1/2} (in memory).
     let mut whitener: Option<Mat<f64>> = None;
     let mut condition = None;
+    let mut whitened: Vec<Vec<f64>> = Vec::new();
+    let mut full_inv_sd: Vec<f64> = Vec::new();
     if opts.form == Form::Full {
-        let yc = Mat::<f64>::from_fn(n, m, |t, j| x[j][t] - means[j] * inv_sd[j]);
+        let mut x = vec![vec![0.0; n]; m];
+        let mut means = Vec::with_capacity(m);
+        for (j, (c, out)) in columns.iter().zip(x.iter_mut()).enumerate() {
+            let (inv_sd, mean) = normalise(j, c, out)?;
+            full_inv_sd.push(inv_sd);
+            means.push(mean);
+        }
+        let yc = Mat::<f64>::from_fn(n, m, |t, j| x[j][t] - means[j] * full_inv_sd[j]);
         let r = (yc.transpose() * &yc) * faer::Scale(1.0 / div);
         let e = r.self_adjoint_eigen(Side::Lower).map_err(|_| Error::Singular {
             what: format!("covariance V_X of the {m} series (eigen-solver did not converge)"),
@@ -502,78 +1003,86 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: O
                 *v = z[(t, j)];
             }
         }
+        whitened = x;
         whitener = Some(w);
     }
+    let fill_diag = |j: usize, out: &mut [f64]| -> Result<f64> { Ok(normalise(j, columns[j], out)?.0) };
+    let fill_full = |j: usize, out: &mut [f64]| -> Result<f64> {
+        out.copy_from_slice(&whitened[j]);
+        Ok(full_inv_sd[j])
+    };
+    let fill: &Fill<'_> = if opts.form == Form::Full { &fill_full } else { &fill_diag };
 
-    let dft = MultiDft::new(&x, Detrend::None, pad)?;
-    drop(x);
-    let real = opts.convention == Convention::Astsa;
+    let (ks, all) = match &mode {
+        Mode::Only(only) => {
+            let mut ks: Vec<usize> = only.to_vec();
+            ks.sort_unstable();
+            ks.dedup();
+            if let Some(&k) = ks.iter().find(|&&k| k == 0 || k > n_freqs) {
+                return Err(Error::BadOption { option: "index", detail: format!("Fourier index {k} is outside 1..={n_freqs}") });
+            }
+            (ks, false)
+        }
+        Mode::All => ((1..=n_freqs).collect(), true),
+        Mode::Select(_) => ((1..=n_freqs).collect(), false),
+    };
+    let mut eng = Engine::new(m, n, n_fft, opts, ks, all, keep_bytes, fill);
+    eng.accumulate()?;
+    let want_stat = opts.form == Form::Diagonal;
     let lambda_scale = match opts.convention {
         Convention::Thesis => 1.0,
         Convention::Astsa => 2.0 / n_fft as f64,
     };
-    let max_terms = (opts.kernel.len() + 1) * if real { 2 } else { 1 };
-    let mut abuf = Mat::<c64>::zeros(m, max_terms);
-    let mut lambda = Vec::with_capacity(n_freqs);
-    let mut beta = Vec::with_capacity(n_freqs * m);
-    let want_stat = opts.form == Form::Diagonal;
-    let mut raw_stat = if want_stat { Vec::with_capacity(n_freqs * m) } else { Vec::new() };
-    let mut b = vec![c64::new(0.0, 0.0); m];
-    for k in 1..=n_freqs {
-        if only.is_some_and(|ks| !ks.contains(&k)) {
-            lambda.push(0.0);
-            beta.extend(std::iter::repeat_n(c64::new(0.0, 0.0), m));
-            if want_stat {
-                raw_stat.extend(std::iter::repeat_n(0.0, m));
-            }
-            continue;
+    let mut lambda = vec![0.0; n_freqs];
+    let (held, l1, v1, mut stat) = match mode {
+        Mode::All => {
+            let (l1, v1, stat) = eng.solve_all(want_stat)?;
+            (None, l1, v1, stat)
         }
-        let terms = smoothing_terms(k, n_fft, &opts.kernel);
-        let mut p = 0;
-        for &(bin, w) in &terms {
-            let s = (w / n as f64).sqrt();
-            let d = dft.dft(bin);
-            if real {
-                for t in 0..m {
-                    abuf[(t, p)] = c64::new(d[t].re * s, 0.0);
-                    abuf[(t, p + 1)] = c64::new(d[t].im * s, 0.0);
-                }
-                p += 2;
-            } else {
-                for t in 0..m {
-                    abuf[(t, p)] = d[t] * s;
-                }
-                p += 1;
-            }
+        Mode::Only(_) => {
+            let qs: Vec<usize> = (0..eng.ks.len()).collect();
+            let (l1, v1, stat) = eng.solve_at(&qs, want_stat)?;
+            (Some(eng.ks.clone()), l1, v1, stat)
         }
-        let a = abuf.as_ref().subcols(0, p);
-        let dense = match opts.solver {
-            Solver::Dense => true,
-            Solver::LowRank => false,
-            Solver::Auto => p >= m,
-        };
-        let eig = if dense { eig_dense(a, k)? } else { eig_low_rank(a, k)? };
-        let l1 = eig.values.first().copied().unwrap_or(0.0);
-        lambda.push(l1 * lambda_scale);
-        if l1 <= 0.0 {
-            beta.extend(std::iter::repeat_n(c64::new(0.0, 0.0), m));
-            if want_stat {
-                raw_stat.extend(std::iter::repeat_n(0.0, m));
+        Mode::Select(select) => {
+            let l = eng.lambdas()?;
+            for (k, v) in eng.ks.iter().zip(&l) {
+                lambda[k - 1] = v * lambda_scale;
             }
-            continue;
+            let mut picked = select(&lambda, n_fft)?;
+            picked.sort_unstable();
+            picked.dedup();
+            if let Some(&k) = picked.iter().find(|&&k| k == 0 || k > n_freqs) {
+                return Err(Error::BadOption { option: "index", detail: format!("Fourier index {k} is outside 1..={n_freqs}") });
+            }
+            // ks is 1..=n_freqs here: position = k − 1.
+            let qs: Vec<usize> = picked.iter().map(|k| k - 1).collect();
+            let (l1, v1, stat) = eng.solve_at(&qs, want_stat)?;
+            (Some(picked), l1, v1, stat)
         }
-        let v1 = &eig.vectors[..m];
-        // β for the normalised series.
-        match &whitener {
-            Some(w) => {
-                for (i, bi) in b.iter_mut().enumerate() {
-                    *bi = (0..m).map(|j| v1[j] * w[(i, j)]).sum();
-                }
+    };
+    let held_ks: &[usize] = held.as_deref().unwrap_or(&eng.ks);
+    for (k, v) in held_ks.iter().zip(&l1) {
+        lambda[k - 1] = v * lambda_scale;
+    }
+
+    // β for the normalised (astsa: raw) series, phase fixed; zero where λ₁ = 0.
+    let inv_sd = &eng.factors;
+    let mut beta = v1;
+    beta.par_chunks_mut(m.max(1)).zip(stat.par_chunks_mut(m.max(1))).zip(l1.par_iter()).for_each(|((b, s), &l)| {
+        if l <= 0.0 {
+            b.fill(c64::new(0.0, 0.0));
+            s.fill(0.0);
+            return;
+        }
+        if let Some(w) = &whitener {
+            let v: Vec<c64> = b.to_vec();
+            for (i, bi) in b.iter_mut().enumerate() {
+                *bi = (0..m).map(|j| v[j] * w[(i, j)]).sum();
             }
-            None => b.copy_from_slice(v1),
         }
         if opts.convention == Convention::Astsa {
-            for (bi, s) in b.iter_mut().zip(&inv_sd) {
+            for (bi, s) in b.iter_mut().zip(inv_sd) {
                 *bi *= *s;
             }
             let norm = b.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
@@ -581,32 +1090,8 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: O
                 b.iter_mut().for_each(|v| *v /= norm);
             }
         }
-        fix_phase(&mut b);
-        beta.extend_from_slice(&b);
-        if want_stat {
-            let distinct = eig.values.get(1).is_none_or(|&l2| l1 - l2 > 1e-10 * l1);
-            for (j, v1j) in v1.iter().enumerate() {
-                let stat = if !distinct {
-                    0.0
-                } else {
-                    let mut sigma = 0.0;
-                    for (i, &li) in eig.values.iter().enumerate().skip(1) {
-                        sigma += li / (l1 - li).powi(2) * eig.vectors[i * m + j].norm_sqr();
-                    }
-                    sigma *= l1;
-                    let num = 2.0 * v1j.norm_sqr();
-                    if num == 0.0 {
-                        0.0
-                    } else if sigma > 0.0 {
-                        (num / sigma).min(f64::MAX)
-                    } else {
-                        f64::MAX
-                    }
-                };
-                raw_stat.push(stat);
-            }
-        }
-    }
+        fix_phase(b);
+    });
     Ok(SpectralEnvelope {
         n_samples: n,
         n_fft,
@@ -616,8 +1101,9 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, only: O
         kernel: opts.kernel.clone(),
         condition,
         lambda,
+        held,
         beta,
-        raw_statistic: want_stat.then_some(raw_stat),
+        raw_statistic: want_stat.then_some(stat),
     })
 }
 
@@ -627,7 +1113,132 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use std::f64::consts::PI;
 
+    use crate::dsp::MultiDft;
     use crate::testing::noise_from as noise;
+
+    fn bits_equal(a: &SpectralEnvelope, b: &SpectralEnvelope, ks: &[usize]) {
+        assert_eq!(a.lambda().len(), b.lambda().len());
+        for (k, (x, y)) in a.lambda().iter().zip(b.lambda()).enumerate() {
+            assert_eq!(x.to_bits(), y.to_bits(), "λ at {}: {x} vs {y}", k + 1);
+        }
+        for &k in ks {
+            for (x, y) in a.beta_at(k).iter().zip(b.beta_at(k)) {
+                assert!(x.re.to_bits() == y.re.to_bits() && x.im.to_bits() == y.im.to_bits(), "β at {k}: {x} vs {y}");
+            }
+            if let (Some(sa), Some(sb)) = (a.raw_statistic_at(k), b.raw_statistic_at(k)) {
+                for (x, y) in sa.iter().zip(sb) {
+                    assert_eq!(x.to_bits(), y.to_bits(), "statistic at {k}: {x} vs {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_equals_in_memory() {
+        // 70 tags: three blocks of BLOCK_TAGS, the last one short.
+        let cols = data(70, 1500, 20, 11);
+        let ks = [3, 150, 151, 600, 750];
+        for (form, kernel) in
+            [(Form::Diagonal, Kernel::triangular(1)), (Form::Diagonal, Kernel::triangular(2)), (Form::Full, Kernel::triangular(1))]
+        {
+            let o = opts(form, Solver::Auto, kernel);
+            let all = spectral_envelope(&cols, &o).unwrap();
+            assert!(all.beta_indices().is_none());
+            let pick = |_: &[f64], n_fft: usize| {
+                assert_eq!(n_fft, 1500);
+                Ok(ks.to_vec())
+            };
+            // keep_bytes 0: pass 2 recomputes every tag's DFT.
+            let streamed = envelope_impl(&cols, &o, Mode::Select(Box::new(pick)), 0).unwrap();
+            let kept = envelope_impl(&cols, &o, Mode::Select(Box::new(pick)), usize::MAX).unwrap();
+            assert_eq!(streamed.beta_indices(), Some(&ks[..]));
+            bits_equal(&streamed, &kept, &ks);
+            bits_equal(&streamed, &all, &ks);
+            // Only: λ at those indices alone, the same numbers.
+            let only = envelope_impl(&cols, &o, Mode::Only(&[750, 3, 150, 150]), 0).unwrap();
+            assert_eq!(only.beta_indices(), Some(&[3, 150, 750][..]));
+            for k in 1..=only.n_freqs() {
+                let want = if [3, 150, 750].contains(&k) { all.lambda_at(k) } else { 0.0 };
+                assert_eq!(only.lambda_at(k).to_bits(), want.to_bits(), "k = {k}");
+            }
+            // And the Gram route agrees with the dense m × m eigensolve.
+            let dense = spectral_envelope(&cols, &opts(form, Solver::Dense, o.kernel.clone())).unwrap();
+            assert_same(&all, &dense, 1e-12);
+        }
+        let o = opts(Form::Diagonal, Solver::Auto, Kernel::triangular(1));
+        let e = envelope_impl(&cols, &o, Mode::Select(Box::new(|_: &[f64], _| Ok(vec![5]))), 0).unwrap();
+        assert!(std::panic::catch_unwind(|| e.beta_at(6).len()).is_err());
+        assert!(envelope_impl(&cols, &o, Mode::Select(Box::new(|_: &[f64], _| Ok(vec![751]))), 0).is_err());
+    }
+
+    #[test]
+    fn thread_count_does_not_change_results() {
+        let cols = data(70, 4096, 20, 12);
+        let at = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let o = opts(Form::Diagonal, Solver::Auto, Kernel::triangular(1));
+                let all = spectral_envelope(&cols, &o).unwrap();
+                let streamed = envelope_impl(&cols, &o, Mode::Select(Box::new(|_: &[f64], _| Ok(vec![10, 409, 410]))), 0).unwrap();
+                (all, streamed)
+            })
+        };
+        let (a1, s1) = at(1);
+        let (a2, s2) = at(2);
+        let (a3, _) = at(3);
+        let every: Vec<usize> = (1..=a1.n_freqs()).collect();
+        bits_equal(&a1, &a2, &every);
+        bits_equal(&a1, &a3, &every);
+        bits_equal(&s1, &s2, &[10, 409, 410]);
+    }
+
+    #[test]
+    fn small_evd_reuse_matches_faer() {
+        // One workspace for every size, in a random order, with garbage left
+        // above the diagonal: only the lower triangle of the p × p corner counts.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let mut evd = SmallEvd::new(9, true);
+        let mut vals = SmallEvd::new(9, false);
+        for trial in 0..60 {
+            let p: usize = 1 + (trial * 7) % 9;
+            // Random rank-deficient or full Hermitian G = B^* B, and one with repeated eigenvalues.
+            let r = if trial % 3 == 0 { p.div_ceil(2) } else { p };
+            let b = Mat::<c64>::from_fn(r, p, |_, _| c64::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5));
+            let mut g = b.adjoint() * &b;
+            if trial == 1 {
+                g = Mat::<c64>::from_fn(p, p, |i, j| c64::new(if i == j { 2.0 } else { 0.0 }, 0.0));
+            }
+            let ev = g.self_adjoint_eigenvalues(Side::Lower).unwrap();
+            for w in [&mut evd, &mut vals] {
+                w.g.fill(c64::new(1e3, -7.0));
+                for i in 0..p {
+                    for j in 0..=i {
+                        w.g[(i, j)] = g[(i, j)];
+                    }
+                }
+                w.solve(p).unwrap();
+            }
+            let scale = ev.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+            for i in 0..p {
+                assert!((evd.s[i].re - ev[i]).abs() <= 1e-13 * scale, "p {p}: {} vs {}", evd.s[i].re, ev[i]);
+                assert!((vals.s[i].re - ev[i]).abs() <= 1e-13 * scale, "p {p}: eigenvalues alone");
+            }
+            // G u_i = μ_i u_i and U unitary.
+            let u = evd.u.as_ref().unwrap();
+            for i in 0..p {
+                let mu = evd.s[i].re;
+                for rr in 0..p {
+                    let gu: c64 = (0..p).map(|c| g[(rr, c)] * u[(c, i)]).sum();
+                    assert!((gu - u[(rr, i)] * mu).norm() <= 1e-13 * scale, "p {p}: residual");
+                }
+                for j in 0..p {
+                    let d: c64 = (0..p).map(|c| u[(c, i)].conj() * u[(c, j)]).sum();
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((d - c64::new(want, 0.0)).norm() < 1e-13);
+                }
+            }
+        }
+    }
 
     /// m series, the first `osc` with a common 0.1 oscillation (random phases), plus noise.
     fn data(m: usize, n: usize, osc: usize, seed: u64) -> Vec<Vec<f64>> {

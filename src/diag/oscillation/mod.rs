@@ -37,9 +37,10 @@ pub use oci::{OciEntry, OciOptions, OciRanking, OciRule, oci, oci_at_peak};
 pub use peaks::{Peak, PeakOptions, find_peaks, find_peaks_in};
 pub use spca::{SpcaOptions, SpectralPca, spectral_pca};
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::check_columns;
+use crate::dsp::{check_columns, sum_by};
 use crate::error::{Error, Result};
 
 /// Options of [`run`]: one block per step of §2.4.
@@ -86,7 +87,10 @@ pub struct OscillationPeak {
 #[derive(Debug, Clone)]
 pub struct OscillationFindings {
     /// The envelope the peaks were read from (`options.envelope.form`), over
-    /// the analysed (non-constant) columns.
+    /// the analysed (non-constant) columns: λ̂ at every Fourier index, β̂
+    /// (and, diagonal form, the raw statistics) at the peaks only
+    /// ([`SpectralEnvelope::beta_indices`]); [`spectral_envelope`] solves
+    /// every index.
     pub envelope: SpectralEnvelope,
     /// Input column index of each envelope series.
     pub analysed: Vec<usize>,
@@ -122,17 +126,29 @@ pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationO
         return Err(Error::BadOption { option: "--period", detail: format!("sample period {period_s} s is not a positive number") });
     }
     let n = check_columns(columns, 2)?;
-    let (analysed, constant): (Vec<usize>, Vec<usize>) = (0..columns.len()).partition(|&j| !is_constant(columns[j].as_ref()));
+    let all: Vec<&[f64]> = columns.iter().map(AsRef::as_ref).collect();
+    let flat: Vec<bool> = all.par_iter().map(|c| is_constant(c)).collect();
+    let (analysed, constant): (Vec<usize>, Vec<usize>) = (0..columns.len()).partition(|&j| !flat[j]);
     if analysed.is_empty() {
         return Err(Error::EmptySelection {
             what: format!("the oscillation window ({n} samples, {} tags, all constant)", columns.len()),
             hint: "select tags that move in the window".into(),
         });
     }
-    let cols: Vec<&[f64]> = analysed.iter().map(|&j| columns[j].as_ref()).collect();
-    let envelope = spectral_envelope(&cols, &options.envelope)?;
+    let cols: Vec<&[f64]> = analysed.iter().map(|&j| all[j]).collect();
     let cat_kernel = options.categorise.kernel.as_ref().unwrap_or(&options.envelope.kernel);
-    let peaks = find_peaks(&envelope, period_s, &options.peaks)?;
+    // β̂ and the Eq. 2.12–2.13 statistics are needed at the peaks only: the
+    // envelope solves them there, after λ̂ (which is what lets the diagonal
+    // form stream, see `spectral_envelope_select`).
+    let mut found = None;
+    let half_width = options.envelope.kernel.half_width();
+    let envelope = envelope::spectral_envelope_select(&cols, &options.envelope, |lambda, n_fft| {
+        let peaks = find_peaks_in(lambda, n_fft, half_width, period_s, &options.peaks)?;
+        let indices = peaks.iter().map(|p| p.index).collect();
+        found = Some(peaks);
+        Ok(indices)
+    })?;
+    let peaks = found.expect("the envelope calls select once");
     let indices: Vec<usize> = peaks.iter().map(|p| p.index).collect();
     let diag_env;
     let cat_env = if envelope.form() == Form::Diagonal && envelope.kernel() == cat_kernel {
@@ -163,17 +179,17 @@ pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationO
 /// from rounding alone; it must count as constant here, or the envelope
 /// refuses the window.
 fn is_constant(x: &[f64]) -> bool {
-    let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = crate::dsp::min_max(x);
     if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
         return true;
     }
-    // At unit scale (exact), so 1e300 does not overflow nor 1e-300 underflow.
+    // At unit scale (exact), so 1e300 does not overflow nor 1e-300 underflow;
+    // scaled on the fly, not copied.
     let s = crate::dsp::unit_scale(x);
-    let x: Vec<f64> = x.iter().map(|v| v * s).collect();
     let n = x.len() as f64;
-    let mean = x.iter().sum::<f64>() / n;
-    let ms = x.iter().map(|v| v * v).sum::<f64>() / n;
-    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let mean = sum_by(x, |v| v * s) / n;
+    let ms = sum_by(x, |v| (v * s) * (v * s)) / n;
+    let var = sum_by(x, |v| (v * s - mean).powi(2)) / n;
     !(var > 1e-24 * ms && var > 0.0)
 }
 

@@ -170,6 +170,7 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
     let mut peaks = Vec::new();
     let mut left = Vec::new();
     let mut right = Vec::new();
+    let mut scratch = Vec::new();
     for k in 1..=kmax {
         let lk = lambda[k - 1];
         if lk <= 0.0 {
@@ -193,7 +194,20 @@ pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: 
         if left.len() < opts.min_flank_count || right.len() < opts.min_flank_count {
             continue;
         }
-        let baseline = median(&mut left.clone()).max(median(&mut right.clone()));
+        // Most local maxima of a noisy envelope fail rule 2 on a count alone:
+        // when more than half a flank has min_ratio · λ > λ_k, its median m
+        // has min_ratio · m > λ_k (the product is monotone in λ), so the
+        // exact test below would reject it too.
+        let above = |side: &[f64]| side.iter().filter(|&&v| opts.min_ratio * v > lk).count() > side.len() / 2;
+        if above(&left) || above(&right) {
+            continue;
+        }
+        scratch.clear();
+        scratch.extend_from_slice(&left);
+        let ml = median(&mut scratch);
+        scratch.clear();
+        scratch.extend_from_slice(&right);
+        let baseline = ml.max(median(&mut scratch));
         if baseline <= 0.0 || lk < opts.min_ratio * baseline {
             continue;
         }
@@ -240,13 +254,15 @@ fn robust_sd(v: &mut [f64]) -> f64 {
     1.4826 * median(&mut dev)
 }
 
+/// The median by selection (O(n); the same value as sorting).
 fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    let (lo, mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let mid = *mid;
+    if n % 2 == 1 { mid } else { 0.5 * (lo.iter().copied().max_by(f64::total_cmp).expect("n ≥ 2") + mid) }
 }
 
 #[cfg(test)]
