@@ -1,11 +1,17 @@
 //! Reading logs: MCAP (per-sample JSON, zstd), MCAP TagBlock (batched
 //! protobuf, zstd) and Parquet (long and wide), against the mcap crate's bare
-//! message iteration on the same bytes (our overhead on top of the crate).
+//! message iteration on the same bytes (our overhead on top of the crate) and
+//! polars' own `scan_parquet(..).collect()` of the same Parquet files.
 //! Size with `FORENSICS_BENCH_TAGS` × `FORENSICS_BENCH_SAMPLES` (default
 //! 20 × 20 000); TagBlock lengths with `FORENSICS_BENCH_BLOCKS` (comma
-//! separated, default the writer's default). File sizes go to stderr.
+//! separated, default the writer's default). `FORENSICS_BENCH_DIR` keeps the
+//! files there and reuses them (`examples/bench_logs.rs gen` writes the same
+//! ones, for the Python peers of `scripts/bench-read-peers.sh`). File sizes
+//! go to stderr. Our MCAP reads decode chunks on the rayon pool: their names
+//! say how many threads it had (`RAYON_NUM_THREADS`).
 
 use std::hint::black_box;
+use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use forensics::frame::{Quality, RawLog, TagSeries};
@@ -16,6 +22,8 @@ fn env(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
 
+/// The bench log (same as `examples/bench_logs.rs`): 1 s sampling, all
+/// good, values `sin` rounded to 10⁻³.
 fn log(tags: usize, n: usize) -> RawLog {
     let series = (0..tags)
         .map(|j| {
@@ -30,33 +38,64 @@ fn log(tags: usize, n: usize) -> RawLog {
     RawLog { series, ..Default::default() }
 }
 
+/// Write `p` unless a previous run left it (bench directory only).
+fn ensure(p: &Path, reuse: bool, raw: &mut Option<RawLog>, make: impl Fn() -> RawLog, write: impl Fn(&Path, &RawLog)) {
+    if !(reuse && p.exists()) {
+        let raw = raw.get_or_insert_with(make);
+        let tmp = p.with_extension("partial");
+        write(&tmp, raw);
+        std::fs::rename(&tmp, p).unwrap();
+    }
+    eprintln!("size {}: {} bytes", p.file_name().unwrap().to_string_lossy(), std::fs::metadata(p).unwrap().len());
+}
+
 fn bench(c: &mut Criterion) {
     let (tags, n) = (env("FORENSICS_BENCH_TAGS", 20), env("FORENSICS_BENCH_SAMPLES", 20_000));
-    let dir = tempfile::tempdir().unwrap();
-    let raw = log(tags, n);
+    let tmp = tempfile::tempdir().unwrap();
+    let keep = std::env::var_os("FORENSICS_BENCH_DIR").map(PathBuf::from);
+    let dir = keep.clone().unwrap_or_else(|| tmp.path().to_path_buf());
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = |name: &str| dir.join(format!("{tags}x{n}-{name}"));
+    let mut raw = None;
+    let threads = rayon::current_num_threads();
     let mut g = c.benchmark_group(format!("read {tags}x{n}"));
     g.throughput(Throughput::Elements((tags * n) as u64));
     g.sample_size(10);
-    for (name, f) in [("mcap", Format::Mcap), ("parquet-long", Format::ParquetLong), ("parquet-wide", Format::ParquetWide)] {
-        let p = dir.path().join(format!("log.{name}"));
-        source::write(&p, &raw, f).unwrap();
-        eprintln!("size {name}: {} bytes", std::fs::metadata(&p).unwrap().len());
-        g.bench_function(name, |b| b.iter(|| black_box(source::read(&p, &ReadOptions::default()).unwrap())));
-    }
     let blocks: Vec<usize> = std::env::var("FORENSICS_BENCH_BLOCKS")
         .ok()
         .map(|v| v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![DEFAULT_BLOCK_SAMPLES]);
-    for &block in &blocks {
-        let name = format!("mcap-block-{block}");
-        let p = dir.path().join(format!("{name}.mcap"));
-        let mut o = WriteOptions::default();
-        o.encoding = Encoding::Block;
-        o.block_samples = block;
-        source::mcap::write(&p, &raw, &o).unwrap();
-        eprintln!("size {name}: {} bytes", std::fs::metadata(&p).unwrap().len());
-        g.bench_function(name, |b| b.iter(|| black_box(source::read(&p, &ReadOptions::default()).unwrap())));
+    let mut files = vec![
+        ("mcap".to_string(), file("sample.mcap"), None),
+        ("parquet-long".to_string(), file("long.parquet"), None),
+        ("parquet-wide".to_string(), file("wide.parquet"), None),
+    ];
+    files.extend(blocks.iter().map(|&b| (format!("mcap-block-{b}"), file(&format!("block{b}.mcap")), Some(b))));
+    for (name, p, block) in &files {
+        let format = match name.as_str() {
+            "parquet-long" => Format::ParquetLong,
+            "parquet-wide" => Format::ParquetWide,
+            _ => Format::Mcap,
+        };
+        ensure(
+            p,
+            keep.is_some(),
+            &mut raw,
+            || log(tags, n),
+            |p, raw| match block {
+                None => source::write(p, raw, format).unwrap(),
+                Some(b) => {
+                    let mut o = WriteOptions::default();
+                    o.encoding = Encoding::Block;
+                    o.block_samples = *b;
+                    source::mcap::write(p, raw, &o).unwrap();
+                }
+            },
+        );
+        let label = if format == Format::Mcap { format!("{name} ({threads} threads)") } else { name.clone() };
+        g.bench_function(label, |b| b.iter(|| black_box(source::read(p, &ReadOptions::default()).unwrap())));
     }
+    drop(raw);
     let bare = |g: &mut criterion::BenchmarkGroup<'_, _>, name: &str, bytes: Vec<u8>| {
         g.bench_function(name, |b| {
             b.iter(|| {
@@ -68,9 +107,20 @@ fn bench(c: &mut Criterion) {
             })
         });
     };
-    bare(&mut g, "mcap crate, bare iteration", std::fs::read(dir.path().join("log.mcap")).unwrap());
+    bare(&mut g, "mcap crate, bare iteration", std::fs::read(file("sample.mcap")).unwrap());
     if let Some(&block) = blocks.first() {
-        bare(&mut g, "mcap crate, bare iteration, TagBlock", std::fs::read(dir.path().join(format!("mcap-block-{block}.mcap"))).unwrap());
+        bare(&mut g, "mcap crate, bare iteration, TagBlock", std::fs::read(file(&format!("block{block}.mcap"))).unwrap());
+    }
+    // polars reading the whole table on its own (its thread pool, all cores).
+    for layout in ["long", "wide"] {
+        let p = file(&format!("{layout}.parquet"));
+        g.bench_function(format!("polars scan_parquet collect, {layout}"), |b| {
+            use polars::prelude::*;
+            b.iter(|| {
+                let lf = LazyFrame::scan_parquet(PlRefPath::try_from_path(&p).unwrap(), ScanArgsParquet::default()).unwrap();
+                black_box(lf.collect().unwrap())
+            })
+        });
     }
     g.finish();
 }

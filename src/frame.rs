@@ -263,6 +263,99 @@ pub struct AlignStats {
     pub held: usize,
 }
 
+/// The grid a log is aligned to: origin, period and length.
+struct Grid {
+    lo: i64,
+    period_ns: i64,
+    len: usize,
+}
+
+impl Grid {
+    fn new(log: &RawLog, opts: &AlignOptions) -> Result<Grid> {
+        let (lo, hi) = log.span_ns().ok_or_else(|| Error::EmptySelection {
+            what: "the log".into(),
+            hint: "the file holds no samples for the selected tags and time range".into(),
+        })?;
+        let period_ns = match opts.period_ns {
+            Some(p) if p > 0 => p,
+            Some(p) => {
+                return Err(Error::BadOption { option: "--period", detail: format!("must be positive, got {p} ns") });
+            }
+            None => infer_period_ns(log).ok_or_else(|| Error::EmptySelection {
+                what: "the log".into(),
+                hint: "no tag has two samples with distinct times, so no period can be inferred; pass --period".into(),
+            })?,
+        };
+        // Put grid points on round times (multiples of the period since the
+        // epoch) when the data allow it, so jitter in the first sample does
+        // not leak into every grid time.
+        let rounded = (lo + period_ns / 2).div_euclid(period_ns) * period_ns;
+        let lo = if (lo - rounded).abs() <= period_ns / 4 { rounded } else { lo };
+        let span = (hi - lo) as i128;
+        let len = (span / period_ns as i128 + i128::from(span % period_ns as i128 * 2 >= period_ns as i128)) as usize + 1;
+        Ok(Grid { lo, period_ns, len })
+    }
+
+    fn frame(&self, tags: usize) -> TagFrame {
+        TagFrame {
+            start_ns: self.lo,
+            period_ns: self.period_ns,
+            len: self.len,
+            tags: Vec::with_capacity(tags),
+            columns: Vec::with_capacity(tags),
+            valid: Vec::with_capacity(tags),
+            stats: Vec::with_capacity(tags),
+        }
+    }
+}
+
+impl TagFrame {
+    /// Align one series onto `grid` as the next column.
+    fn push(&mut self, grid: &Grid, s: &TagSeries, opts: &AlignOptions) {
+        let Grid { lo, period_ns, len } = *grid;
+        let mut col = vec![f64::NAN; len];
+        let mut ok = vec![false; len];
+        // Distance (ns) of the sample currently held at each point; only
+        // needed to resolve collisions.
+        let mut dist = vec![i64::MAX; len];
+        let mut st = AlignStats { raw_samples: s.len(), ..Default::default() };
+        for i in 0..s.len() {
+            let off = s.t_ns[i] - lo;
+            let k = ((off + period_ns / 2).div_euclid(period_ns)) as usize;
+            let k = k.min(len - 1);
+            let d = (off - k as i64 * period_ns).abs();
+            if dist[k] != i64::MAX {
+                st.collisions += 1;
+                if d >= dist[k] {
+                    continue;
+                }
+            }
+            dist[k] = d;
+            col[k] = s.value[i];
+            ok[k] = s.is_valid(i);
+        }
+        if opts.hold_ns > 0 {
+            let max_steps = (opts.hold_ns / period_ns) as usize;
+            let mut last: Option<usize> = None;
+            for k in 0..len {
+                if ok[k] {
+                    last = Some(k);
+                } else if dist[k] == i64::MAX
+                    && let Some(l) = last.filter(|&l| k - l <= max_steps)
+                {
+                    col[k] = col[l];
+                    ok[k] = true;
+                    st.held += 1;
+                }
+            }
+        }
+        self.tags.push(s.tag.clone());
+        self.columns.push(col);
+        self.valid.push(ok);
+        self.stats.push(st);
+    }
+}
+
 /// Aligned, uniformly sampled tags.
 ///
 /// Column `j`, sample `k` is the value of `tags[j]` at
@@ -293,72 +386,26 @@ impl TagFrame {
     /// [`Error::EmptySelection`] when the log has no samples, or fewer than
     /// two so that no period can be inferred.
     pub fn align(log: &RawLog, opts: &AlignOptions) -> Result<TagFrame> {
-        let (lo, hi) = log.span_ns().ok_or_else(|| Error::EmptySelection {
-            what: "the log".into(),
-            hint: "the file holds no samples for the selected tags and time range".into(),
-        })?;
-        let period_ns = match opts.period_ns {
-            Some(p) if p > 0 => p,
-            Some(p) => {
-                return Err(Error::BadOption { option: "--period", detail: format!("must be positive, got {p} ns") });
-            }
-            None => infer_period_ns(log).ok_or_else(|| Error::EmptySelection {
-                what: "the log".into(),
-                hint: "no tag has two samples with distinct times, so no period can be inferred; pass --period".into(),
-            })?,
-        };
-        // Put grid points on round times (multiples of the period since the
-        // epoch) when the data allow it, so jitter in the first sample does
-        // not leak into every grid time.
-        let rounded = (lo + period_ns / 2).div_euclid(period_ns) * period_ns;
-        let lo = if (lo - rounded).abs() <= period_ns / 4 { rounded } else { lo };
-        let span = (hi - lo) as i128;
-        let len = (span / period_ns as i128 + i128::from(span % period_ns as i128 * 2 >= period_ns as i128)) as usize + 1;
-        let mut columns = Vec::with_capacity(log.series.len());
-        let mut valid = Vec::with_capacity(log.series.len());
-        let mut stats = Vec::with_capacity(log.series.len());
+        let grid = Grid::new(log, opts)?;
+        let mut frame = grid.frame(log.series.len());
         for s in &log.series {
-            let mut col = vec![f64::NAN; len];
-            let mut ok = vec![false; len];
-            // Distance (ns) of the sample currently held at each point; only
-            // needed to resolve collisions.
-            let mut dist = vec![i64::MAX; len];
-            let mut st = AlignStats { raw_samples: s.len(), ..Default::default() };
-            for i in 0..s.len() {
-                let off = s.t_ns[i] - lo;
-                let k = ((off + period_ns / 2).div_euclid(period_ns)) as usize;
-                let k = k.min(len - 1);
-                let d = (off - k as i64 * period_ns).abs();
-                if dist[k] != i64::MAX {
-                    st.collisions += 1;
-                    if d >= dist[k] {
-                        continue;
-                    }
-                }
-                dist[k] = d;
-                col[k] = s.value[i];
-                ok[k] = s.is_valid(i);
-            }
-            if opts.hold_ns > 0 {
-                let max_steps = (opts.hold_ns / period_ns) as usize;
-                let mut last: Option<usize> = None;
-                for k in 0..len {
-                    if ok[k] {
-                        last = Some(k);
-                    } else if dist[k] == i64::MAX
-                        && let Some(l) = last.filter(|&l| k - l <= max_steps)
-                    {
-                        col[k] = col[l];
-                        ok[k] = true;
-                        st.held += 1;
-                    }
-                }
-            }
-            columns.push(col);
-            valid.push(ok);
-            stats.push(st);
+            frame.push(&grid, s, opts);
         }
-        Ok(TagFrame { start_ns: lo, period_ns, len, tags: log.series.iter().map(|s| s.tag.clone()).collect(), columns, valid, stats })
+        Ok(frame)
+    }
+
+    /// [`align`](Self::align) taking the log, each tag's raw samples freed
+    /// as soon as its column is made: the peak is the log plus one column
+    /// instead of the log plus the whole frame (a week of 200 tags at 1 s,
+    /// 121 M values: 2.1 GB instead of 3.2 GB). Same result as `align`; the
+    /// log's source description is returned beside it.
+    pub fn align_owned(log: RawLog, opts: &AlignOptions) -> Result<(TagFrame, SourceInfo)> {
+        let grid = Grid::new(&log, opts)?;
+        let mut frame = grid.frame(log.series.len());
+        for s in log.series {
+            frame.push(&grid, &s, opts);
+        }
+        Ok((frame, log.source))
     }
 
     /// The samples `range` of every column, as a frame of their own (sample 0
@@ -444,13 +491,62 @@ pub fn runs(mask: &[bool], value: bool) -> Vec<std::ops::Range<usize>> {
 /// rounded to three significant digits (a jittered 1 s log gives 1 s, not
 /// 1.000003 s; pass `--period` for anything finer).
 pub fn infer_period_ns(log: &RawLog) -> Option<i64> {
-    let mut d: Vec<i64> = log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0)).collect();
-    if d.is_empty() {
+    let spacings = || log.series.iter().flat_map(|s| s.t_ns.windows(2).map(|w| w[1] - w[0]).filter(|&x| x > 0));
+    median_low(spacings).map(three_significant_digits)
+}
+
+/// The element of rank `n / 2` (0-based) of the values `values()` yields,
+/// i.e. what sorting them all and taking the middle one gives, without
+/// holding them: collecting every spacing of a week of 200 tags at 1 s was
+/// 121 M × 8 bytes (twice that while the vector grew). Radix selection on
+/// 16-bit digits, one pass per digit, stopping as soon as the candidates fit
+/// in a small vector; equal spacings (regular sampling) end it after one.
+fn median_low<I: Iterator<Item = i64>>(values: impl Fn() -> I) -> Option<i64> {
+    const SMALL: u64 = 1 << 20;
+    let (mut n, mut min, mut max) = (0u64, i64::MAX, i64::MIN);
+    for x in values() {
+        n += 1;
+        min = min.min(x);
+        max = max.max(x);
+    }
+    if n == 0 {
         return None;
     }
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable(mid);
-    Some(three_significant_digits(*m))
+    if min == max {
+        return Some(min);
+    }
+    // Candidates: offsets from `min` whose bits from `hi` up equal
+    // `prefix`; `rank` is the wanted rank among them. Each pass counts the
+    // next (up to) 16 bits below `hi`.
+    let range = (max - min) as u64;
+    let (mut rank, mut prefix, mut candidates) = (n / 2, 0u64, n);
+    let mut hi = 64 - range.leading_zeros();
+    loop {
+        let in_prefix = |o: u64| hi >= 64 || o >> hi == prefix;
+        let offsets = || values().map(|x| (x - min) as u64).filter(|&o| in_prefix(o));
+        if candidates <= SMALL {
+            let mut v: Vec<u64> = offsets().collect();
+            let (_, m, _) = v.select_nth_unstable(rank as usize);
+            return Some(min + *m as i64);
+        }
+        let lo = hi.saturating_sub(16);
+        let mask = (1u64 << (hi - lo)) - 1;
+        let mut counts = vec![0u64; 1 << (hi - lo)];
+        for o in offsets() {
+            counts[((o >> lo) & mask) as usize] += 1;
+        }
+        let mut digit = 0;
+        while rank >= counts[digit] {
+            rank -= counts[digit];
+            digit += 1;
+        }
+        candidates = counts[digit];
+        prefix = (prefix << (hi - lo)) | digit as u64;
+        hi = lo;
+        if hi == 0 {
+            return Some(min + prefix as i64);
+        }
+    }
 }
 
 fn three_significant_digits(p: i64) -> i64 {
@@ -619,6 +715,44 @@ mod tests {
         assert_eq!(three_significant_digits(60_000_213_000), 60_000_000_000);
         assert_eq!(three_significant_digits(250_000_001), 250_000_000);
         assert_eq!(three_significant_digits(7), 7);
+    }
+
+    /// The radix selection gives what sorting gives, through every pass
+    /// (small candidate sets, wide and narrow ranges, ties).
+    #[test]
+    fn median_matches_sorting() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let cases: Vec<Vec<i64>> = vec![
+            vec![5],
+            vec![3, 3, 3],
+            vec![1, i64::MAX],
+            (0..3_000_000).map(|_| 1_000_000_000 + rng.random_range(-5_000..5_000)).collect(),
+            (0..2_500_000).map(|_| rng.random_range(1..i64::MAX)).collect(),
+            (0..2_100_000).map(|k| if k % 7 == 0 { 3_600_000_000_000 } else { 1_000 + k % 3 }).collect(),
+        ];
+        for v in cases {
+            let mut sorted = v.clone();
+            sorted.sort_unstable();
+            assert_eq!(median_low(|| v.iter().copied()), Some(sorted[v.len() / 2]), "{} values", v.len());
+        }
+        assert_eq!(median_low(|| std::iter::empty()), None);
+    }
+
+    #[test]
+    fn align_owned_is_align() {
+        let t: Vec<i64> = (0..500).map(|k| k * 1_000 + [0, 13, -40][k as usize % 3]).collect();
+        let mut log = RawLog::default();
+        log.series.push(series("a", &t, &t.iter().map(|&x| x as f64).collect::<Vec<_>>()));
+        log.series.push(series("b", &t[100..300], &vec![2.0; 200]));
+        log.series[1].quality[7] = Quality::Bad;
+        log.source.format = "x".into();
+        let opts = AlignOptions { period_ns: None, hold_ns: 3_000 };
+        let f = TagFrame::align(&log, &opts).unwrap();
+        let (g, source) = TagFrame::align_owned(log.clone(), &opts).unwrap();
+        // NaN != NaN: compare what they print.
+        assert_eq!(format!("{f:?}"), format!("{g:?}"));
+        assert_eq!(source, log.source);
     }
 
     #[test]

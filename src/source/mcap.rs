@@ -129,14 +129,292 @@ fn classify(ch: &::mcap::Channel<'_>) -> ChannelKind {
     }
 }
 
-/// Accumulates decoded messages into series.
-struct Collector<'f> {
+/// How the messages of one channel are decoded, fixed when the channel is
+/// first seen.
+struct ChanPlan {
+    channel: Arc<::mcap::Channel<'static>>,
+    kind: ChannelKind,
+    /// Decoded; otherwise counted (linear scans) or left unread (indexed).
+    wanted: bool,
+    /// Slot of a selected TagSample/TagBlock topic.
+    slot: Option<u32>,
+}
+
+/// What decoding a chunk needs: shared read-only by the threads that
+/// decode chunks in parallel.
+struct Plan<'f> {
     filter: &'f TagFilter,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
     /// `--sort`: times inside a TagBlock may go backwards (sorted later).
     sort: bool,
-    series: BTreeMap<String, TagSeries>,
+    /// Channel id → index in `chans` (`u32::MAX`: not seen).
+    index: Vec<u32>,
+    chans: Vec<ChanPlan>,
+    /// Slots of selected TagSample/TagBlock topics, by name, so that a JSON
+    /// field of the same name lands in the same series.
+    topic_slots: HashMap<String, u32>,
+    /// Linear scans count the messages of channels they do not decode; the
+    /// indexed read leaves them out, as it always has.
+    count_unwanted: bool,
+}
+
+impl Plan<'_> {
+    fn index_of(&self, id: u16) -> Option<u32> {
+        self.index.get(usize::from(id)).copied().filter(|&i| i != u32::MAX)
+    }
+
+    fn in_range(&self, t: i64) -> bool {
+        self.from_ns.is_none_or(|f| t >= f) && self.to_ns.is_none_or(|e| t < e)
+    }
+}
+
+/// Where a stage's samples go: a known slot, or a JSON field name not yet
+/// given one (resolved when the stage is appended, in file order).
+enum SegKey {
+    Slot(u32),
+    Name(String),
+}
+
+/// One tag's samples within a stage, in message order.
+struct Seg {
+    key: SegKey,
+    /// The channel of the first message that touched the tag (it lists the
+    /// tag in `info` if the tag is new).
+    channel: u16,
+    /// False while only skipped blocks went here: such a seg creates no
+    /// series (the serial reader never touched one for them).
+    touched: bool,
+    /// Times strictly increasing within the seg.
+    increasing: bool,
+    t: Vec<i64>,
+    v: Vec<f64>,
+    q: Vec<Quality>,
+}
+
+impl Seg {
+    fn push(&mut self, t: i64, v: f64, q: Quality) {
+        if self.t.last().is_some_and(|&l| t <= l) {
+            self.increasing = false;
+        }
+        self.t.push(t);
+        self.v.push(v);
+        self.q.push(q);
+    }
+}
+
+/// The samples of one chunk (or of a few loose messages) decoded but not yet
+/// appended to the tags' series. Chunks are independent, so stages are made
+/// in parallel; they are appended in file order, so the result does not
+/// depend on the number of threads.
+struct Stage {
+    /// Messages per plan channel index.
+    counts: Vec<u64>,
+    messages: u64,
+    skipped: u64,
+    segs: Vec<Seg>,
+    seg_of_slot: Vec<u32>,
+    seg_of_name: HashMap<String, u32>,
+    /// JSON field names seen, selected or not (for "did you mean").
+    leaf_names: BTreeSet<String>,
+    /// The first bad message: decoding stopped there. Reported only if the
+    /// chunk turns out intact (a damaged chunk is lost whole instead).
+    error: Option<Error>,
+}
+
+impl Stage {
+    fn new(plan: &Plan<'_>) -> Stage {
+        Stage {
+            counts: vec![0; plan.chans.len()],
+            messages: 0,
+            skipped: 0,
+            segs: Vec::new(),
+            seg_of_slot: Vec::new(),
+            seg_of_name: HashMap::new(),
+            leaf_names: BTreeSet::new(),
+            error: None,
+        }
+    }
+
+    fn new_seg(&mut self, key: SegKey, channel: u16) -> u32 {
+        self.segs.push(Seg { key, channel, touched: false, increasing: true, t: Vec::new(), v: Vec::new(), q: Vec::new() });
+        (self.segs.len() - 1) as u32
+    }
+
+    fn seg_for_slot(&mut self, slot: u32, channel: u16) -> usize {
+        let s = slot as usize;
+        if s >= self.seg_of_slot.len() {
+            self.seg_of_slot.resize(s + 1, u32::MAX);
+        }
+        if self.seg_of_slot[s] == u32::MAX {
+            self.seg_of_slot[s] = self.new_seg(SegKey::Slot(slot), channel);
+        }
+        self.seg_of_slot[s] as usize
+    }
+
+    fn seg_for_name(&mut self, plan: &Plan<'_>, tag: &str, channel: u16) -> usize {
+        if let Some(&slot) = plan.topic_slots.get(tag) {
+            return self.seg_for_slot(slot, channel);
+        }
+        if let Some(&i) = self.seg_of_name.get(tag) {
+            return i as usize;
+        }
+        let i = self.new_seg(SegKey::Name(tag.to_string()), channel);
+        self.seg_of_name.insert(tag.to_string(), i);
+        i as usize
+    }
+
+    /// A seg that receives a sample now (creating its series if new).
+    fn touch(&mut self, i: usize, channel: u16) -> &mut Seg {
+        let seg = &mut self.segs[i];
+        if !seg.touched {
+            seg.touched = true;
+            seg.channel = channel;
+        }
+        seg
+    }
+
+    /// Count and decode one message of plan channel `ci`.
+    fn message(&mut self, plan: &Plan<'_>, ci: u32, log_time: u64, data: &[u8]) -> Result<()> {
+        let cp = &plan.chans[ci as usize];
+        if !cp.wanted && !plan.count_unwanted {
+            return Ok(());
+        }
+        if ci as usize >= self.counts.len() {
+            self.counts.resize(ci as usize + 1, 0);
+        }
+        self.counts[ci as usize] += 1;
+        self.messages += 1;
+        if !cp.wanted {
+            return Ok(());
+        }
+        let ch = &cp.channel;
+        let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: log_time, detail };
+        let t = i64::try_from(log_time).map_err(|_| bad("log time beyond year 2262 does not fit signed 64-bit ns".into()))?;
+        // A block starting before `--from` may reach into the range.
+        let outside = match cp.kind {
+            ChannelKind::TagBlock => plan.to_ns.is_some_and(|e| t >= e),
+            _ => !plan.in_range(t),
+        };
+        if outside {
+            self.skipped += 1;
+            return Ok(());
+        }
+        match cp.kind {
+            ChannelKind::TagSample => {
+                let (value, quality) = match tag_sample_fast(data) {
+                    Some(x) => x,
+                    None => tag_sample(data, &bad)?,
+                };
+                let slot = cp.slot.expect("a wanted TagSample channel has a slot");
+                let i = self.seg_for_slot(slot, ch.id);
+                self.touch(i, ch.id).push(t, value, quality);
+            }
+            ChannelKind::TagBlock => self.block(plan, cp, log_time, data)?,
+            ChannelKind::JsonFields => {
+                let body: serde_json::Value = serde_json::from_slice(data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+                let mut leaves = Vec::new();
+                flatten(&ch.topic, &body, &mut leaves);
+                for (tag, v) in leaves {
+                    if plan.filter.matches(&tag) {
+                        let i = self.seg_for_name(plan, &tag, ch.id);
+                        self.touch(i, ch.id).push(t, v, Quality::Good);
+                    }
+                    self.leaf_names.insert(tag);
+                }
+            }
+            ChannelKind::Unsupported => unreachable!("unsupported channels are never wanted"),
+        }
+        Ok(())
+    }
+
+    /// Decode one TagBlock message (already known to start before `--to`)
+    /// straight into its tag's seg.
+    fn block(&mut self, plan: &Plan<'_>, cp: &ChanPlan, log_time: u64, data: &[u8]) -> Result<()> {
+        let ch = &cp.channel;
+        let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: log_time, detail };
+        let b = tagblock::parse(data).map_err(|e| bad(e.to_string()))?;
+        if u64::try_from(b.start_ns).ok() != Some(log_time) {
+            return Err(bad(format!(
+                "start_time_ns {} differs from the message's log time (both must be the first sample's time)",
+                b.start_ns
+            )));
+        }
+        let i = self.seg_for_slot(cp.slot.expect("a wanted TagBlock channel has a slot"), ch.id);
+        let seg = &mut self.segs[i];
+        let base = seg.t.len();
+        if let Err(e) = b.append_times(&mut seg.t, plan.sort) {
+            seg.t.truncate(base);
+            return Err(bad(e.to_string()));
+        }
+        let new = &seg.t[base..];
+        // Strictly increasing unless `--sort` let it through unchecked.
+        let increasing = !plan.sort || new.windows(2).all(|w| w[1] > w[0]);
+        let (first, last) = if increasing {
+            (new[0], new[new.len() - 1])
+        } else {
+            (new.iter().copied().min().unwrap_or(b.start_ns), new.iter().copied().max().unwrap_or(b.start_ns))
+        };
+        if plan.from_ns.is_some_and(|f| last < f) {
+            seg.t.truncate(base);
+            self.skipped += 1;
+            return Ok(());
+        }
+        let seg = self.touch(i, ch.id);
+        if plan.from_ns.is_none_or(|f| first >= f) && plan.to_ns.is_none_or(|e| last < e) {
+            // The whole block: values in one pass, quality filled by runs.
+            b.append_values(&mut seg.v);
+            seg.q.resize(base + b.count as usize, Quality::Good);
+            for &(start, length, q) in b.runs() {
+                seg.q[base + start as usize..base + start as usize + length as usize].fill(q);
+            }
+        } else {
+            // Part of it: keep the samples inside the range.
+            let mut runs = b.runs().iter().peekable();
+            let mut w = base;
+            for (k, v) in b.values().enumerate() {
+                let t = seg.t[base + k];
+                while runs.peek().is_some_and(|r| (r.0 as usize + r.1 as usize) <= k) {
+                    runs.next();
+                }
+                let q = match runs.peek() {
+                    Some(r) if r.0 as usize <= k => r.2,
+                    _ => Quality::Good,
+                };
+                if plan.in_range(t) {
+                    seg.t[w] = t;
+                    seg.v.push(v);
+                    seg.q.push(q);
+                    w += 1;
+                }
+            }
+            seg.t.truncate(w);
+        }
+        let kept = &seg.t[base..];
+        let joined = base == 0 || kept.first().is_none_or(|&f| f > seg.t[base - 1]);
+        seg.increasing &= joined && (increasing || kept.windows(2).all(|w| w[1] > w[0]));
+        Ok(())
+    }
+}
+
+/// One tag's series while reading.
+struct Acc {
+    series: TagSeries,
+    /// A sample (or an unskipped block) reached it: it is in the log.
+    created: bool,
+    /// Every time so far strictly after the previous one: the order check
+    /// has nothing to do.
+    ordered: bool,
+    /// Samples expected (summary statistics, TagBlock metadata), reserved
+    /// up front so that the vectors never grow by doubling.
+    expected: usize,
+}
+
+/// Accumulates decoded messages into series.
+struct Collector<'f> {
+    plan: Plan<'f>,
+    accs: Vec<Acc>,
+    slots: HashMap<String, u32>,
     channels: BTreeMap<u16, ChannelInfo>,
     kinds: HashMap<u16, ChannelKind>,
     /// Every tag seen, selected or not (for "did you mean").
@@ -145,46 +423,79 @@ struct Collector<'f> {
     skipped: u64,
     /// Damaged stretches (salvage), resolved to topics in `finish`.
     lost: Vec<Lost>,
-    /// Scratch for a block's times.
-    times: Vec<i64>,
 }
 
 impl<'f> Collector<'f> {
-    fn new(opts: &ReadOptions, filter: &'f TagFilter) -> Self {
+    fn new(opts: &ReadOptions, filter: &'f TagFilter, count_unwanted: bool) -> Self {
         Collector {
-            filter,
-            from_ns: opts.from_ns,
-            to_ns: opts.to_ns,
-            sort: opts.sort,
-            series: BTreeMap::new(),
+            plan: Plan {
+                filter,
+                from_ns: opts.from_ns,
+                to_ns: opts.to_ns,
+                sort: opts.sort,
+                index: Vec::new(),
+                chans: Vec::new(),
+                topic_slots: HashMap::new(),
+                count_unwanted,
+            },
+            accs: Vec::new(),
+            slots: HashMap::new(),
             channels: BTreeMap::new(),
             kinds: HashMap::new(),
             all_tags: BTreeSet::new(),
             messages: 0,
             skipped: 0,
             lost: Vec::new(),
-            times: Vec::new(),
         }
     }
 
-    fn kind(&mut self, ch: &::mcap::Channel<'_>) -> ChannelKind {
-        *self.kinds.entry(ch.id).or_insert_with(|| classify(ch))
+    fn slot(&mut self, tag: &str) -> u32 {
+        if let Some(&s) = self.slots.get(tag) {
+            return s;
+        }
+        let s = self.accs.len() as u32;
+        self.accs.push(Acc { series: TagSeries::new(tag), created: false, ordered: true, expected: 0 });
+        self.slots.insert(tag.to_string(), s);
+        s
+    }
+
+    /// The plan index of a channel, adding it when first seen.
+    fn plan_channel(&mut self, ch: &Arc<::mcap::Channel<'static>>) -> u32 {
+        if let Some(i) = self.plan.index_of(ch.id) {
+            return i;
+        }
+        let kind = classify(ch);
+        self.kinds.insert(ch.id, kind);
+        let wanted = match kind {
+            ChannelKind::TagSample | ChannelKind::TagBlock => self.plan.filter.matches(&ch.topic),
+            ChannelKind::JsonFields => true,
+            ChannelKind::Unsupported => false,
+        };
+        let slot = (wanted && kind.is_tag_topic()).then(|| self.slot(&ch.topic));
+        if let Some(s) = slot {
+            self.plan.topic_slots.insert(ch.topic.clone(), s);
+        }
+        let id = usize::from(ch.id);
+        if id >= self.plan.index.len() {
+            self.plan.index.resize(id + 1, u32::MAX);
+        }
+        self.plan.index[id] = self.plan.chans.len() as u32;
+        self.plan.chans.push(ChanPlan { channel: ch.clone(), kind, wanted, slot });
+        self.plan.index[id]
+    }
+
+    fn kind(&mut self, ch: &Arc<::mcap::Channel<'static>>) -> ChannelKind {
+        let i = self.plan_channel(ch);
+        self.plan.chans[i as usize].kind
     }
 
     /// Whether messages of this channel can contribute selected tags.
-    fn wants(&mut self, ch: &::mcap::Channel<'_>) -> bool {
-        match self.kind(ch) {
-            ChannelKind::TagSample | ChannelKind::TagBlock => self.filter.matches(&ch.topic),
-            ChannelKind::JsonFields => true,
-            ChannelKind::Unsupported => false,
-        }
+    fn wants(&mut self, ch: &Arc<::mcap::Channel<'static>>) -> bool {
+        let i = self.plan_channel(ch);
+        self.plan.chans[i as usize].wanted
     }
 
-    fn in_range(&self, t: i64) -> bool {
-        self.from_ns.is_none_or(|f| t >= f) && self.to_ns.is_none_or(|e| t < e)
-    }
-
-    fn info(&mut self, ch: &::mcap::Channel<'_>) -> &mut ChannelInfo {
+    fn info(&mut self, ch: &Arc<::mcap::Channel<'static>>) -> &mut ChannelInfo {
         if !self.channels.contains_key(&ch.id) && self.kind(ch).is_tag_topic() {
             // A TagSample/TagBlock topic is a tag even when not selected (for hints).
             self.all_tags.insert(ch.topic.clone());
@@ -199,125 +510,86 @@ impl<'f> Collector<'f> {
         })
     }
 
-    fn message(&mut self, msg: &::mcap::Message<'_>) -> Result<()> {
-        let ch = msg.channel.clone();
-        self.messages += 1;
-        self.info(&ch).messages += 1;
-        let kind = self.kind(&ch);
-        if kind == ChannelKind::Unsupported {
-            return Ok(());
+    /// Count a message; decode it when its channel is wanted.
+    fn deliver(&mut self, channel: &Arc<::mcap::Channel<'static>>, log_time: u64, data: &[u8]) -> Result<()> {
+        let ci = self.plan_channel(channel);
+        let mut stage = Stage::new(&self.plan);
+        if let Err(e) = stage.message(&self.plan, ci, log_time, data) {
+            stage.error = Some(e);
         }
-        let t = i64::try_from(msg.log_time).map_err(|_| Error::BadMessage {
-            topic: ch.topic.clone(),
-            log_time_ns: msg.log_time,
-            detail: "log time beyond year 2262 does not fit signed 64-bit ns".into(),
-        })?;
-        // A block starting before `--from` may reach into the range.
-        let outside = match kind {
-            ChannelKind::TagBlock => self.to_ns.is_some_and(|e| t >= e),
-            _ => !self.in_range(t),
-        };
-        if outside || (kind.is_tag_topic() && !self.filter.matches(&ch.topic)) {
-            self.skipped += 1;
-            return Ok(());
-        }
-        let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: msg.log_time, detail };
-        match kind {
-            ChannelKind::TagSample => {
-                // Typed decode: no map of the whole body, no allocation for
-                // the usual `{"value":1.5,"quality":"good"}`.
-                let body: TagSampleBody<'_> = serde_json::from_slice(&msg.data).map_err(|e| {
-                    if e.to_string().starts_with("missing field `value`") {
-                        bad("no \"value\" field (forensics.TagSample needs one)".into())
-                    } else {
-                        bad(format!("not a forensics.TagSample JSON object: {e}"))
-                    }
-                })?;
-                let raw = body.value.get();
-                let value = raw_number(raw).ok_or_else(|| bad(format!("value {raw} is not numeric")))?;
-                let quality = match body.quality.map(|q| q.get()) {
-                    None | Some("null") => Quality::Good,
-                    Some(q) if q.starts_with('"') => {
-                        let label: std::borrow::Cow<'_, str> = serde_json::from_str(q).map_err(|e| bad(format!("quality {q}: {e}")))?;
-                        Quality::from_label(&label)
-                    }
-                    Some(q) => match q.parse::<i64>() {
-                        Ok(code) => Quality::from_opc(code),
-                        Err(_) => return Err(bad(format!("quality {q} is neither a label nor an OPC code"))),
-                    },
-                };
-                self.push(&ch, &ch.topic, t, value, quality);
+        self.absorb(vec![stage])
+    }
+
+    /// Append stages in file order: counts, new tags (listed under the
+    /// channel that first reached them, as a serial read would), then the
+    /// samples, each tag on its own thread when there are many.
+    fn absorb(&mut self, mut stages: Vec<Stage>) -> Result<()> {
+        let mut work: Vec<(u32, usize, usize)> = Vec::new();
+        let mut samples = 0usize;
+        for (k, st) in stages.iter_mut().enumerate() {
+            if let Some(e) = st.error.take() {
+                return Err(e);
             }
-            ChannelKind::TagBlock => self.block(&ch, msg.log_time, &msg.data)?,
-            ChannelKind::JsonFields => {
-                let body: serde_json::Value = serde_json::from_slice(&msg.data).map_err(|e| bad(format!("not valid JSON: {e}")))?;
-                let mut leaves = Vec::new();
-                flatten(&ch.topic, &body, &mut leaves);
-                for (tag, v) in leaves {
-                    self.all_tags.insert(tag.clone());
-                    if self.filter.matches(&tag) {
-                        self.push(&ch, &tag, t, v, Quality::Good);
-                    }
+            self.messages += st.messages;
+            self.skipped += st.skipped;
+            for (ci, &n) in st.counts.iter().enumerate() {
+                if n > 0 {
+                    let ch = self.plan.chans[ci].channel.clone();
+                    self.info(&ch).messages += n;
                 }
             }
-            ChannelKind::Unsupported => unreachable!(),
-        }
-        Ok(())
-    }
-
-    /// Decode one TagBlock message (already known to start before `--to`).
-    fn block(&mut self, ch: &::mcap::Channel<'_>, log_time: u64, data: &[u8]) -> Result<()> {
-        let bad = |detail: String| Error::BadMessage { topic: ch.topic.clone(), log_time_ns: log_time, detail };
-        let b = tagblock::parse(data).map_err(|e| bad(e.to_string()))?;
-        if u64::try_from(b.start_ns).ok() != Some(log_time) {
-            return Err(bad(format!(
-                "start_time_ns {} differs from the message's log time (both must be the first sample's time)",
-                b.start_ns
-            )));
-        }
-        let mut times = std::mem::take(&mut self.times);
-        b.times(&mut times, self.sort).map_err(|e| bad(e.to_string()))?;
-        let last = times.iter().copied().max().unwrap_or(b.start_ns);
-        if self.from_ns.is_some_and(|f| last < f) {
-            self.skipped += 1;
-            self.times = times;
-            return Ok(());
-        }
-        let (from, to) = (self.from_ns, self.to_ns);
-        let s = self.series_mut(ch, &ch.topic);
-        s.t_ns.reserve(times.len());
-        s.value.reserve(times.len());
-        s.quality.reserve(times.len());
-        let mut runs = b.runs().iter().peekable();
-        for (i, (&t, v)) in times.iter().zip(b.values()).enumerate() {
-            while runs.peek().is_some_and(|r| (r.0 as usize + r.1 as usize) <= i) {
-                runs.next();
-            }
-            let q = match runs.peek() {
-                Some(r) if r.0 as usize <= i => r.2,
-                _ => Quality::Good,
-            };
-            if from.is_none_or(|f| t >= f) && to.is_none_or(|e| t < e) {
-                s.push(t, v, q);
+            self.all_tags.extend(st.leaf_names.iter().cloned());
+            for (j, seg) in st.segs.iter().enumerate() {
+                if !seg.touched {
+                    continue;
+                }
+                let slot = match &seg.key {
+                    SegKey::Slot(s) => *s,
+                    SegKey::Name(n) => self.slot(n),
+                };
+                if !self.accs[slot as usize].created {
+                    let acc = &mut self.accs[slot as usize];
+                    acc.created = true;
+                    let n = acc.expected;
+                    acc.series.t_ns.reserve_exact(n);
+                    acc.series.value.reserve_exact(n);
+                    acc.series.quality.reserve_exact(n);
+                    let tag = acc.series.tag.clone();
+                    let ch = self.plan.chans[self.plan.index_of(seg.channel).expect("seg of a planned channel") as usize].channel.clone();
+                    self.info(&ch).tags.push(tag);
+                }
+                samples += seg.t.len();
+                work.push((slot, k, j));
             }
         }
-        self.times = times;
-        Ok(())
-    }
-
-    fn series_mut(&mut self, ch: &::mcap::Channel<'_>, tag: &str) -> &mut TagSeries {
-        if !self.series.contains_key(tag) {
-            self.info(ch).tags.push(tag.to_string());
-        }
-        self.series.entry(tag.to_string()).or_insert_with(|| TagSeries::new(tag))
-    }
-
-    fn push(&mut self, ch: &::mcap::Channel<'_>, tag: &str, t: i64, v: f64, q: Quality) {
-        let s = match self.series.get_mut(tag) {
-            Some(s) => s,
-            None => self.series_mut(ch, tag),
+        let append = |acc: &mut Acc, seg: &Seg| {
+            let s = &mut acc.series;
+            if !seg.increasing || s.t_ns.last().zip(seg.t.first()).is_some_and(|(l, f)| f <= l) {
+                acc.ordered = false;
+            }
+            s.t_ns.extend_from_slice(&seg.t);
+            s.value.extend_from_slice(&seg.v);
+            s.quality.extend_from_slice(&seg.q);
         };
-        s.push(t, v, q);
+        if samples < 1 << 16 {
+            for &(slot, k, j) in &work {
+                append(&mut self.accs[slot as usize], &stages[k].segs[j]);
+            }
+        } else {
+            // Stable by slot: each tag gets its segs in file order.
+            use rayon::prelude::*;
+            work.sort_by_key(|w| w.0);
+            let mut by_slot: Vec<&[(u32, usize, usize)]> = vec![&[]; self.accs.len()];
+            for group in work.chunk_by(|a, b| a.0 == b.0) {
+                by_slot[group[0].0 as usize] = group;
+            }
+            self.accs.par_iter_mut().zip(by_slot.par_iter()).for_each(|(acc, group)| {
+                for &(_, k, j) in group.iter() {
+                    append(acc, &stages[k].segs[j]);
+                }
+            });
+        }
+        Ok(())
     }
 
     fn finish(self, opts: &ReadOptions, mut source: SourceInfo) -> Result<RawLog> {
@@ -340,13 +612,14 @@ impl<'f> Collector<'f> {
             };
             return Err(Error::UnsupportedChannel { topic: info.topic.clone(), what, found });
         }
+        let filter = self.plan.filter;
         source.lost = self
             .lost
             .iter()
             .map(|l| {
                 // Every selected, decodable channel when the damage does not say.
                 let selected = |id: &u16, c: &ChannelInfo| match self.kinds.get(id) {
-                    Some(ChannelKind::TagSample | ChannelKind::TagBlock) => self.filter.matches(&c.topic),
+                    Some(ChannelKind::TagSample | ChannelKind::TagBlock) => filter.matches(&c.topic),
                     Some(ChannelKind::JsonFields) => true,
                     _ => false,
                 };
@@ -376,12 +649,26 @@ impl<'f> Collector<'f> {
         source.layout = kinds.into_iter().filter(|k| *k != "unsupported").collect::<Vec<_>>().join("+");
         source.channels = self.channels.into_values().collect();
         source.skipped = self.skipped;
-        let mut log = RawLog { series: self.series.into_values().collect(), source };
-        for s in &mut log.series {
-            s.check_order(opts.sort)?;
+        let mut accs: Vec<Acc> = self.accs.into_iter().filter(|a| a.created).collect();
+        accs.sort_by(|a, b| a.series.tag.cmp(&b.series.tag));
+        let mut series = Vec::with_capacity(accs.len());
+        for mut a in accs {
+            // A strictly increasing series passes the check unchanged.
+            if !a.ordered {
+                a.series.check_order(opts.sort)?;
+            }
+            let s = &mut a.series;
+            if s.t_ns.capacity() > s.len() + s.len() / 8 + 64 {
+                // Reserved for a time range that held fewer samples.
+                s.t_ns.shrink_to_fit();
+                s.value.shrink_to_fit();
+                s.quality.shrink_to_fit();
+            }
+            series.push(a.series);
         }
+        let mut log = RawLog { series, source };
         let all: Vec<String> = self.all_tags.into_iter().collect();
-        self.filter.check(&log, &all)?;
+        filter.check(&log, &all)?;
         log.normalise();
         Ok(log)
     }
@@ -408,6 +695,92 @@ fn raw_number(s: &str) -> Option<f64> {
         _ if s.starts_with(|c: char| c == '-' || c.is_ascii_digit()) => s.parse::<f64>().ok().filter(|v| v.is_finite()),
         _ => None,
     }
+}
+
+/// Decode a `forensics.TagSample` body (any valid JSON object form).
+fn tag_sample(data: &[u8], bad: &impl Fn(String) -> Error) -> Result<(f64, Quality)> {
+    // Typed decode: no map of the whole body.
+    let body: TagSampleBody<'_> = serde_json::from_slice(data).map_err(|e| {
+        if e.to_string().starts_with("missing field `value`") {
+            bad("no \"value\" field (forensics.TagSample needs one)".into())
+        } else {
+            bad(format!("not a forensics.TagSample JSON object: {e}"))
+        }
+    })?;
+    let raw = body.value.get();
+    let value = raw_number(raw).ok_or_else(|| bad(format!("value {raw} is not numeric")))?;
+    let quality = match body.quality.map(|q| q.get()) {
+        None | Some("null") => Quality::Good,
+        Some(q) if q.starts_with('"') => {
+            let label: std::borrow::Cow<'_, str> = serde_json::from_str(q).map_err(|e| bad(format!("quality {q}: {e}")))?;
+            Quality::from_label(&label)
+        }
+        Some(q) => match q.parse::<i64>() {
+            Ok(code) => Quality::from_opc(code),
+            Err(_) => return Err(bad(format!("quality {q} is neither a label nor an OPC code"))),
+        },
+    };
+    Ok((value, quality))
+}
+
+/// The body our writer emits, `{"value":<number|null|bool>}` optionally
+/// followed by `,"quality":<"label" without escapes|integer|null>`, decoded
+/// without a JSON parser (a third of the per-sample read time went to
+/// serde). Anything else, including every error, is `None` and goes to
+/// [`tag_sample`], so both give the same result on any input.
+fn tag_sample_fast(data: &[u8]) -> Option<(f64, Quality)> {
+    let rest = data.strip_prefix(b"{\"value\":")?;
+    let end = rest.iter().position(|&b| b == b',' || b == b'}')?;
+    let (num, rest) = rest.split_at(end);
+    let value = match num {
+        b"null" => f64::NAN,
+        b"true" => 1.0,
+        b"false" => 0.0,
+        _ if json_number_syntax(num, true) => std::str::from_utf8(num).ok()?.parse::<f64>().ok().filter(|v| v.is_finite())?,
+        _ => return None,
+    };
+    if rest == b"}" {
+        return Some((value, Quality::Good));
+    }
+    let q = rest.strip_prefix(b",\"quality\":")?.strip_suffix(b"}")?;
+    let quality = match q {
+        b"null" => Quality::Good,
+        [b'"', label @ .., b'"'] if !label.iter().any(|&b| b == b'"' || b == b'\\' || b < 0x20) => match label {
+            b"good" => Quality::Good,
+            _ => Quality::from_label(std::str::from_utf8(label).ok()?),
+        },
+        _ if json_number_syntax(q, false) => Quality::from_opc(std::str::from_utf8(q).ok()?.parse::<i64>().ok()?),
+        _ => return None,
+    };
+    Some((value, quality))
+}
+
+/// Whether `s` is a JSON number (`-?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?`);
+/// without `real`, an integer only.
+fn json_number_syntax(s: &[u8], real: bool) -> bool {
+    let digits = |s: &[u8]| s.iter().take_while(|b| b.is_ascii_digit()).count();
+    let s = s.strip_prefix(b"-").unwrap_or(s);
+    let n = digits(s);
+    if n == 0 || (n > 1 && s[0] == b'0') {
+        return false;
+    }
+    let mut s = &s[n..];
+    if !real {
+        return s.is_empty();
+    }
+    if let Some(f) = s.strip_prefix(b".") {
+        let n = digits(f);
+        if n == 0 {
+            return false;
+        }
+        s = &f[n..];
+    }
+    if let Some(e) = s.strip_prefix(b"e").or_else(|| s.strip_prefix(b"E")) {
+        let e = e.strip_prefix(b"+").or_else(|| e.strip_prefix(b"-")).unwrap_or(e);
+        let n = digits(e);
+        return n > 0 && n == e.len();
+    }
+    s.is_empty()
 }
 
 /// A JSON value as a sample value: numbers, null (missing) and booleans (0/1).
@@ -500,7 +873,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
 /// passed its CRC, so damage never yields invented values.
 pub fn read_bytes(buf: &[u8], opts: &ReadOptions) -> Result<RawLog> {
     let filter = TagFilter::new(&opts.tags)?;
-    let mut col = Collector::new(opts, &filter);
+    let mut col = Collector::new(opts, &filter, false);
     let mut source = SourceInfo::default();
     let mut dmg = Damage::default();
     let summary = match ::mcap::read::footer(buf) {
@@ -528,6 +901,7 @@ pub fn read_bytes(buf: &[u8], opts: &ReadOptions) -> Result<RawLog> {
             .collect();
         read_indexed(buf, &summary, opts, &mut col, &mut dmg)?;
     } else {
+        col.plan.count_unwanted = true;
         compression = read_linear(buf, &mut col, &mut dmg)?;
     }
     source.compression = compression.into_iter().collect();
@@ -603,7 +977,7 @@ fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: 
     let mut chunks: Vec<&::mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
     chunks.sort_by_key(|c| c.chunk_start_offset);
     let mut every_chunk = true;
-    let mut msgs = Vec::new();
+    let mut selected = Vec::with_capacity(chunks.len());
     for ci in chunks {
         let (lo, hi) = (ci.message_start_time as i64, ci.message_end_time as i64);
         let reach_hi = reach.map(|r| hi.saturating_add(r));
@@ -613,39 +987,40 @@ fn read_indexed(buf: &[u8], summary: &::mcap::Summary, opts: &ReadOptions, col: 
             every_chunk = false;
             continue;
         }
-        // The whole chunk first: the mcap crate checks its CRC only after
-        // the last record, and a damaged chunk must contribute nothing.
-        msgs.clear();
-        let result = chunk_messages(buf, summary, ci).and_then(|it| {
-            for m in it {
-                let m = m?;
-                if wanted.contains(&m.channel.id) {
-                    msgs.push(m);
+        selected.push((ci, reach_hi));
+    }
+    reserve_expected(summary, &selected, buf.len(), opts, col);
+    // Chunks are decompressed and decoded in parallel, a few per thread at a
+    // time (bounded memory), and appended in file order.
+    let batch = (rayon::current_num_threads() * 4).max(8);
+    for group in selected.chunks(batch) {
+        let staged: Vec<::mcap::McapResult<Stage>> = {
+            use rayon::prelude::*;
+            let plan = &col.plan;
+            group.par_iter().map(|(ci, _)| stage_chunk(buf, plan, ci)).collect()
+        };
+        let mut ready = Vec::with_capacity(group.len());
+        for (&(ci, reach_hi), staged) in group.iter().zip(staged) {
+            match staged {
+                Ok(stage) => ready.push(stage),
+                Err(e) => {
+                    col.absorb(std::mem::take(&mut ready))?;
+                    let indexed = !ci.message_index_offsets.is_empty();
+                    let channels = indexed.then(|| ci.message_index_offsets.keys().copied().filter(|id| wanted.contains(id)).collect());
+                    let lost = Lost {
+                        from_ns: ci.message_start_time as i64,
+                        to_ns: reach_hi,
+                        channels,
+                        channels_exact: indexed,
+                        messages: None,
+                        offset: ci.chunk_start_offset,
+                        cause: format!("chunk damaged: {e}"),
+                    };
+                    dmg.lose(col, lost);
                 }
-            }
-            Ok(())
-        });
-        match result {
-            Ok(()) => {
-                for m in &msgs {
-                    col.message(m)?;
-                }
-            }
-            Err(e) => {
-                let indexed = !ci.message_index_offsets.is_empty();
-                let channels = indexed.then(|| ci.message_index_offsets.keys().copied().filter(|id| wanted.contains(id)).collect());
-                let lost = Lost {
-                    from_ns: lo,
-                    to_ns: reach_hi,
-                    channels,
-                    channels_exact: indexed,
-                    messages: None,
-                    offset: ci.chunk_start_offset,
-                    cause: format!("chunk damaged: {e}"),
-                };
-                dmg.lose(col, lost);
             }
         }
+        col.absorb(ready)?;
     }
     // The summary's statistics say how many messages each channel has: the
     // shortfall names exactly the channels that lost messages.
@@ -716,15 +1091,8 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
                             }
                             Record::Message { header, data } => {
                                 let Some(channel) = chans.get(header.channel_id) else { break };
-                                let m = ::mcap::Message {
-                                    channel,
-                                    sequence: header.sequence,
-                                    log_time: header.log_time,
-                                    publish_time: header.publish_time,
-                                    data,
-                                };
-                                last_t = Some(m.log_time);
-                                deliver(col, &m)?;
+                                last_t = Some(header.log_time);
+                                col.deliver(&channel, header.log_time, &data)?;
                                 recovered += 1;
                             }
                             _ => {}
@@ -766,14 +1134,7 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
             Ok(Record::Message { header, data }) => match chans.get(header.channel_id) {
                 Some(channel) => {
                     last_t = Some(header.log_time);
-                    let m = ::mcap::Message {
-                        channel,
-                        sequence: header.sequence,
-                        log_time: header.log_time,
-                        publish_time: header.publish_time,
-                        data,
-                    };
-                    deliver(col, &m)?;
+                    col.deliver(&channel, header.log_time, &data)?;
                 }
                 None => {
                     let t = header.log_time as i64;
@@ -814,10 +1175,17 @@ fn read_linear(buf: &[u8], col: &mut Collector<'_>, dmg: &mut Damage) -> Result<
                 });
                 match applied {
                     Ok(staged) => {
-                        for m in &staged {
+                        // One stage for the chunk, as in the indexed read.
+                        let ids: Vec<u32> = staged.iter().map(|m| col.plan_channel(&m.channel)).collect();
+                        let mut stage = Stage::new(&col.plan);
+                        for (m, ci) in staged.iter().zip(ids) {
                             last_t = Some(m.log_time);
-                            deliver(col, m)?;
+                            if let Err(e) = stage.message(&col.plan, ci, m.log_time, &m.data) {
+                                stage.error = Some(e);
+                                break;
+                            }
                         }
+                        col.absorb(vec![stage])?;
                     }
                     Err(e) => {
                         let cause = format!("chunk damaged: {e}");
@@ -925,25 +1293,47 @@ struct BoundedRecords<'a> {
     rest: &'a [u8],
 }
 
+impl BoundedRecords<'_> {
+    /// Feed the reader its next bytes.
+    fn feed(&mut self, need: usize) {
+        if self.head_pos < self.head.len() {
+            let n = need.min(self.head.len() - self.head_pos);
+            self.reader.insert(n).copy_from_slice(&self.head[self.head_pos..self.head_pos + n]);
+            self.reader.notify_read(n);
+            self.head_pos += n;
+        } else {
+            let n = need.min(self.rest.len());
+            self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+            self.reader.notify_read(n);
+            self.rest = &self.rest[n..];
+        }
+    }
+
+    /// Every record, borrowed from the reader's buffer (the iterator must
+    /// copy each one out); stops at the first error, `f`'s or the reader's.
+    fn visit(mut self, mut f: impl FnMut(u8, &[u8]) -> ::mcap::McapResult<()>) -> ::mcap::McapResult<()> {
+        loop {
+            let need = match self.reader.next_event() {
+                None => return Ok(()),
+                Some(Ok(::mcap::sans_io::LinearReadEvent::ReadRequest(need))) => need,
+                Some(Ok(::mcap::sans_io::LinearReadEvent::Record { data, opcode })) => {
+                    f(opcode, data)?;
+                    continue;
+                }
+                Some(Err(e)) => return Err(e),
+            };
+            self.feed(need);
+        }
+    }
+}
+
 impl Iterator for BoundedRecords<'_> {
     type Item = ::mcap::McapResult<::mcap::records::Record<'static>>;
 
     fn next(&mut self) -> Option<Self::Item> {
         while let Some(event) = self.reader.next_event() {
             match event {
-                Ok(::mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
-                    if self.head_pos < self.head.len() {
-                        let n = need.min(self.head.len() - self.head_pos);
-                        self.reader.insert(n).copy_from_slice(&self.head[self.head_pos..self.head_pos + n]);
-                        self.reader.notify_read(n);
-                        self.head_pos += n;
-                    } else {
-                        let n = need.min(self.rest.len());
-                        self.reader.insert(n).copy_from_slice(&self.rest[..n]);
-                        self.reader.notify_read(n);
-                        self.rest = &self.rest[n..];
-                    }
-                }
+                Ok(::mcap::sans_io::LinearReadEvent::ReadRequest(need)) => self.feed(need),
                 Ok(::mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
                     return Some(parse_record(opcode, data).map(::mcap::records::Record::into_owned));
                 }
@@ -954,13 +1344,55 @@ impl Iterator for BoundedRecords<'_> {
     }
 }
 
-/// Messages of one indexed chunk, like `Summary::stream_chunk`, with
-/// [`record_limit`].
-fn chunk_messages<'a>(
-    buf: &'a [u8],
-    summary: &'a ::mcap::Summary,
-    ci: &::mcap::records::ChunkIndex,
-) -> ::mcap::McapResult<impl Iterator<Item = ::mcap::McapResult<::mcap::Message<'static>>> + 'a> {
+/// Reserve each selected tag's expected samples before reading, so that its
+/// vectors are allocated once at their final size (doubling growth briefly
+/// needs up to three times the final memory): TagSample channels have one
+/// message per sample (summary statistics), TagBlock channels written by us
+/// say their sample count ([`tagblock::SAMPLES_KEY`]). A time range scales
+/// the count by its share of the file's span. Counts that cannot be true
+/// (more values than 8-byte slots in the chunks' uncompressed bytes, or
+/// 16 per byte of the file) are ignored.
+fn reserve_expected(
+    summary: &::mcap::Summary,
+    selected: &[(&::mcap::records::ChunkIndex, Option<i64>)],
+    file_len: usize,
+    opts: &ReadOptions,
+    col: &mut Collector<'_>,
+) {
+    let stats = summary.stats.as_ref();
+    let (lo, hi) = stats.map_or((0, 0), |s| (s.message_start_time as i64, s.message_end_time as i64));
+    let share = match (opts.from_ns, opts.to_ns) {
+        (None, None) => 1.0,
+        (f, t) if hi > lo => {
+            let (a, b) = (f.unwrap_or(lo).max(lo), t.unwrap_or(hi).min(hi));
+            (b.saturating_sub(a) as f64 / (hi - lo) as f64).clamp(0.0, 1.0)
+        }
+        _ => 1.0,
+    };
+    let mut want: Vec<(u32, u64)> = Vec::new();
+    for cp in &col.plan.chans {
+        let Some(slot) = cp.slot else { continue };
+        let n = match cp.kind {
+            ChannelKind::TagSample => stats.and_then(|s| s.channel_message_counts.get(&cp.channel.id).copied()),
+            ChannelKind::TagBlock => cp.channel.metadata.get(tagblock::SAMPLES_KEY).and_then(|v| v.parse::<u64>().ok()),
+            _ => None,
+        };
+        if let Some(n) = n {
+            let n = if share >= 1.0 { n } else { (n as f64 * share).ceil() as u64 + 1024 };
+            want.push((slot, n));
+        }
+    }
+    let room = selected.iter().map(|(ci, _)| ci.uncompressed_size / 8).sum::<u64>().min(file_len as u64 * 16);
+    if want.iter().map(|w| w.1).sum::<u64>() > room {
+        return;
+    }
+    for (slot, n) in want {
+        col.accs[slot as usize].expected += n as usize;
+    }
+}
+
+/// The header and compressed bytes of the chunk `ci` points at.
+fn chunk_record<'a>(buf: &'a [u8], ci: &::mcap::records::ChunkIndex) -> ::mcap::McapResult<(::mcap::records::ChunkHeader, &'a [u8])> {
     use ::mcap::records::Record;
     let start = usize::try_from(ci.chunk_start_offset).map_err(|_| ::mcap::McapError::BadIndex)?;
     let end = ci
@@ -969,28 +1401,32 @@ fn chunk_messages<'a>(
         .and_then(|e| usize::try_from(e).ok())
         .filter(|&e| e <= buf.len() && e >= start.saturating_add(9))
         .ok_or(::mcap::McapError::BadIndex)?;
-    let (header, data) = match ::mcap::parse_record(::mcap::records::op::CHUNK, &buf[start + 9..end])? {
-        Record::Chunk { header, data } => (header, data),
-        _ => return Err(::mcap::McapError::BadIndex),
-    };
-    let data: &'a [u8] = match data {
-        std::borrow::Cow::Borrowed(b) => b,
-        std::borrow::Cow::Owned(_) => return Err(::mcap::McapError::BadIndex),
-    };
-    Ok(bounded_chunk(header, data, record_limit(buf))?.filter_map(move |r| match r {
-        Ok(Record::Message { header, data }) => Some(match summary.channels.get(&header.channel_id) {
-            Some(c) => Ok(::mcap::Message {
-                channel: c.clone(),
-                sequence: header.sequence,
-                log_time: header.log_time,
-                publish_time: header.publish_time,
-                data,
-            }),
-            None => Err(::mcap::McapError::UnknownChannel(header.sequence, header.channel_id)),
-        }),
-        Ok(_) => None,
-        Err(e) => Some(Err(e)),
-    }))
+    match ::mcap::parse_record(::mcap::records::op::CHUNK, &buf[start + 9..end])? {
+        Record::Chunk { header, data: std::borrow::Cow::Borrowed(data) } => Ok((header, data)),
+        _ => Err(::mcap::McapError::BadIndex),
+    }
+}
+
+/// Decompress one indexed chunk (with [`record_limit`], CRC checked at its
+/// end) and decode its messages into a [`Stage`], straight from the
+/// decompressed records (no copy of each message as the crate's iterators
+/// make). Any damage is the error; a bad message is kept in the stage.
+fn stage_chunk(buf: &[u8], plan: &Plan<'_>, ci: &::mcap::records::ChunkIndex) -> ::mcap::McapResult<Stage> {
+    use ::mcap::records::Record;
+    let (header, data) = chunk_record(buf, ci)?;
+    let mut stage = Stage::new(plan);
+    bounded_chunk(header, data, record_limit(buf))?.visit(|opcode, body| {
+        if let Record::Message { header, data } = parse_record(opcode, body)? {
+            let ci = plan.index_of(header.channel_id).ok_or(::mcap::McapError::UnknownChannel(header.sequence, header.channel_id))?;
+            if stage.error.is_none()
+                && let Err(e) = stage.message(plan, ci, header.log_time, &data)
+            {
+                stage.error = Some(e);
+            }
+        }
+        Ok(())
+    })?;
+    Ok(stage)
 }
 
 /// The header and available compressed bytes of a chunk record cut short.
@@ -1008,17 +1444,6 @@ fn torn_chunk(body: &[u8]) -> Option<(::mcap::records::ChunkHeader, &[u8])> {
         compressed_size: u64_at(32 + name_len)?,
     };
     Some((header, body.get(data_at..)?))
-}
-
-/// Count a message; decode it when its channel is wanted.
-fn deliver(col: &mut Collector<'_>, m: &::mcap::Message<'_>) -> Result<()> {
-    if col.wants(&m.channel) {
-        col.message(m)
-    } else {
-        col.messages += 1;
-        col.info(&m.channel).messages += 1;
-        Ok(())
-    }
 }
 
 /// Write `log` as MCAP, one channel per tag: `forensics.TagSample`
@@ -1139,7 +1564,8 @@ fn write_blocks(w: &mut McapWriter, log: &RawLog, block_samples: usize) -> Resul
     let mut ids = Vec::with_capacity(log.series.len());
     for (s, plan) in log.series.iter().zip(&plans) {
         let span = plan.iter().map(|&(a, b, _)| s.t_ns[a..b].iter().max().unwrap_or(&0).saturating_sub(s.t_ns[a])).max().unwrap_or(0);
-        let meta = BTreeMap::from([(tagblock::SPAN_KEY.to_string(), span.to_string())]);
+        let meta =
+            BTreeMap::from([(tagblock::SPAN_KEY.to_string(), span.to_string()), (tagblock::SAMPLES_KEY.to_string(), s.len().to_string())]);
         ids.push(w.add_channel(schema, &s.tag, "protobuf", &meta).map_err(mcap_err)?);
     }
     // k-way merge of blocks by start time; ties in series order.
@@ -1215,6 +1641,140 @@ mod tests {
         let jitter: Vec<i64> = (0..200).map(|k| k * 10 + k % 3).collect();
         assert!(plan_blocks(&jitter, 64).iter().all(|&(a, b, p)| p == 0 && (b - a == 64 || b == 200)));
         assert_eq!(plan_blocks(&[5], 64), [(0, 1, 0)]);
+    }
+
+    /// A file mixing every kind, in many chunks: two TagBlock tags (regular
+    /// and irregular blocks, quality runs), a TagSample tag whose bodies
+    /// take both the fast and the serde path, a JSON field channel.
+    fn mixed_file(chunk_size: u64) -> Vec<u8> {
+        let mut w =
+            ::mcap::Writer::with_options(std::io::Cursor::new(Vec::new()), ::mcap::WriteOptions::new().chunk_size(Some(chunk_size)))
+                .unwrap();
+        let fds = tagblock::file_descriptor_set();
+        let sb = w.add_schema(TAG_BLOCK_SCHEMA, "protobuf", &fds).unwrap();
+        let ss = w.add_schema(TAG_SAMPLE_SCHEMA, "jsonschema", b"{}").unwrap();
+        let meta = BTreeMap::from([(tagblock::SPAN_KEY.to_string(), "2000000".to_string())]);
+        let ids = [
+            w.add_channel(sb, "B1.pv", "protobuf", &meta).unwrap(),
+            w.add_channel(sb, "B2.pv", "protobuf", &BTreeMap::new()).unwrap(),
+            w.add_channel(ss, "S.pv", "json", &BTreeMap::new()).unwrap(),
+            w.add_channel(0, "/plant/J", "json", &BTreeMap::new()).unwrap(),
+        ];
+        let mut msgs: Vec<(i64, usize, Vec<u8>)> = Vec::new();
+        let (mut body, mut scratch) = (Vec::new(), Vec::new());
+        for (j, n) in [(0usize, 60_000i64), (1, 45_000)] {
+            let t: Vec<i64> = (0..n).map(|k| 1_000_000 + k * 1_000 + if j == 1 { (k * 7) % 300 } else { 0 }).collect();
+            let v: Vec<f64> = (0..n).map(|k| if k % 997 == 0 { f64::NAN } else { (k as f64 * 0.01).sin() }).collect();
+            let q: Vec<Quality> = (0..n).map(|k| if k % 1_500 < 20 { Quality::Bad } else { Quality::Good }).collect();
+            for a in (0..n as usize).step_by(1_000) {
+                let b = (a + 1_000).min(n as usize);
+                tagblock::encode(&mut body, &t[a..b], &v[a..b], &q[a..b], if j == 0 { 1_000 } else { 0 }, &mut scratch);
+                msgs.push((t[a], j, body.clone()));
+            }
+        }
+        let bodies = [
+            r#"{"value":1.5,"quality":"good"}"#,
+            r#"{"value": 2.5}"#,
+            r#"{"value":-0,"quality":192}"#,
+            r#"{"value":null,"quality":"bad"}"#,
+            r#"{"quality":"uncertain","value":3e-7}"#,
+            r#"{"value":true,"quality":"\u0067ood"}"#,
+            r#"{"value":4,"quality":null,"x":1}"#,
+        ];
+        for k in 0..5_000i64 {
+            msgs.push((1_000_000 + k * 3_000, 2, bodies[k as usize % bodies.len()].as_bytes().to_vec()));
+            msgs.push((1_000_500 + k * 3_000, 3, format!(r#"{{"a":{k},"b":[{},true]}}"#, k % 5).into_bytes()));
+        }
+        msgs.sort_by_key(|m| (m.0, m.1));
+        for (seq, (t, j, body)) in msgs.iter().enumerate() {
+            let h =
+                ::mcap::records::MessageHeader { channel_id: ids[*j], sequence: seq as u32, log_time: *t as u64, publish_time: *t as u64 };
+            w.write_to_known_channel(&h, body).unwrap();
+        }
+        w.finish().unwrap();
+        w.into_inner().into_inner()
+    }
+
+    fn read_with_threads(buf: &[u8], threads: usize, opts: &ReadOptions) -> String {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        // Debug text: NaN compares equal to NaN there, and every field counts.
+        format!("{:?}", pool.install(|| read_bytes(buf, opts)).unwrap())
+    }
+
+    /// Chunks decode in parallel but are appended in file order: the log is
+    /// the same whatever the number of threads, and a time range gives the
+    /// full read's samples inside it.
+    #[test]
+    fn parallel_read_does_not_depend_on_threads() {
+        let buf = mixed_file(16 * 1024);
+        let all = ReadOptions::default();
+        let one = read_with_threads(&buf, 1, &all);
+        assert_eq!(read_with_threads(&buf, 2, &all), one);
+        assert_eq!(read_with_threads(&buf, 3, &all), one);
+        let full = read_bytes(&buf, &all).unwrap();
+        assert_eq!(full.tags(), ["/plant/J.a", "/plant/J.b.0", "/plant/J.b.1", "B1.pv", "B2.pv", "S.pv"]);
+        assert_eq!(full.series[3].len(), 60_000);
+        assert_eq!(full.series[5].len(), 5_000);
+        assert!(full.series[3].quality[5] == Quality::Bad && full.series[3].quality[20] == Quality::Good);
+        let mut ranged = ReadOptions::default();
+        ranged.from_ns = Some(7_654_321);
+        ranged.to_ns = Some(33_333_333);
+        ranged.tags = vec!["B*".into(), "S.pv".into()];
+        let r1 = read_with_threads(&buf, 1, &ranged);
+        assert_eq!(read_with_threads(&buf, 2, &ranged), r1);
+        let r = read_bytes(&buf, &ranged).unwrap();
+        for s in &r.series {
+            let f = full.series.iter().find(|f| f.tag == s.tag).unwrap();
+            let keep: Vec<usize> = (0..f.len()).filter(|&i| (7_654_321..33_333_333).contains(&f.t_ns[i])).collect();
+            assert_eq!(s.t_ns, keep.iter().map(|&i| f.t_ns[i]).collect::<Vec<_>>(), "{}", s.tag);
+            assert_eq!(s.quality, keep.iter().map(|&i| f.quality[i]).collect::<Vec<_>>(), "{}", s.tag);
+            assert!(s.value.iter().zip(&keep).all(|(v, &i)| v.to_bits() == f.value[i].to_bits()), "{}", s.tag);
+        }
+    }
+
+    /// The fast TagSample decoder agrees with serde wherever it answers, and
+    /// declines whatever it does not handle exactly.
+    #[test]
+    fn fast_tag_sample_agrees_with_serde() {
+        let bad = |d: String| Error::BadMessage { topic: "x".into(), log_time_ns: 0, detail: d };
+        let cases = [
+            r#"{"value":1.5,"quality":"good"}"#,
+            r#"{"value":-0.0}"#,
+            r#"{"value":1e-300,"quality":"Bad"}"#,
+            r#"{"value":null,"quality":"uncertain"}"#,
+            r#"{"value":true,"quality":192}"#,
+            r#"{"value":false,"quality":-3}"#,
+            r#"{"value":12,"quality":null}"#,
+            r#"{"value":1E+2}"#,
+            r#"{"value":01}"#,
+            r#"{"value":1.}"#,
+            r#"{"value":.5}"#,
+            r#"{"value":1e999}"#,
+            r#"{"value":"1"}"#,
+            r#"{"value":1,"quality":1.0}"#,
+            r#"{"value":1,"quality":"go"od"}"#,
+            r#"{"value":1}}"#,
+            r#"{"value":1,"quality":"good"} "#,
+            r#"{"value":+1}"#,
+            r#"{"value":-}"#,
+            r#"{"value":1,"quality":99999999999999999999}"#,
+            r#"{"value":1,"quality":"ok"}"#,
+            r#"{"value":2.5e3,"quality":"g"}"#,
+        ];
+        let mut fast = 0;
+        for c in cases {
+            let slow = tag_sample(c.as_bytes(), &bad);
+            match tag_sample_fast(c.as_bytes()) {
+                Some((v, q)) => {
+                    fast += 1;
+                    let (sv, sq) = slow.unwrap_or_else(|e| panic!("{c}: fast path accepted what serde refuses: {e}"));
+                    assert!(v.to_bits() == sv.to_bits() || (v.is_nan() && sv.is_nan()), "{c}");
+                    assert_eq!(q, sq, "{c}");
+                }
+                None => assert!(!matches!(c, r#"{"value":1.5,"quality":"good"}"# | r#"{"value":null,"quality":"uncertain"}"#), "{c}"),
+            }
+        }
+        assert_eq!(fast, 10);
     }
 
     #[test]

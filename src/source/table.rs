@@ -10,7 +10,7 @@
 //! physical value is UTC), int64 nanoseconds since the epoch, or (CSV) an
 //! RFC 3339 string.
 
-use std::collections::BTreeMap;
+use std::collections::HashMap;
 use std::path::Path;
 
 use polars::prelude::*;
@@ -284,33 +284,56 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
     let tdtype = schema.get(tcol).cloned().unwrap();
     let layout = if names.iter().any(|n| n == "tag") && names.iter().any(|n| n == "value") { Layout::Long } else { Layout::Wide };
     let filter = TagFilter::new(&opts.tags)?;
-    let mut lf = lf.with_row_index(ROW, None);
     // Time range pushed into the scan (row groups outside it are skipped),
-    // in the column's own unit.
-    if let Some(bound) = time_bound_expr(tcol, &tdtype, opts)? {
-        lf = lf.filter(bound);
+    // in the column's own unit. Only then are file row numbers (for
+    // messages) not the row indices: a row index column costs a u32 and a
+    // usize per row of a long table.
+    let bound = time_bound_expr(tcol, &tdtype, opts)?;
+    let row = if bound.is_some() { vec![col(ROW)] } else { Vec::new() };
+    if let Some(bound) = bound {
+        lf = lf.with_row_index(ROW, None).filter(bound);
     }
     let all_tags: Vec<String>;
     let series = match layout {
         Layout::Wide => {
             all_tags = names.iter().filter(|n| *n != tcol).cloned().collect();
             let selected: Vec<&String> = all_tags.iter().filter(|n| filter.matches(n)).collect();
-            let mut cols = vec![col(ROW), col(*tcol)];
+            let mut cols = row.clone();
+            cols.push(col(*tcol));
             cols.extend(selected.iter().map(|n| col(n.as_str())));
-            let df = lf.select(cols).collect()?;
+            let mut df = lf.select(cols).collect()?;
             let rows = row_numbers(&df)?;
             let t = timestamps(df.column(tcol)?, &rows)?;
             let keep: Vec<bool> = t.iter().map(|&x| in_range(opts, x)).collect();
+            let every = keep.iter().all(|&k| k);
             let t: Vec<i64> = t.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(x, _)| x).collect();
             let mut out = Vec::with_capacity(selected.len());
             for name in selected {
-                let values = numeric(df.column(name)?, name, &rows)?;
+                // Each column leaves the table as it is converted, so the
+                // table and the log are not both held whole.
+                let column = df.drop_in_place(name)?;
+                let mut values = numeric(&column, name, &rows)?;
+                drop(column);
+                if !every {
+                    let mut k = keep.iter();
+                    values.retain(|_| *k.next().expect("one keep flag per row"));
+                }
                 // A null cell means "this tag has no sample at this row's
                 // time" (rows are the union of all tags' times), not a sample.
                 let mut s = TagSeries::new(name.as_str());
-                for (&ti, (v, _)) in t.iter().zip(values.into_iter().zip(&keep).filter(|(_, k)| **k)) {
-                    if !v.is_nan() {
-                        s.push(ti, v, Quality::Good);
+                if values.iter().all(|v| !v.is_nan()) {
+                    s.t_ns = t.clone();
+                    s.value = values;
+                    s.quality = vec![Quality::Good; t.len()];
+                } else {
+                    let n = values.iter().filter(|v| !v.is_nan()).count();
+                    s.t_ns.reserve_exact(n);
+                    s.value.reserve_exact(n);
+                    s.quality.reserve_exact(n);
+                    for (&ti, v) in t.iter().zip(values) {
+                        if !v.is_nan() {
+                            s.push(ti, v, Quality::Good);
+                        }
                     }
                 }
                 out.push(s);
@@ -318,7 +341,8 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             out
         }
         Layout::Long => {
-            let mut cols = vec![col(ROW), col(*tcol), col("tag").cast(DataType::String), col("value")];
+            let mut cols = row.clone();
+            cols.extend([col(*tcol), col("tag").cast(DataType::String), col("value")]);
             let has_quality = names.iter().any(|n| n == "quality");
             if has_quality {
                 cols.push(col("quality"));
@@ -329,23 +353,41 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             let tags = df.column("tag")?.str()?.clone();
             let values = numeric(df.column("value")?, "value", &rows)?;
             let quality = if has_quality { qualities(df.column("quality")?)? } else { vec![Quality::Good; t.len()] };
-            let mut by_tag: BTreeMap<String, TagSeries> = BTreeMap::new();
-            let mut seen: std::collections::BTreeSet<String> = Default::default();
+            // Rows come in runs of one tag (historian exports are sorted by
+            // tag or by time); the tag's slot is looked up once per run, not
+            // once per row with a String made for it.
+            let mut slots: HashMap<&str, Option<usize>> = HashMap::new();
+            let mut by_tag: Vec<TagSeries> = Vec::new();
+            let mut current: Option<(&str, Option<usize>)> = None;
             for (i, tag) in tags.iter().enumerate() {
                 let tag = tag.ok_or_else(|| Error::BadLayout {
-                    detail: format!("row {}: tag is null", rows[i]),
+                    detail: format!("row {}: tag is null", rows.at(i)),
                     hint: "every row of a long table needs a tag name",
                 })?;
-                if !seen.contains(tag) {
-                    seen.insert(tag.to_string());
+                let slot = match current {
+                    Some((name, slot)) if name == tag => slot,
+                    _ => {
+                        let slot = *slots.entry(tag).or_insert_with(|| {
+                            filter.matches(tag).then(|| {
+                                by_tag.push(TagSeries::new(tag));
+                                by_tag.len() - 1
+                            })
+                        });
+                        current = Some((tag, slot));
+                        slot
+                    }
+                };
+                if let Some(j) = slot
+                    && in_range(opts, t[i])
+                {
+                    by_tag[j].push(t[i], values[i], quality[i]);
                 }
-                if !filter.matches(tag) || !in_range(opts, t[i]) {
-                    continue;
-                }
-                by_tag.entry(tag.to_string()).or_insert_with(|| TagSeries::new(tag)).push(t[i], values[i], quality[i]);
             }
-            all_tags = seen.into_iter().collect();
-            by_tag.into_values().collect()
+            all_tags = slots.keys().map(|k| k.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+            // A selected tag whose rows all lie outside the time range has no series.
+            by_tag.retain(|s| !s.is_empty());
+            by_tag.sort_by(|a, b| a.tag.cmp(&b.tag));
+            by_tag
         }
     };
     let mut log = RawLog {
@@ -416,16 +458,36 @@ fn time_bound_expr(tcol: &str, dtype: &DataType, opts: &ReadOptions) -> Result<O
     Ok(e)
 }
 
-fn row_numbers(df: &DataFrame) -> Result<Vec<usize>> {
+/// File row numbers of the rows read, for messages.
+enum Rows {
+    /// Every row was read: row `i` is file row `i`.
+    All,
+    /// A time range was pushed into the scan: the file rows of those kept.
+    Kept(Vec<usize>),
+}
+
+impl Rows {
+    fn at(&self, i: usize) -> usize {
+        match self {
+            Rows::All => i,
+            Rows::Kept(r) => r[i],
+        }
+    }
+}
+
+fn row_numbers(df: &DataFrame) -> Result<Rows> {
+    if df.column(ROW).is_err() {
+        return Ok(Rows::All);
+    }
     let c = df.column(ROW)?.cast(&DataType::UInt64)?;
-    Ok(c.u64()?.into_no_null_iter().map(|r| r as usize).collect())
+    Ok(Rows::Kept(c.u64()?.into_no_null_iter().map(|r| r as usize).collect()))
 }
 
 /// Timestamps of a column as ns since the epoch; `rows` gives file rows for
 /// messages. Text timestamps (CSV) must be RFC 3339.
-fn timestamps(c: &Column, rows: &[usize]) -> Result<Vec<i64>> {
+fn timestamps(c: &Column, rows: &Rows) -> Result<Vec<i64>> {
     let null = |i: usize| Error::BadLayout {
-        detail: format!("row {}: timestamp is null", rows[i]),
+        detail: format!("row {}: timestamp is null", rows.at(i)),
         hint: "every sample needs a time; drop such rows from the export",
     };
     let s = c.as_materialized_series();
@@ -439,7 +501,7 @@ fn timestamps(c: &Column, rows: &[usize]) -> Result<Vec<i64>> {
                 .map(|(i, v)| {
                     let v = v.ok_or_else(|| null(i))?;
                     v.checked_mul(f).ok_or_else(|| Error::BadLayout {
-                        detail: format!("row {}: timestamp {v} overflows 64-bit nanoseconds", rows[i]),
+                        detail: format!("row {}: timestamp {v} overflows 64-bit nanoseconds", rows.at(i)),
                         hint: "times must lie between 1677 and 2262",
                     })
                 })
@@ -456,7 +518,7 @@ fn timestamps(c: &Column, rows: &[usize]) -> Result<Vec<i64>> {
             .map(|(i, v)| {
                 let v = v.ok_or_else(|| null(i))?;
                 parse_rfc3339(v).or_else(|| v.trim().parse::<i64>().ok()).ok_or_else(|| Error::BadLayout {
-                    detail: format!("row {}: timestamp '{v}' is neither RFC 3339 nor integer ns", rows[i]),
+                    detail: format!("row {}: timestamp '{v}' is neither RFC 3339 nor integer ns", rows.at(i)),
                     hint: "write times as 2024-01-01T00:00:00Z or as int64 ns since the epoch",
                 })
             })
@@ -470,7 +532,7 @@ fn timestamps(c: &Column, rows: &[usize]) -> Result<Vec<i64>> {
 
 /// A value column as f64 (null → NaN). Text is parsed; the first value that
 /// is not a number is an error naming the tag and row.
-fn numeric(c: &Column, tag: &str, rows: &[usize]) -> Result<Vec<f64>> {
+fn numeric(c: &Column, tag: &str, rows: &Rows) -> Result<Vec<f64>> {
     let s = c.as_materialized_series();
     let dt = s.dtype().clone();
     if dt.is_primitive_numeric() || dt == DataType::Boolean {
@@ -489,7 +551,7 @@ fn numeric(c: &Column, tag: &str, rows: &[usize]) -> Result<Vec<f64>> {
                 None | Some("") => Ok(f64::NAN),
                 Some(t) => t.parse::<f64>().map_err(|_| Error::NotNumeric {
                     tag: tag.to_string(),
-                    row: rows[i],
+                    row: rows.at(i),
                     value: t.chars().take(40).collect(),
                 }),
             })

@@ -19,6 +19,9 @@ pub const VERSION: u32 = 1;
 /// Channel metadata key: the largest last-minus-first sample time (ns) of
 /// any block on the channel.
 pub const SPAN_KEY: &str = "max_block_span_ns";
+/// Channel metadata key: the channel's number of samples, so that a reader
+/// can allocate each tag's series once (optional; written by us).
+pub const SAMPLES_KEY: &str = "sample_count";
 /// The `.proto` text, for reference (the schema record holds the
 /// descriptor built by [`file_descriptor_set`]).
 pub const PROTO: &str = include_str!("../../../schemas/forensics.TagBlock.proto");
@@ -292,10 +295,18 @@ impl Block<'_> {
     /// strictly increasing. Errors give the sample index in the block.
     pub fn times(&self, out: &mut Vec<i64>, allow_unordered: bool) -> Result<(), DecodeError> {
         out.clear();
+        self.append_times(out, allow_unordered)
+    }
+
+    /// [`times`](Self::times) appended to `out` (which may hold earlier
+    /// samples: the checks and sample indices concern this block only). On
+    /// error `out` may hold part of the block.
+    pub fn append_times(&self, out: &mut Vec<i64>, allow_unordered: bool) -> Result<(), DecodeError> {
         let count = self.count as usize;
         if count == 0 {
             return Ok(());
         }
+        let base = out.len();
         out.reserve(count);
         out.push(self.start_ns);
         if self.period_ns > 0 {
@@ -308,7 +319,7 @@ impl Block<'_> {
         }
         let mut t = self.start_ns;
         let mut step = |d: i64, at: usize, out: &mut Vec<i64>| -> Result<(), DecodeError> {
-            let i = out.len();
+            let i = out.len() - base;
             if d <= 0 && !allow_unordered {
                 let how = if d == 0 { "repeats" } else { "goes backwards" };
                 return err(at, format!("time {how} inside the block at sample {i} (delta {d} ns); hint: pass --sort to reorder"));
@@ -348,6 +359,20 @@ impl Block<'_> {
                 let v = f64::from_bits(bits);
                 if v.is_finite() { v } else { f64::NAN }
             })
+    }
+
+    /// [`values`](Self::values) appended to `out`; the usual single packed
+    /// array is converted in one tight loop.
+    pub fn append_values(&self, out: &mut Vec<f64>) {
+        let finite = |bits: u64| {
+            let v = f64::from_bits(bits);
+            if v.is_finite() { v } else { f64::NAN }
+        };
+        if let [Seg::Packed { bytes, .. }] = self.values.as_slice() {
+            out.extend(bytes.chunks_exact(8).map(|c| finite(u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))));
+        } else {
+            out.extend(self.values());
+        }
     }
 
     /// Non-good quality runs: (first sample, length, quality).
