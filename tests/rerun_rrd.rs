@@ -283,7 +283,10 @@ fn rrd_holds_every_entity_with_the_right_rows_and_both_timelines() {
         (p(paths::loop_var(unit, "LC1", "op_high")), 2, 0),
         (p(paths::loop_var(unit, "LC1", "op_low")), 2, 0),
         (p(paths::loop_var(unit, "LC1", "mode")), 1000, 0),
-        (p(paths::mpc_on("KHU")), 1000, 0),
+        // KHU.on is 0 then 1: only its changes, the run ends and one sample
+        // in 256 are sent (0, 256, 299, 300, 512, 768, 999); the other 993
+        // repeat both neighbours (RerunOptions::keep_repeats).
+        (p(paths::mpc_on("KHU")), 7, 0),
         // LC1.sp is also MV1's sp: logged at both paths.
         (p(paths::mpc_var("KHU", "mv", "MV1", "sp")), 1000, 0),
         (p(paths::mpc_var("KHU", "mv", "MV1", "high")), 2, 0),
@@ -314,6 +317,10 @@ fn rrd_holds_every_entity_with_the_right_rows_and_both_timelines() {
     let pv = &rec.entities[&p(paths::loop_var(unit, "LC1", "pv"))];
     assert!(pv.samples.contains(&100) && pv.samples.contains(&990));
     assert!(!pv.samples.contains(&101) && !pv.samples.contains(&149));
+    let on = &rec.entities[&p(paths::mpc_on("KHU"))];
+    assert_eq!(on.samples, vec![0, 256, 299, 300, 512, 768, 999]);
+    assert_eq!(summary.entity(&p(paths::mpc_on("KHU"))).unwrap().repeats, 993);
+    assert!(summary.entities.iter().filter(|e| e.path != p(paths::mpc_on("KHU"))).all(|e| e.repeats == 0), "no other tag repeats");
     // Constant limits span the whole frame.
     assert_eq!(rec.entities[&p(paths::mpc_var("KHU", "mv", "MV1", "high"))].samples, vec![0, 999]);
 

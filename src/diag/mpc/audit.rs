@@ -233,7 +233,13 @@ fn models(plant: &Plant, app: &MpcApp, period_s: f64) -> Vec<std::result::Result
 /// boundaries, kept until it has settled to 1e-6 of its gain. A discrete model
 /// that does not settle within 20 000 samples (integrating) has no
 /// equivalent: `None`, so it is re-identified without a comparison.
-fn models_at_interval(plant: &Plant, app: &MpcApp, fine: &[std::result::Result<CvModel, String>], period_s: f64, b: usize) -> Vec<Vec<Option<Tf>>> {
+fn models_at_interval(
+    plant: &Plant,
+    app: &MpcApp,
+    fine: &[std::result::Result<CvModel, String>],
+    period_s: f64,
+    b: usize,
+) -> Vec<Vec<Option<Tf>>> {
     let names: Vec<&str> = app.mv.iter().map(|m| m.name.as_str()).chain(app.ff.iter().map(|f| f.name.as_str())).collect();
     app.cv
         .iter()
@@ -243,7 +249,9 @@ fn models_at_interval(plant: &Plant, app: &MpcApp, fine: &[std::result::Result<C
             let Ok(fine) = fine else { return inputs };
             for e in app.models.iter().filter(|e| e.cv == cv.name) {
                 let j = names.iter().position(|n| *n == e.input).expect("validated plant");
-                inputs[j] = discretise(&plant.file.models[&e.model], period_s * b as f64).ok().or_else(|| fine.inputs[j].as_ref().and_then(|g| held(g, b)));
+                inputs[j] = discretise(&plant.file.models[&e.model], period_s * b as f64)
+                    .ok()
+                    .or_else(|| fine.inputs[j].as_ref().and_then(|g| held(g, b)));
             }
             inputs
         })

@@ -382,8 +382,15 @@ pub fn reidentify(
             hint: "pass inputs and output on the same time grid",
         });
     }
-    let mut report =
-        CvReident { cv: cv_name.to_string(), tag: cv_tag.to_string(), samples: 0, period_s, arx_order: 0, channels: Vec::new(), skipped: None };
+    let mut report = CvReident {
+        cv: cv_name.to_string(),
+        tag: cv_tag.to_string(),
+        samples: 0,
+        period_s,
+        arx_order: 0,
+        channels: Vec::new(),
+        skipped: None,
+    };
     if inputs.is_empty() {
         report.skipped = Some("no MV or FF input to identify from; hint: list the MVs and FFs of the application in the plant file".into());
         return Ok(report);

@@ -97,8 +97,26 @@ pub const TIME_TIMELINE: &str = "time";
 pub const SAMPLE_TIMELINE: &str = "sample";
 /// Default rows per chunk: 4096, the Rerun chunk store's own compaction
 /// ceiling (`ChunkStoreConfig::DEFAULT.chunk_max_rows`), so the viewer keeps
-/// our chunks as they are instead of re-splitting or re-merging them.
+/// our chunks as they are instead of re-splitting or re-merging them. Chosen
+/// by measurement (`benches/rerun.rs`, docs/benchmarks.md): longer chunks
+/// make the file less than 1 % smaller and are split again by the viewer when
+/// it loads them; 1024 rows per chunk write slower.
 pub const DEFAULT_CHUNK_ROWS: usize = 4096;
+
+/// Default [`RerunOptions::overview_above`]: frames longer than 100 000
+/// samples (the default [`RerunOptions::full_view_samples`], beyond which
+/// the tag plots open on a window) get an overview.
+pub const DEFAULT_OVERVIEW_ABOVE: usize = 100_000;
+
+/// Default [`RerunOptions::overview_buckets`]: 1024 buckets, two rows each
+/// (the bucket's minimum and maximum), about one per pixel column of a plot.
+pub const DEFAULT_OVERVIEW_BUCKETS: usize = 1024;
+
+/// Inside a run of repeated values, one sample in this many (those with
+/// `k % REPEAT_ANCHOR == 0`) is still logged, so that a plot showing only a
+/// window of the log (which draws only the rows inside it) still draws the
+/// flat line; see [`RerunOptions::keep_repeats`].
+pub const REPEAT_ANCHOR: usize = 256;
 
 /// Entity paths of the recording: the one place they are built.
 ///
@@ -167,6 +185,17 @@ pub mod paths {
     /// `tags/<tag>`: one part, whatever the tag contains.
     pub fn tag(tag: &str) -> EntityPath {
         path(&["tags", tag])
+    }
+
+    /// `overview`: root of the downsampled series of long frames.
+    pub fn overview_root() -> EntityPath {
+        path(&["overview"])
+    }
+
+    /// `overview/<path>`: the min/max overview of the series at `of` (e.g.
+    /// `overview/plant/<unit>/<loop>/pv` for `plant/<unit>/<loop>/pv`).
+    pub fn overview(of: &EntityPath) -> EntityPath {
+        overview_root().join(of)
     }
 
     /// `events/periods`: every period boundary as text.
@@ -300,6 +329,22 @@ pub struct RerunOptions {
     /// frame; longer ones open showing this many samples around the time
     /// cursor (drawing millions of points at once is slow). Default 100 000.
     pub full_view_samples: usize,
+    /// Log every valid sample, also those inside a run of repeated values.
+    /// Default `false`: a valid sample whose value equals (bit for bit) both
+    /// its neighbours' is not sent, except one in [`REPEAT_ANCHOR`]; the line
+    /// drawn (linear or stepped) and the value at every time are the same,
+    /// and limits, modes, status tags and LP targets shrink to their changes.
+    /// The summary counts them as [`EntitySummary::repeats`].
+    pub keep_repeats: bool,
+    /// Frames longer than this many samples get a min/max overview of every
+    /// tag under `overview/…` and an **Overview** tab that shows the whole
+    /// log at once (and opens first). Default [`DEFAULT_OVERVIEW_ABOVE`];
+    /// `usize::MAX` never adds one.
+    pub overview_above: usize,
+    /// Buckets of the overview: each holds the minimum and maximum valid
+    /// value of its samples, at their own samples. Default
+    /// [`DEFAULT_OVERVIEW_BUCKETS`].
+    pub overview_buckets: usize,
 }
 
 impl Default for RerunOptions {
@@ -310,6 +355,9 @@ impl Default for RerunOptions {
             recording_name: None,
             blueprint: true,
             full_view_samples: 100_000,
+            keep_repeats: false,
+            overview_above: DEFAULT_OVERVIEW_ABOVE,
+            overview_buckets: DEFAULT_OVERVIEW_BUCKETS,
         }
     }
 }
@@ -340,16 +388,39 @@ impl RerunOptions {
         self.full_view_samples = samples;
         self
     }
+    /// Set [`RerunOptions::keep_repeats`].
+    pub fn with_keep_repeats(mut self, on: bool) -> Self {
+        self.keep_repeats = on;
+        self
+    }
+    /// Set [`RerunOptions::overview_above`].
+    pub fn with_overview_above(mut self, samples: usize) -> Self {
+        self.overview_above = samples;
+        self
+    }
+    /// Set [`RerunOptions::overview_buckets`].
+    pub fn with_overview_buckets(mut self, buckets: usize) -> Self {
+        self.overview_buckets = buckets;
+        self
+    }
 
     /// Check the options.
     ///
     /// # Errors
-    /// [`Error::BadOption`] when `chunk_rows` is 0.
+    /// [`Error::BadOption`] when `chunk_rows` or `overview_buckets` is 0.
     pub fn validate(&self) -> Result<()> {
         if self.chunk_rows == 0 {
             return Err(Error::BadOption { option: "chunk_rows", detail: "must be at least 1".into() });
         }
+        if self.overview_buckets == 0 {
+            return Err(Error::BadOption { option: "overview_buckets", detail: "must be at least 1".into() });
+        }
         Ok(())
+    }
+
+    /// Whether a frame of `len` samples gets an overview.
+    fn overview_for(&self, len: usize) -> bool {
+        len > self.overview_above
     }
 }
 
@@ -388,6 +459,9 @@ pub struct EntitySummary {
     pub values: usize,
     /// Empty rows marking a gap (line breaks, state resets).
     pub breaks: usize,
+    /// Valid samples not sent because their value repeats both neighbours'
+    /// (the line drawn is the same; see [`RerunOptions::keep_repeats`]).
+    pub repeats: usize,
     /// Chunks sent.
     pub chunks: usize,
 }
@@ -438,8 +512,15 @@ impl fmt::Display for RecordingSummary {
         let width = self.entities.iter().map(|e| e.path.chars().count()).max().unwrap_or(0);
         for e in &self.entities {
             write!(f, "  {:<width$}  {:>9} rows", e.path, e.rows())?;
-            if e.breaks > 0 {
-                write!(f, " ({} values, {} gaps)", e.values, e.breaks)?;
+            if e.breaks > 0 || e.repeats > 0 {
+                write!(f, " ({} values", e.values)?;
+                if e.breaks > 0 {
+                    write!(f, ", {} gaps", e.breaks)?;
+                }
+                if e.repeats > 0 {
+                    write!(f, ", {} repeats not sent", e.repeats)?;
+                }
+                write!(f, ")")?;
             }
             if let Some(t) = &e.tag {
                 write!(f, "  {t}")?;
@@ -582,6 +663,9 @@ pub fn replay_to_rerun_with(
 enum ViewExtra {
     /// A time-series view: its time axis, and whether it shows a legend.
     Plot { legend: bool },
+    /// A time-series view of the overview: the whole log, and whether it
+    /// shows a legend.
+    Overview { legend: bool },
     /// A text-log view: level and text columns (no entity path), with the
     /// time column or without it.
     Log { time: bool },
@@ -928,6 +1012,8 @@ pub struct RerunSink {
     audit_layout: Option<audit::AuditLayout>,
     /// Open on the diagnostics tabs rather than the tags.
     diag_focus: bool,
+    /// An overview (`overview/…`) was logged: the layout gets its tab.
+    overview: bool,
 }
 
 impl RerunSink {
@@ -980,6 +1066,7 @@ impl RerunSink {
             val_layout: None,
             audit_layout: None,
             diag_focus: false,
+            overview: false,
         }
     }
 
@@ -1000,7 +1087,15 @@ impl RerunSink {
         let i = match self.summary.entities.iter().position(|e| e.path == p) {
             Some(i) => i,
             None => {
-                self.summary.entities.push(EntitySummary { path: p, kind, tag: tag.map(str::to_string), values: 0, breaks: 0, chunks: 0 });
+                self.summary.entities.push(EntitySummary {
+                    path: p,
+                    kind,
+                    tag: tag.map(str::to_string),
+                    values: 0,
+                    breaks: 0,
+                    repeats: 0,
+                    chunks: 0,
+                });
                 self.summary.entities.len() - 1
             }
         };
@@ -1036,15 +1131,31 @@ impl RerunSink {
     }
 
     /// Column `j` of `frame` to every path in `paths`: valid samples as
-    /// values, an empty row at the start of each invalid run.
+    /// values (but not those inside a run of repeats, unless
+    /// [`RerunOptions::keep_repeats`]), an empty row at the start of each
+    /// invalid run.
     fn send_tag(&mut self, frame: &TagFrame, j: usize, paths: &[EntityPath], tag: &str) -> Result<()> {
         let (col, valid) = (&frame.columns[j], &frame.valid[j]);
+        let n = frame.len.min(col.len()).min(valid.len());
+        let ok = |k: usize| valid[k] && col[k].is_finite();
         let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
-        let (mut n_values, mut n_breaks, mut chunks) = (0, 0, 0);
+        let (mut n_values, mut n_breaks, mut n_repeats, mut chunks) = (0, 0, 0, 0);
         let mut prev_ok = false;
-        for (k, (&x, &v)) in col.iter().zip(valid).enumerate().take(frame.len) {
-            let ok = v && x.is_finite();
-            if ok {
+        for k in 0..n {
+            let x = col[k];
+            let ok_k = ok(k);
+            // Bit for bit, so that 0.0 and -0.0 (or two NaN payloads) stay apart.
+            let repeat = !self.opts.keep_repeats
+                && ok_k
+                && prev_ok
+                && k + 1 < n
+                && k % REPEAT_ANCHOR != 0
+                && ok(k + 1)
+                && col[k - 1].to_bits() == x.to_bits()
+                && col[k + 1].to_bits() == x.to_bits();
+            if repeat {
+                n_repeats += 1;
+            } else if ok_k {
                 rows.push(frame, k);
                 values.push(x);
                 lengths.push(1);
@@ -1054,7 +1165,7 @@ impl RerunSink {
                 lengths.push(0);
                 n_breaks += 1;
             }
-            prev_ok = ok;
+            prev_ok = ok_k;
             if rows.len() >= self.opts.chunk_rows {
                 self.send_scalars(paths, &mut rows, &mut values, &mut lengths)?;
                 chunks += 1;
@@ -1068,9 +1179,84 @@ impl RerunSink {
             let e = self.entry(path, EntityKind::Scalars, Some(tag));
             e.values += n_values;
             e.breaks += n_breaks;
+            e.repeats += n_repeats;
             e.chunks += chunks;
         }
         Ok(())
+    }
+
+    /// The min/max overview of column `j` to `overview/<path>` for every
+    /// path in `paths`: the frame cut into [`RerunOptions::overview_buckets`]
+    /// buckets of equal length; per bucket, its smallest and largest valid
+    /// value at their own samples (one row when they are the same sample);
+    /// a bucket without a valid sample breaks the line. Values stay exact;
+    /// gaps shorter than a bucket are bridged.
+    fn send_overview(&mut self, frame: &TagFrame, j: usize, paths: &[EntityPath], tag: &str) -> Result<()> {
+        let (col, valid) = (&frame.columns[j], &frame.valid[j]);
+        let n = frame.len.min(col.len()).min(valid.len());
+        let width = n.div_ceil(self.opts.overview_buckets.max(1)).max(1);
+        let (mut rows, mut values, mut lengths) = (Rows::default(), Vec::new(), Vec::new());
+        let (mut n_values, mut n_breaks, mut chunks) = (0, 0, 0);
+        let mut prev_ok = false;
+        for start in (0..n).step_by(width) {
+            let end = (start + width).min(n);
+            let (mut lo, mut hi): (Option<usize>, Option<usize>) = (None, None);
+            for k in start..end {
+                let x = col[k];
+                if !(valid[k] && x.is_finite()) {
+                    continue;
+                }
+                if lo.is_none_or(|i| x < col[i]) {
+                    lo = Some(k);
+                }
+                if hi.is_none_or(|i| x > col[i]) {
+                    hi = Some(k);
+                }
+            }
+            match (lo, hi) {
+                (Some(a), Some(b)) => {
+                    let (first, second) = (a.min(b), a.max(b));
+                    for k in if first == second { vec![first] } else { vec![first, second] } {
+                        rows.push(frame, k);
+                        values.push(col[k]);
+                        lengths.push(1);
+                        n_values += 1;
+                        if rows.len() >= self.opts.chunk_rows {
+                            self.send_scalars_to_overview(paths, &mut rows, &mut values, &mut lengths)?;
+                            chunks += 1;
+                        }
+                    }
+                    prev_ok = true;
+                }
+                _ if prev_ok => {
+                    rows.push(frame, start);
+                    lengths.push(0);
+                    n_breaks += 1;
+                    prev_ok = false;
+                }
+                _ => {}
+            }
+            if rows.len() >= self.opts.chunk_rows {
+                self.send_scalars_to_overview(paths, &mut rows, &mut values, &mut lengths)?;
+                chunks += 1;
+            }
+        }
+        if rows.len() > 0 {
+            self.send_scalars_to_overview(paths, &mut rows, &mut values, &mut lengths)?;
+            chunks += 1;
+        }
+        for path in paths {
+            let e = self.entry(&paths::overview(path), EntityKind::Scalars, Some(tag));
+            e.values += n_values;
+            e.breaks += n_breaks;
+            e.chunks += chunks;
+        }
+        Ok(())
+    }
+
+    fn send_scalars_to_overview(&self, of: &[EntityPath], rows: &mut Rows, values: &mut Vec<f64>, lengths: &mut Vec<usize>) -> Result<()> {
+        let targets: Vec<EntityPath> = of.iter().map(paths::overview).collect();
+        self.send_scalars(&targets, rows, values, lengths)
     }
 
     /// A constant as a horizontal line over the whole frame (two rows).
@@ -1225,12 +1411,14 @@ impl RerunSink {
         // A global link would make the viewer ignore `view_range` and fall back
         // to its ±30 s window, so plots zoom independently.
         let axis = TimeAxis::new().with_link(LinkAxis::Independent).with_view_range(self.plot_range());
+        let whole = TimeAxis::new().with_link(LinkAxis::Independent).with_view_range(rerun::datatypes::TimeRange::EVERYTHING);
         mem.set_time_sequence("blueprint", 0);
         let no_legend = PlotLegend::new().with_visible(false);
         for (view, extra) in &plots {
             match *extra {
-                ViewExtra::Plot { legend } => {
-                    mem.log(view.join(&EntityPath::from_single_string("TimeAxis")), &axis).map_err(rerun_err)?;
+                ViewExtra::Plot { legend } | ViewExtra::Overview { legend } => {
+                    let axis = if matches!(extra, ViewExtra::Overview { .. }) { &whole } else { &axis };
+                    mem.log(view.join(&EntityPath::from_single_string("TimeAxis")), axis).map_err(rerun_err)?;
                     if !legend {
                         mem.log(view.join(&EntityPath::from_single_string("PlotLegend")), &no_legend).map_err(rerun_err)?;
                     }
@@ -1286,15 +1474,17 @@ impl RerunSink {
 
     /// The layout, and the blueprint path of each view `send_blueprint`
     /// completes, with what it adds.
-    fn blueprint(&self) -> (Blueprint, Vec<(EntityPath, ViewExtra)>) {
-        let mut plots = Vec::new();
+    /// The **Tags** tab (`overview == false`), or the **Overview** tab: the
+    /// same plots showing the `overview/…` series over the whole log.
+    fn tag_layout(&self, plots: &mut Vec<(EntityPath, ViewExtra)>, overview: bool) -> ContainerLike {
         let mut plot = |v: TimeSeriesView, legend: bool| -> ContainerLike {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
-                plots.push((v.blueprint_path(), ViewExtra::Plot { legend }));
+                plots.push((v.blueprint_path(), if overview { ViewExtra::Overview { legend } } else { ViewExtra::Plot { legend } }));
             }
             c
         };
+        let at = |p: &EntityPath| if overview { paths::overview(p) } else { p.clone() };
         let mut rows: Vec<ContainerLike> = Vec::new();
         let mut shares: Vec<f32> = Vec::new();
         let lanes = self.state_paths.len() + self.quality_lanes;
@@ -1324,7 +1514,7 @@ impl RerunSink {
                     } else {
                         v.children.iter().map(|c| format!("+ $origin/{}", EntityPathPart::new(c.as_str()).escaped_string())).collect()
                     };
-                    plot(TimeSeriesView::new(v.name.clone()).with_origin(v.origin.clone()).with_contents(contents), v.legend)
+                    plot(TimeSeriesView::new(v.name.clone()).with_origin(at(&v.origin)).with_contents(contents), v.legend)
                 })
                 .collect();
             if views.is_empty() {
@@ -1350,14 +1540,28 @@ impl RerunSink {
             shares.push(2.0 * n.min(3) as f32);
         }
         if self.other_tags {
-            rows.push(plot(TimeSeriesView::new("Other tags").with_origin(paths::tags_root()), true));
+            rows.push(plot(TimeSeriesView::new("Other tags").with_origin(at(&paths::tags_root())), true));
             shares.push(if shares.is_empty() { 6.0 } else { 2.0 });
         }
         if self.period_events {
             rows.push(TextLogView::new("Events").with_origin(paths::periods()).into());
             shares.push(2.0);
         }
-        let replay = Vertical::new(rows).with_row_shares(shares).with_name("Tags").into();
+        let name = if overview {
+            format!("Overview (min/max per {} samples)", self.frame_len.div_ceil(self.opts.overview_buckets.max(1)))
+        } else {
+            "Tags".to_string()
+        };
+        Vertical::new(rows).with_row_shares(shares).with_name(name).into()
+    }
+
+    fn blueprint(&self) -> (Blueprint, Vec<(EntityPath, ViewExtra)>) {
+        let mut plots = Vec::new();
+        let mut replay = Vec::new();
+        if self.overview {
+            replay.push(self.tag_layout(&mut plots, true));
+        }
+        replay.push(self.tag_layout(&mut plots, false));
         let bp = Blueprint::new(self.with_diagnostics_tabs(replay, &mut plots))
             .with_time_panel(
                 TimePanel::new().with_timeline(TIME_TIMELINE).with_play_state(PlayState::Paused).with_state(PanelState::Collapsed),
@@ -1400,22 +1604,42 @@ impl Sink for RerunSink {
                 by_column.entry(j).or_default().push(i);
             }
         }
+        let overview = self.opts.overview_for(frame.len);
         for (i, s) in plan.series.iter().enumerate() {
+            let ov = paths::overview(&s.path);
+            if overview {
+                self.style(&ov, &s.style)?;
+            }
             match s.source {
                 Source::Tag(j) => {
                     // Send when meeting the column's first series.
                     if by_column.get(&j).and_then(|v| v.first()) == Some(&i) {
                         let paths: Vec<EntityPath> = by_column[&j].iter().map(|&i| plan.series[i].path.clone()).collect();
-                        self.send_tag(frame, j, &paths, s.tag.as_deref().unwrap_or_default())?;
+                        let tag = s.tag.as_deref().unwrap_or_default();
+                        self.send_tag(frame, j, &paths, tag)?;
+                        if overview {
+                            self.send_overview(frame, j, &paths, tag)?;
+                        }
                     }
                 }
-                Source::Const(v) => self.send_const(frame, &s.path, v)?,
+                Source::Const(v) => {
+                    self.send_const(frame, &s.path, v)?;
+                    if overview {
+                        self.send_const(frame, &ov, v)?;
+                    }
+                }
             }
         }
+        self.overview |= overview;
         // Keep the summary in plan order (send_tag registered all paths of a
         // column at once).
-        let order: Vec<String> = plan.series.iter().map(|s| s.path.to_string()).collect();
-        self.summary.entities.sort_by_key(|e| order.iter().position(|p| *p == e.path).unwrap_or(usize::MAX));
+        // (overview entities after all the tags).
+        let mut order: BTreeMap<String, usize> = BTreeMap::new();
+        for p in plan.series.iter().map(|s| s.path.clone()).chain(plan.series.iter().map(|s| paths::overview(&s.path))) {
+            let i = order.len();
+            order.entry(p.to_string()).or_insert(i);
+        }
+        self.summary.entities.sort_by_key(|e| order.get(&e.path).copied().unwrap_or(usize::MAX));
         self.summary.missing_tags.extend(plan.missing);
         self.groups.extend(plan.groups);
         self.on_from_tag.extend(plan.on_from_tag);

@@ -345,18 +345,26 @@ impl RerunSink {
 
     /// Put the diagnostics tabs (oscillation, validation, audit) beside the replay
     /// layout; first when the sink was asked to focus on them.
-    pub(super) fn with_diagnostics_tabs(&self, replay: ContainerLike, plots: &mut Vec<(EntityPath, super::ViewExtra)>) -> ContainerLike {
+    /// The replay's tabs (Overview, when there is one, then Tags) and the
+    /// diagnostics' tabs after them, or before them with
+    /// [`RerunSink::focus_diagnostics`]; the first tab opens.
+    pub(super) fn with_diagnostics_tabs(
+        &self,
+        mut replay: Vec<ContainerLike>,
+        plots: &mut Vec<(EntityPath, super::ViewExtra)>,
+    ) -> ContainerLike {
         let mut tabs: Vec<ContainerLike> = Vec::new();
         tabs.extend(self.oscillation_views(plots));
         tabs.extend(self.validation_views(plots));
         tabs.extend(self.audit_views(plots));
-        if tabs.is_empty() {
-            return replay;
+        if tabs.is_empty() && replay.len() == 1 {
+            return replay.remove(0);
         }
         if self.diag_focus {
-            tabs.push(replay);
+            tabs.extend(replay);
         } else {
-            tabs.insert(0, replay);
+            replay.extend(tabs);
+            tabs = replay;
         }
         Tabs::new(tabs).into()
     }
