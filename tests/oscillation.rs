@@ -278,6 +278,44 @@ fn replay_carries_the_diagnosis_and_every_json_matches_its_schema() {
 }
 
 #[test]
+fn replay_every_sample_and_overview_flags_change_the_recording() {
+    let dir = tmp();
+    let entities = |r: &Value| r["recording"]["entities"].as_array().unwrap().clone();
+    let total = |r: &Value, field: &str| entities(r).iter().map(|e| e[field].as_u64().unwrap()).sum::<u64>();
+    let rrd = dir.path().join("default.rrd");
+    let default = run_json(&["replay", &log(), "--plant", &plant(), "--no-diagnostics", "--rrd", rrd.to_str().unwrap()]);
+    validate("replay.schema.json", &default);
+    // The sample log's set points are flat: their repeats are left out.
+    assert!(total(&default, "repeats") > 0, "{default}");
+    assert!(!entities(&default).iter().any(|e| e["path"].as_str().unwrap().starts_with("/overview/")), "short log: no overview");
+    let rrd = dir.path().join("every.rrd");
+    let every = run_json(&[
+        "replay",
+        &log(),
+        "--plant",
+        &plant(),
+        "--no-diagnostics",
+        "--every-sample",
+        "--overview-above",
+        "0",
+        "--rrd",
+        rrd.to_str().unwrap(),
+    ]);
+    validate("replay.schema.json", &every);
+    assert_eq!(total(&every, "repeats"), 0);
+    let tags = |r: &Value| {
+        entities(r)
+            .iter()
+            .filter(|e| !e["path"].as_str().unwrap().starts_with("/overview/"))
+            .map(|e| e["values"].as_u64().unwrap())
+            .sum::<u64>()
+    };
+    assert_eq!(tags(&every), tags(&default) + total(&default, "repeats"), "every sample sent: the repeats come back");
+    let (e, _) = decode(&rrd);
+    assert!(e.keys().any(|p| p.starts_with("/overview/plant/")), "overview asked for: {:?}", e.keys().collect::<Vec<_>>());
+}
+
+#[test]
 fn awkward_logs_give_answers_or_reasons_never_nan() {
     let dir = tmp();
     // Jitter, a gap, bad quality, a NaN, a 1e-300 tag with an odd name, an MPC flag.

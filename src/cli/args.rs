@@ -586,6 +586,17 @@ pub struct RerunArgs {
     /// (e.g. rerun+http://127.0.0.1:9876/proxy).
     #[arg(long)]
     pub connect: Option<String>,
+    /// Send every valid sample to the recording. By default a sample whose
+    /// value equals both neighbours' (bit for bit) is left out, but for one
+    /// in 256: the line drawn and the value at every time stay the same and
+    /// flat tags (limits, modes, set points) cost almost nothing.
+    #[arg(long)]
+    pub every_sample: bool,
+    /// Logs longer than this many samples also get a min/max overview of
+    /// every tag (an "Overview" tab that shows the whole log at once; the
+    /// tag plots open on a window). 0: always; a huge number: never.
+    #[arg(long, value_name = "SAMPLES", default_value_t = crate::sink::rerun::DEFAULT_OVERVIEW_ABOVE)]
+    pub overview_above: usize,
 }
 
 impl RerunArgs {
@@ -598,6 +609,11 @@ impl RerunArgs {
             (None, false, Some(addr)) => Some(RerunTarget::Connect(addr.clone())),
             (None, false, None) => None,
         }
+    }
+
+    /// The recording options asked for (the rest at their defaults).
+    pub fn options(&self) -> crate::sink::rerun::RerunOptions {
+        crate::sink::rerun::RerunOptions::default().with_keep_repeats(self.every_sample).with_overview_above(self.overview_above)
     }
 }
 

@@ -29,7 +29,7 @@ pub fn run(a: &AuditArgs, g: &Global) -> Result<u8> {
     }
     let target = a.rerun.target().or_else(|| a.out.as_ref().map(|d| RerunTarget::Save(d.join("audit.rrd"))));
     if let Some(target) = target {
-        record_to(&target, &x, g)?;
+        record_to(&target, &a.rerun.options(), &x, g)?;
     }
     if a.json {
         print_json(&x.doc)?;
@@ -112,9 +112,9 @@ fn command_line() -> String {
     out.join(" ")
 }
 
-fn record_to(target: &RerunTarget, x: &Audited, g: &Global) -> Result<()> {
+fn record_to(target: &RerunTarget, opts: &RerunOptions, x: &Audited, g: &Global) -> Result<()> {
     let sp = spinner(g, "writing the recording".into());
-    let r = record(target, &x.plant, &x.frame, &x.report);
+    let r = record(target, opts, &x.plant, &x.frame, &x.report);
     sp.finish_and_clear();
     note(g, &r?);
     Ok(())
@@ -141,7 +141,7 @@ fn run_fleet(a: &AuditArgs, g: &Global) -> Result<u8> {
         if let Some(out) = &a.out {
             let dir = fleet::log_dir(out, plant_name.as_deref(), e);
             write_dir(&dir, plant_path, &x, q)?;
-            record_to(&RerunTarget::Save(dir.join("audit.rrd")), &x, q)?;
+            record_to(&RerunTarget::Save(dir.join("audit.rrd")), &a.rerun.options(), &x, q)?;
         }
         let mut summary = Vec::new();
         print_summary(&mut summary, &x.log, &x.frame, &x.report)?;
@@ -156,10 +156,16 @@ fn run_fleet(a: &AuditArgs, g: &Global) -> Result<u8> {
 }
 
 /// The recording: the tags, the operating periods, the audit; returns the note for the user.
-fn record(target: &RerunTarget, plant: &crate::plant::Plant, frame: &TagFrame, report: &AuditReport) -> Result<String> {
+fn record(
+    target: &RerunTarget,
+    opts: &RerunOptions,
+    plant: &crate::plant::Plant,
+    frame: &TagFrame,
+    report: &AuditReport,
+) -> Result<String> {
     let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
     let seg = periods(frame, Some(plant), &SegmentOptions::default())?;
-    let mut sink = RerunSink::open(target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
+    let mut sink = RerunSink::open(target, &app_id, opts, Some(frame.start_ns))?;
     sink.write_frame(frame, Some(plant))?;
     sink.write_periods(frame, &seg.periods)?;
     sink.focus_diagnostics();

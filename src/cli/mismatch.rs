@@ -36,9 +36,7 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
     let sp = spinner(g, format!("parity-space test of {} over {} samples", application.name, frame.len));
     let report = app::analyse(&frame, &plant, application, &o).map_err(|e| e.at_path(&a.log.log))?;
     sp.finish_and_clear();
-    if let Some(target) = a.rerun.target() {
-        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_mismatch(&frame, &report))?;
-    }
+    record_diagnostic(&a.rerun, &plant, &frame, g, |sink| sink.write_mismatch(&frame, &report))?;
     if a.json {
         print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
     } else if !g.quiet {

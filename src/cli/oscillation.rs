@@ -16,7 +16,7 @@ use crate::frame::{TagFrame, human_duration};
 use crate::plant::Plant;
 use crate::segment::{Window, WindowSpec, parse_samples, windows};
 use crate::sink::Sink;
-use crate::sink::rerun::{RerunOptions, RerunSink};
+use crate::sink::rerun::RerunSink;
 
 pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
     let opts = options(a)?;
@@ -38,7 +38,7 @@ pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
     let (frame, plant, report) = compute(log, a.plant.as_deref(), a, &opts, g)?;
     if let Some(target) = a.rerun.target() {
         let app_id = app_id(plant.as_ref(), log);
-        let mut sink = RerunSink::open(&target, &app_id, &RerunOptions::default(), Some(frame.start_ns))?;
+        let mut sink = RerunSink::open(&target, &app_id, &a.rerun.options(), Some(frame.start_ns))?;
         sink.write_frame(&frame, plant.as_ref())?;
         sink.focus_diagnostics();
         sink.write_oscillation(&frame, &report)?;

@@ -110,18 +110,19 @@ pub fn annotate_times(v: &mut serde_json::Value, frame: &TagFrame) {
 }
 
 /// A single-diagnostic recording: the tags of `frame`, then what `write`
-/// adds, opened on the diagnostics tab; notes where it went.
+/// adds, opened on the diagnostics tab; notes where it went. Nothing
+/// without a destination in `rerun`.
 pub fn record_diagnostic(
-    target: &crate::sink::rerun::RerunTarget,
+    rerun: &super::args::RerunArgs,
     plant: &crate::plant::Plant,
     frame: &TagFrame,
     g: &Global,
     write: impl FnOnce(&mut crate::sink::rerun::RerunSink) -> Result<(), Error>,
 ) -> Result<()> {
     use crate::sink::Sink;
+    let Some(target) = rerun.target() else { return Ok(()) };
     let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
-    let mut sink =
-        crate::sink::rerun::RerunSink::open(target, &app_id, &crate::sink::rerun::RerunOptions::default(), Some(frame.start_ns))?;
+    let mut sink = crate::sink::rerun::RerunSink::open(&target, &app_id, &rerun.options(), Some(frame.start_ns))?;
     sink.write_frame(frame, Some(plant))?;
     sink.focus_diagnostics();
     write(&mut sink)?;

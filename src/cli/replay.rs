@@ -11,7 +11,7 @@ use super::segment::{SegmentReport, load_plant, report};
 use crate::diag::plantwide::{OscillationReport, PlantwideOptions};
 use crate::segment::{SegmentOptions, periods};
 use crate::sink::Sink;
-use crate::sink::rerun::{RecordingSummary, RerunOptions, RerunSink, RerunTarget};
+use crate::sink::rerun::{RecordingSummary, RerunSink, RerunTarget};
 
 /// `replay --json` (schema: `schemas/replay.schema.json`).
 #[derive(Debug, Serialize)]
@@ -68,7 +68,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     // series are dropped once drawn, so memory holds the frame and a batch,
     // not every loop's series (3 GB for 32 loops over a week at 1 s).
     let sp = spinner(g, format!("logging {} tags × {} samples to Rerun", frame.tags.len(), frame.len));
-    let mut sink = RerunSink::open(&target, &app_id(plant.as_ref(), &a.log.log), &RerunOptions::default(), Some(frame.start_ns))?;
+    let mut sink = RerunSink::open(&target, &app_id(plant.as_ref(), &a.log.log), &a.rerun.options(), Some(frame.start_ns))?;
     sink.write_frame(&frame, plant.as_ref())?;
     sink.write_periods(&frame, &seg.periods)?;
     if let Some(r) = &oscillation {

@@ -24,9 +24,7 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
     let log = &a.logs[0];
     let plant_path = a.plant.as_deref().expect("clap requires --plant without --manifest");
     let (frame, plant, report) = compute(log, plant_path, a, g)?;
-    if let Some(target) = a.rerun.target() {
-        record_diagnostic(&target, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
-    }
+    record_diagnostic(&a.rerun, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
     let doc = document(&log.display().to_string(), &frame, &report)?;
     if let Some(dir) = &a.out {
         write_dir(dir, &doc, &frame, &report, g)?;
