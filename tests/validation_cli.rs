@@ -163,12 +163,13 @@ fn mismatch_without_a_model_says_what_to_do_and_identifies_when_asked() {
     assert_eq!(dofs[0], 16);
 }
 
-/// Empty every `series` the way `replay --json` does (schemas/replay.schema.json).
+/// Empty every `series` and `test_values` the way `replay --json` does
+/// (schemas/replay.schema.json).
 fn without_series(v: &mut Value) {
     match v {
         Value::Object(m) => {
             for (k, x) in m.iter_mut() {
-                if k == "series" && x.is_array() {
+                if (k == "series" || k == "test_values") && x.is_array() {
                     *x = Value::Array(Vec::new());
                 } else if k == "series" && x.get("values").is_some() {
                     x["values"] = Value::Array(Vec::new());

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 
 use super::args::{AuditArgs, AuditFailOn, Global};
 use super::fleet;
-use super::output::{clock, load_path, note, print_json, report_document, spinner};
+use super::output::{clock, load_frame, note, print_json, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::mpc::{AuditOptions, AuditReport, ModelVerdict, Severity, audit};
 use crate::error::Error;
@@ -49,7 +49,7 @@ struct Audited {
 }
 
 fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Result<Audited> {
-    let (_, full) = load_path(log_path, &a.read(), g)?;
+    let full = load_frame(log_path, &a.read(), g)?;
     let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     if plant.file.mpc.is_empty() {
         return Err(Error::Plant {
@@ -122,20 +122,11 @@ fn record_to(target: &RerunTarget, opts: &RerunOptions, x: &Audited, g: &Global)
 
 /// Several logs or a manifest: one audit per log (docs/fleet.md).
 fn run_fleet(a: &AuditArgs, g: &Global) -> Result<u8> {
-    if a.rerun.target().is_some() {
-        return Err(Error::BadOption {
-            option: "--rrd/--rerun/--connect",
-            detail: "one recording cannot hold several logs; hint: -o DIR writes DIR/<plant>/<log>/audit.rrd per log".into(),
-        }
-        .into());
-    }
+    fleet::refuse_recording(&a.rerun, "-o DIR writes DIR/<plant>/<log>/audit.rrd per log")?;
     let f =
         fleet::Fleet { command: "audit", args: &a.fleet, logs: &a.logs, plant: a.plant.as_deref(), out: a.out.as_deref(), json: a.json };
     fleet::run(&f, g, |e, q| {
-        let plant_path = e.plant.as_deref().ok_or_else(|| Error::BadOption {
-            option: "--plant",
-            detail: format!("{}: no plant file; hint: give the manifest entry a plant, or pass --plant", e.shown),
-        })?;
+        let plant_path = fleet::plant_path(e)?;
         let x = compute(&e.log, plant_path, a, q)?;
         let plant_name = fleet::plant_name(e, Some(&x.plant));
         if let Some(out) = &a.out {

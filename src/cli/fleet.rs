@@ -472,6 +472,26 @@ pub struct Fleet<'a> {
     pub json: bool,
 }
 
+/// A fleet writes no single recording: `--rrd/--rerun/--connect` is refused
+/// with `hint` (what to run instead).
+pub fn refuse_recording(rerun: &super::args::RerunArgs, hint: &str) -> Result<(), Error> {
+    match rerun.target() {
+        Some(_) => Err(Error::BadOption {
+            option: "--rrd/--rerun/--connect",
+            detail: format!("one recording cannot hold several logs; hint: {hint}"),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The entry's plant file, which `command` needs.
+pub fn plant_path(e: &Entry) -> Result<&Path, Error> {
+    e.plant.as_deref().ok_or_else(|| Error::BadOption {
+        option: "--plant",
+        detail: format!("{}: no plant file; hint: give the manifest entry a plant, or pass --plant", e.shown),
+    })
+}
+
 /// The per-log folder of `e`: `DIR/<plant>/<log stem>/`.
 pub fn log_dir(out: &Path, plant_name: Option<&str>, e: &Entry) -> PathBuf {
     out.join(plant_name.map_or_else(|| "no-plant".to_string(), safe_name)).join(&e.stem)

@@ -6,7 +6,7 @@ use std::io::Write;
 use anyhow::Result;
 
 use super::args::{Global, MismatchArgs, MismatchFailOn};
-use super::output::{clock, load, print_json, record_diagnostic, report_document, spinner};
+use super::output::{clock, load_frame, print_json, record_diagnostic, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
 use crate::frame::{TagFrame, human_duration};
@@ -14,7 +14,7 @@ use crate::segment::{parse_instant, parse_span};
 use crate::sink::Sink;
 
 pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
-    let (_, full) = load(&a.log, g)?;
+    let full = load_frame(&a.log.log, &a.log.read, g)?;
     let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
     let frame = match &a.span {
         Some(s) => full.slice(parse_span("--span", s, &full)?),

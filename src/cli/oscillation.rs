@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::args::{FailOn, Global, OscillationArgs};
-use super::output::{load_path, note, print_json, show_progress};
+use super::output::{load_frame, note, print_json, show_progress};
 use super::segment::load_plant;
 use crate::diag::nonlinearity::Verdict;
 use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions, Selection};
@@ -63,7 +63,7 @@ fn compute(
     opts: &PlantwideOptions,
     g: &Global,
 ) -> Result<(TagFrame, Option<Plant>, OscillationReport)> {
-    let (_, frame) = load_path(log, &a.read, g)?;
+    let frame = load_frame(log, &a.read, g)?;
     let plant = load_plant(plant_path, &frame, g)?;
     let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
     let report = analyse(&frame, plant.as_ref(), &sel, opts, g).map_err(|e| e.at_path(log))?;
@@ -85,13 +85,7 @@ fn write_dir(dir: &Path, frame: &TagFrame, report: &OscillationReport, g: &Globa
 
 /// Several logs or a manifest: one analysis per log (docs/fleet.md).
 fn run_fleet(a: &OscillationArgs, opts: &PlantwideOptions, g: &Global) -> Result<u8> {
-    if a.rerun.target().is_some() {
-        return Err(Error::BadOption {
-            option: "--rrd/--rerun/--connect",
-            detail: "one recording cannot hold several logs; hint: replay each log (forensics replay LOG --rrd FILE)".into(),
-        }
-        .into());
-    }
+    super::fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --rrd FILE)")?;
     let f = super::fleet::Fleet {
         command: "oscillation",
         args: &a.fleet,

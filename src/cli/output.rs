@@ -39,11 +39,26 @@ pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
 
 /// Read the log and put it on a grid, showing a spinner meanwhile.
 pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
-    load_path(&a.log, &a.read, g)
+    let (align, sp, log) = read_raw(&a.log, &a.read, g)?;
+    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
+    sp.finish_and_clear();
+    salvaged(&a.log, &log.source, g);
+    Ok((log, frame))
 }
 
-/// [`load`] with the path apart from the read options.
-pub fn load_path(path: &Path, a: &ReadArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
+/// The frame of the log at `path`: [`load`] for the commands that need no
+/// raw samples. Each tag's samples are freed as its column is made, so the
+/// peak is the log plus one column, not the log plus the frame (a week of
+/// 200 tags at 1 s: 2.1 instead of 3.2 GB).
+pub fn load_frame(path: &Path, a: &ReadArgs, g: &Global) -> Result<TagFrame> {
+    let (align, sp, log) = read_raw(path, a, g)?;
+    let (frame, source) = TagFrame::align_owned(log, &align).map_err(|e| e.at_path(path))?;
+    sp.finish_and_clear();
+    salvaged(path, &source, g);
+    Ok(frame)
+}
+
+fn read_raw(path: &Path, a: &ReadArgs, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
     let opts = read_options(a)?;
     let mut align = AlignOptions::default();
     align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
@@ -51,12 +66,13 @@ pub fn load_path(path: &Path, a: &ReadArgs, g: &Global) -> Result<(RawLog, TagFr
     let sp = spinner(g, format!("reading {}", path.display()));
     let log = source::read(path, &opts)?;
     sp.set_message("aligning to the time grid");
-    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(path))?;
-    sp.finish_and_clear();
-    if let Some(s) = &log.source.salvage {
+    Ok((align, sp, log))
+}
+
+fn salvaged(path: &Path, source: &crate::frame::SourceInfo, g: &Global) {
+    if let Some(s) = &source.salvage {
         note(g, &format!("warning: {}: salvaged: {s}", path.display()));
     }
-    Ok((log, frame))
 }
 
 /// Whether progress may be drawn: not quiet, and stdout and stderr are terminals.

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::args::{Global, ReplayArgs};
 use super::oscillation::{analyse, app_id, selection};
-use super::output::{load, note, print_json, spinner};
+use super::output::{load_frame, note, print_json, spinner};
 use super::segment::{SegmentReport, load_plant, report};
 use crate::diag::plantwide::{OscillationReport, PlantwideOptions};
 use crate::segment::{SegmentOptions, periods};
@@ -43,7 +43,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     let Some(target) = a.rerun.target() else {
         bail!("replay needs a destination: --rrd FILE, --rerun (spawn a viewer) or --connect ADDR")
     };
-    let (_, frame) = load(&a.log, g)?;
+    let frame = load_frame(&a.log.log, &a.log.read, g)?;
     let plant = load_plant(a.plant.as_deref(), &frame, g)?;
     let seg = periods(&frame, plant.as_ref(), &SegmentOptions::default()).map_err(|e| match &a.plant {
         Some(p) => e.at_path(p),
@@ -177,15 +177,17 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
 }
 
 /// Empty every `series` of a `validate`/`mismatch` document (an array of
-/// series becomes `[]`, one series keeps its name with `values: []`). Those are
-/// per-sample statistics, already in the recording; kept, they made the JSON
-/// of a quarter of 80 loops 2 GB (`validate --json` still prints them).
+/// series becomes `[]`, one series keeps its name with `values: []`) and every
+/// robust-stability window's `test_values` (its per-frequency curve). Those
+/// are per-sample and per-frequency statistics, already in the recording;
+/// kept, they made the JSON of a quarter of 80 loops 2 GB, then (series
+/// gone) 0.5 GB (`validate --json` still prints them).
 fn without_series(mut v: serde_json::Value) -> serde_json::Value {
     fn walk(v: &mut serde_json::Value) {
         match v {
             serde_json::Value::Object(m) => {
                 for (k, x) in m.iter_mut() {
-                    if k == "series" && x.is_array() {
+                    if (k == "series" || k == "test_values") && x.is_array() {
                         *x = serde_json::Value::Array(Vec::new());
                     } else if let (true, Some(values)) = (k == "series", x.get_mut("values")) {
                         *values = serde_json::Value::Array(Vec::new());

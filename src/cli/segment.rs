@@ -4,7 +4,7 @@ use anyhow::Result;
 use serde::Serialize;
 
 use super::args::{Global, SegmentArgs};
-use super::output::{human_duration, load, note, print_json};
+use super::output::{human_duration, load_frame, note, print_json};
 use crate::frame::{TagFrame, rfc3339};
 use crate::plant::Plant;
 use crate::segment::{SegmentOptions, Segmentation, parse_samples, periods};
@@ -136,7 +136,7 @@ pub fn load_plant(path: Option<&std::path::Path>, frame: &TagFrame, g: &Global) 
 }
 
 pub fn run(a: &SegmentArgs, g: &Global) -> Result<u8> {
-    let (_, frame) = load(&a.log, g)?;
+    let frame = load_frame(&a.log.log, &a.log.read, g)?;
     let plant = load_plant(a.plant.as_deref(), &frame, g)?;
     let seg = periods(&frame, plant.as_ref(), &options(a, &frame)?).map_err(|e| match &a.plant {
         Some(p) => e.at_path(p),

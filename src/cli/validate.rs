@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 
 use super::args::{Global, ValidateArgs, ValidateFailOn, ValidateMethod};
-use super::output::{clock, load_path, note, print_json, record_diagnostic, report_document, spinner};
+use super::output::{clock, load_frame, note, print_json, record_diagnostic, report_document, spinner};
 use super::segment::load_plant;
 use crate::diag::validation::divergence;
 use crate::diag::validation::loops::{self, LoopValidation, Method, ValidationOptions, ValidationReport};
@@ -38,7 +38,7 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
 }
 
 fn compute(log: &Path, plant_path: &Path, a: &ValidateArgs, g: &Global) -> Result<(TagFrame, Plant, ValidationReport)> {
-    let (_, full) = load_path(log, &a.read, g)?;
+    let full = load_frame(log, &a.read, g)?;
     let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     let frame = match &a.span {
         Some(s) => full.slice(parse_span("--span", s, &full)?),
@@ -67,13 +67,7 @@ fn write_dir(dir: &Path, doc: &serde_json::Value, frame: &TagFrame, report: &Val
 
 /// Several logs or a manifest: one validation per log (docs/fleet.md).
 fn run_fleet(a: &ValidateArgs, g: &Global) -> Result<u8> {
-    if a.rerun.target().is_some() {
-        return Err(Error::BadOption {
-            option: "--rrd/--rerun/--connect",
-            detail: "one recording cannot hold several logs; hint: replay each log (forensics replay LOG --plant P --rrd FILE)".into(),
-        }
-        .into());
-    }
+    super::fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --plant P --rrd FILE)")?;
     let f = super::fleet::Fleet {
         command: "validate",
         args: &a.fleet,
@@ -83,10 +77,7 @@ fn run_fleet(a: &ValidateArgs, g: &Global) -> Result<u8> {
         json: a.json,
     };
     super::fleet::run(&f, g, |e, q| {
-        let plant_path = e.plant.as_deref().ok_or_else(|| Error::BadOption {
-            option: "--plant",
-            detail: format!("{}: no plant file; hint: give the manifest entry a plant, or pass --plant", e.shown),
-        })?;
+        let plant_path = super::fleet::plant_path(e)?;
         let (frame, plant, report) = compute(&e.log, plant_path, a, q)?;
         let plant_name = super::fleet::plant_name(e, Some(&plant));
         let doc = document(&e.log.display().to_string(), &frame, &report)?;

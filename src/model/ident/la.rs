@@ -65,6 +65,35 @@ pub(crate) fn lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>, max_condition: f64, 
     if scale.iter().any(|&s| !(s > 0.0 && s.is_finite())) {
         return Err(Error::Singular { what: what(), condition: f64::INFINITY });
     }
+    let (r, xs) =
+        if m > BLOCKED_ROWS && p + b.ncols() <= BLOCK_ROWS { blocked_solve(a, b, &scale) } else { householder_solve(a, b, &scale) };
+    // A = Q R with Q orthogonal: A and R share their singular values.
+    let s = singular_values(r.as_ref()).map_err(|_| Error::Singular { what: what(), condition: f64::INFINITY })?;
+    let (smax, smin) = (s[0], s[p - 1]);
+    let condition = if smin > 0.0 { smax / smin } else { f64::INFINITY };
+    if condition.is_nan() || condition > max_condition {
+        return Err(Error::Singular { what: what(), condition });
+    }
+    let x = Mat::from_fn(p, b.ncols(), |i, j| xs[(i, j)] / scale[i]);
+    // (AᵀA)⁻¹ = S⁻¹ R⁻¹ R⁻ᵀ S⁻¹: its diagonal from the rows of R⁻¹.
+    let mut rinv = Mat::<f64>::identity(p, p);
+    faer::linalg::triangular_solve::solve_upper_triangular_in_place(r.as_ref(), rinv.as_mut(), Par::Seq);
+    let unit_std = (0..p).map(|i| rinv.row(i).norm_l2() / scale[i]).collect();
+    Ok(Lstsq { x, condition, unit_std, rinv, scale })
+}
+
+/// Regressors with more rows than this are factored by [`blocked_solve`]:
+/// beyond it the copies the one-shot factorisation makes (the factor, the
+/// Householder basis, the right-hand side) cost more than 0.5 MB per column
+/// (a week at 1 s: 600 000 rows, 4.8 MB per column, several fits in flight).
+const BLOCKED_ROWS: usize = 65_536;
+/// Rows per block of [`blocked_solve`].
+const BLOCK_ROWS: usize = 8_192;
+
+/// R (p × p, upper) of A S⁻¹ = Q R and the solution R⁻¹ Qᵀ B of the scaled
+/// problem, by Householder QR of the whole equilibrated A (faer).
+fn householder_solve(a: MatRef<'_, f64>, b: MatRef<'_, f64>, scale: &[f64]) -> (Mat<f64>, Mat<f64>) {
+    let (m, p) = a.shape();
     let mut qr = Mat::from_fn(m, p, |i, j| a[(i, j)] / scale[j]);
     let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(m, p);
     let mut coeff = Mat::<f64>::zeros(block, p);
@@ -86,13 +115,7 @@ pub(crate) fn lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>, max_condition: f64, 
         std::cmp::Ordering::Equal => 1.0,
         std::cmp::Ordering::Greater => qr[(i, j)],
     });
-    // A = Q R with Q orthogonal: A and R share their singular values.
-    let s = singular_values(r.as_ref()).map_err(|_| Error::Singular { what: what(), condition: f64::INFINITY })?;
-    let (smax, smin) = (s[0], s[p - 1]);
-    let condition = if smin > 0.0 { smax / smin } else { f64::INFINITY };
-    if condition.is_nan() || condition > max_condition {
-        return Err(Error::Singular { what: what(), condition });
-    }
+    drop(qr);
     let mut rhs = b.to_owned();
     {
         let req = faer::linalg::qr::no_pivoting::solve::solve_lstsq_in_place_scratch::<f64>(m, p, block, rhs.ncols(), Par::Seq);
@@ -106,12 +129,56 @@ pub(crate) fn lstsq(a: MatRef<'_, f64>, b: MatRef<'_, f64>, max_condition: f64, 
             MemStack::new(&mut mem),
         );
     }
-    let x = Mat::from_fn(p, b.ncols(), |i, j| rhs[(i, j)] / scale[i]);
-    // (AᵀA)⁻¹ = S⁻¹ R⁻¹ R⁻ᵀ S⁻¹: its diagonal from the rows of R⁻¹.
-    let mut rinv = Mat::<f64>::identity(p, p);
-    faer::linalg::triangular_solve::solve_upper_triangular_in_place(r.as_ref(), rinv.as_mut(), Par::Seq);
-    let unit_std = (0..p).map(|i| rinv.row(i).norm_l2() / scale[i]).collect();
-    Ok(Lstsq { x, condition, unit_std, rinv, scale })
+    let xs = rhs.subrows(0, p).to_owned();
+    (r, xs)
+}
+
+/// [`householder_solve`] for long regressors, in memory of one block of
+/// rows: the QR of [A S⁻¹ | B] is built block by block, each block's rows
+/// stacked under the triangular factor so far and factored again (faer's
+/// Householder QR; the "TSQR" reduction, Demmel et al. 2012). The final
+/// factor is [[R, Qᵀ B], [0, ·]] of the whole augmented matrix, so
+/// x = R⁻¹ (Qᵀ B) is the least-squares solution with the stability of
+/// Householder QR (never ΦᵀΦ).
+fn blocked_solve(a: MatRef<'_, f64>, b: MatRef<'_, f64>, scale: &[f64]) -> (Mat<f64>, Mat<f64>) {
+    let (m, p) = a.shape();
+    let k = b.ncols();
+    let q = p + k;
+    let mut top = Mat::<f64>::zeros(0, q);
+    let mut start = 0;
+    while start < m {
+        let rows = BLOCK_ROWS.min(m - start);
+        let t = top.nrows();
+        let h = t + rows;
+        let mut w = Mat::<f64>::zeros(h, q);
+        for j in 0..q {
+            let col = w.col_mut(j).try_as_col_major_mut().expect("a Mat column is contiguous").as_slice_mut();
+            col[..t].copy_from_slice(top.col(j).try_as_col_major().expect("contiguous").as_slice());
+            if j < p {
+                let s = scale[j];
+                col[t..].iter_mut().zip(start..start + rows).for_each(|(x, i)| *x = a[(i, j)] / s);
+            } else {
+                col[t..].iter_mut().zip(start..start + rows).for_each(|(x, i)| *x = b[(i, j - p)]);
+            }
+        }
+        let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(h, q);
+        let mut coeff = Mat::<f64>::zeros(block, q);
+        let req = faer::linalg::qr::no_pivoting::factor::qr_in_place_scratch::<f64>(h, q, block, Par::Seq, Default::default());
+        let mut mem = MemBuffer::new(req);
+        faer::linalg::qr::no_pivoting::factor::qr_in_place(
+            w.as_mut(),
+            coeff.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        );
+        top = Mat::from_fn(h.min(q), q, |i, j| if i <= j { w[(i, j)] } else { 0.0 });
+        start += rows;
+    }
+    let r = top.submatrix(0, 0, p, p).to_owned();
+    let mut xs = top.submatrix(0, p, p, k).to_owned();
+    faer::linalg::triangular_solve::solve_upper_triangular_in_place(r.as_ref(), xs.as_mut(), Par::Seq);
+    (r, xs)
 }
 
 /// Condition number s_max/s_min of A (m ≥ n) with unit-norm columns; ∞ for
@@ -219,5 +286,45 @@ mod tests {
         for (i, j, want) in [(0, 0, 5.0 / 6.0), (0, 1, -0.5), (1, 0, -0.5), (1, 1, 0.5)] {
             assert!((c[(i, j)] - want).abs() < 1e-14, "{c:?}");
         }
+    }
+
+    #[test]
+    fn row_blocked_qr_equals_the_one_shot_factorisation() {
+        // 70 000 rows (> BLOCKED_ROWS, nine blocks, the last short), badly
+        // scaled columns, two right-hand sides: the same solution, condition
+        // and standard errors as the one-shot Householder QR, to rounding.
+        let m = 70_000;
+        let a = Mat::from_fn(m, 4, |i, j| {
+            let t = i as f64;
+            [1.0, (t * 0.013).sin() * 1e3, (t * 0.0071).cos() * 1e-3, ((i * 7919) % 101) as f64 / 101.0][j]
+        });
+        let b = Mat::from_fn(m, 2, |i, j| {
+            let noise = ((i * 104_729 + j * 31) % 997) as f64 / 997.0 - 0.5;
+            2.0 * a[(i, 0)] - 0.5 * a[(i, 1)] + 300.0 * a[(i, 2)] + (j as f64 + 1.0) * a[(i, 3)] + 0.1 * noise
+        });
+        let scale: Vec<f64> = (0..4).map(|j| a.col(j).norm_l2()).collect();
+        let (r1, x1) = householder_solve(a.as_ref(), b.as_ref(), &scale);
+        let (r2, x2) = blocked_solve(a.as_ref(), b.as_ref(), &scale);
+        for i in 0..4 {
+            for j in 0..2 {
+                assert!(
+                    (x1[(i, j)] - x2[(i, j)]).abs() <= 1e-12 * x1[(i, j)].abs().max(1.0),
+                    "x[{i},{j}]: {} vs {}",
+                    x1[(i, j)],
+                    x2[(i, j)]
+                );
+            }
+            // R is unique up to the sign of each row.
+            for j in i..4 {
+                assert!((r1[(i, j)].abs() - r2[(i, j)].abs()).abs() <= 1e-12, "R[{i},{j}]");
+            }
+        }
+        let s = lstsq(a.as_ref(), b.as_ref(), MAX_CONDITION, || "A".into()).unwrap();
+        let want = [2.0, -0.5, 300.0, 1.0];
+        for (i, w) in want.iter().enumerate() {
+            assert!((s.x[(i, 0)] - w).abs() < 0.01 * w.abs().max(1.0), "x{i} = {}", s.x[(i, 0)]);
+        }
+        let cond = singular_values(r1.as_ref()).unwrap();
+        assert!((s.condition - cond[0] / cond[3]).abs() <= 1e-10 * s.condition);
     }
 }
