@@ -11,9 +11,9 @@
 //! sampling, all good, values `sin` rounded to 10⁻³. Existing files are kept.
 //!
 //! `read` reads FILE with `source::read`, aligns it with `TagFrame::align`
-//! (`borrowed`, what the CLI does: raw log and frame both alive) or
+//! (`borrowed`: raw log and frame both alive, as `info` needs) or
 //! `TagFrame::align_owned` (`owned`: each tag's raw samples freed as its
-//! column is made), and prints one JSON line with the times and the
+//! column is made, what the analysis commands do), and prints one JSON line with the times and the
 //! process's peak resident memory (`VmHWM`, including the mapped file).
 
 use std::path::{Path, PathBuf};
