@@ -98,7 +98,7 @@ pub const SAMPLE_TIMELINE: &str = "sample";
 /// Default rows per chunk: 4096, the Rerun chunk store's own compaction
 /// ceiling (`ChunkStoreConfig::DEFAULT.chunk_max_rows`), so the viewer keeps
 /// our chunks as they are instead of re-splitting or re-merging them. Chosen
-/// by measurement (`benches/rerun.rs`, docs/benchmarks.md): longer chunks
+/// by measurement (`benches/rerun.rs`, docs/rerun.md): longer chunks
 /// make the file less than 1 % smaller and are split again by the viewer when
 /// it loads them; 1024 rows per chunk write slower.
 pub const DEFAULT_CHUNK_ROWS: usize = 4096;
