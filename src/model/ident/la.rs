@@ -90,24 +90,25 @@ const BLOCKED_ROWS: usize = 65_536;
 /// Rows per block of [`blocked_solve`].
 const BLOCK_ROWS: usize = 8_192;
 
+/// faer's unpivoted Householder QR of `w` in place (R in the upper
+/// triangle, the Householder vectors below it), sequential; returns the
+/// block reflector coefficients and their block size.
+fn qr_in_place(w: &mut Mat<f64>) -> (Mat<f64>, usize) {
+    use faer::linalg::qr::no_pivoting::factor;
+    let (m, n) = w.shape();
+    let block = factor::recommended_block_size::<f64>(m, n);
+    let mut coeff = Mat::<f64>::zeros(block, n);
+    let mut mem = MemBuffer::new(factor::qr_in_place_scratch::<f64>(m, n, block, Par::Seq, Default::default()));
+    factor::qr_in_place(w.as_mut(), coeff.as_mut(), Par::Seq, MemStack::new(&mut mem), Default::default());
+    (coeff, block)
+}
+
 /// R (p × p, upper) of A S⁻¹ = Q R and the solution R⁻¹ Qᵀ B of the scaled
 /// problem, by Householder QR of the whole equilibrated A (faer).
 fn householder_solve(a: MatRef<'_, f64>, b: MatRef<'_, f64>, scale: &[f64]) -> (Mat<f64>, Mat<f64>) {
     let (m, p) = a.shape();
     let mut qr = Mat::from_fn(m, p, |i, j| a[(i, j)] / scale[j]);
-    let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(m, p);
-    let mut coeff = Mat::<f64>::zeros(block, p);
-    {
-        let req = faer::linalg::qr::no_pivoting::factor::qr_in_place_scratch::<f64>(m, p, block, Par::Seq, Default::default());
-        let mut mem = MemBuffer::new(req);
-        faer::linalg::qr::no_pivoting::factor::qr_in_place(
-            qr.as_mut(),
-            coeff.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut mem),
-            Default::default(),
-        );
-    }
+    let (coeff, block) = qr_in_place(&mut qr);
     // R (upper) and the Householder basis (unit lower trapezoid), apart.
     let r = Mat::from_fn(p, p, |i, j| if i <= j { qr[(i, j)] } else { 0.0 });
     let basis = Mat::from_fn(m, p, |i, j| match i.cmp(&j) {
@@ -161,17 +162,7 @@ fn blocked_solve(a: MatRef<'_, f64>, b: MatRef<'_, f64>, scale: &[f64]) -> (Mat<
                 col[t..].iter_mut().zip(start..start + rows).for_each(|(x, i)| *x = b[(i, j - p)]);
             }
         }
-        let block = faer::linalg::qr::no_pivoting::factor::recommended_block_size::<f64>(h, q);
-        let mut coeff = Mat::<f64>::zeros(block, q);
-        let req = faer::linalg::qr::no_pivoting::factor::qr_in_place_scratch::<f64>(h, q, block, Par::Seq, Default::default());
-        let mut mem = MemBuffer::new(req);
-        faer::linalg::qr::no_pivoting::factor::qr_in_place(
-            w.as_mut(),
-            coeff.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut mem),
-            Default::default(),
-        );
+        qr_in_place(&mut w);
         top = Mat::from_fn(h.min(q), q, |i, j| if i <= j { w[(i, j)] } else { 0.0 });
         start += rows;
     }
