@@ -1,4 +1,5 @@
-//! The MPC health audit (ch. 7) in the recording:
+//! The MPC health audit (ch. 7) in the recording and its tab (entity paths
+//! in [`super::paths::audit`], also reachable here as [`apaths`]):
 //!
 //! | entity | what | archetype |
 //! | --- | --- | --- |
@@ -47,51 +48,20 @@ use rerun::blueprint::{
     BarChartView, ContainerLike, Grid, Horizontal, StateTimelineView, Tabs, TextDocumentView, TextLogView, TimeSeriesView, Vertical,
 };
 use rerun::components::{AggregationPolicy, Color, TextLogLevel};
-use rerun::{BarChart, EntityPath, EntityPathPart, TextDocument};
+use rerun::{BarChart, EntityPath, TextDocument};
 
-use super::{EntityKind, RerunSink, paths, rerun_err};
+use super::layout::ViewExtra;
+use super::paths::{self, CV, MV, audit as ap};
+use super::stream::rerun_err;
+use super::style::lines;
+use super::{EntityKind, RerunSink};
 use crate::diag::mpc::{AppAudit, AuditReport, CvStats, Finding, ModelVerdict, MvStats, Severity, Side};
 use crate::error::Result;
 use crate::frame::{TagFrame, rfc3339};
 use crate::plant::{CostAction, Objective};
 
-/// Entity paths of the audit.
-pub mod apaths {
-    use super::{EntityPath, EntityPathPart};
-
-    fn path(parts: &[&str]) -> EntityPath {
-        EntityPath::new(parts.iter().map(|p| EntityPathPart::new(if p.is_empty() { "(empty)" } else { p })).collect())
-    }
-
-    /// `diag/mpc/<app>`.
-    pub fn app_root(app: &str) -> EntityPath {
-        path(&["diag", "mpc", app])
-    }
-
-    /// `diag/mpc/<app>/<parts…>` (`service_factor`, `episodes`, `findings`, `summary`).
-    pub fn of_app(app: &str, parts: &[&str]) -> EntityPath {
-        let mut v = vec!["diag", "mpc", app];
-        v.extend_from_slice(parts);
-        path(&v)
-    }
-
-    /// `diag/mpc/<app>/<kind>/<name>/<parts…>` with kind `mv` or `cv`.
-    pub fn var(app: &str, kind: &str, name: &str, parts: &[&str]) -> EntityPath {
-        let mut v = vec!["diag", "mpc", app, kind, name];
-        v.extend_from_slice(parts);
-        path(&v)
-    }
-
-    /// `diag/mpc/<app>/reident/<cv>/<input>/<which>` with which `new` or `old`.
-    pub fn reident(app: &str, cv: &str, input: &str, which: &str) -> EntityPath {
-        path(&["diag", "mpc", app, "reident", cv, input, which])
-    }
-
-    /// `diag/audit/<what>` (`findings`, `summary`): what belongs to no application.
-    pub fn audit(what: &str) -> EntityPath {
-        path(&["diag", "audit", what])
-    }
-}
+/// The audit's entity paths, as [`super::paths::audit`] builds them.
+pub use super::paths::audit as apaths;
 
 /// Colours of the audit's series, the same in every view.
 mod colour {
@@ -237,7 +207,7 @@ impl RerunSink {
         }
         // A handful of points: unaggregated, or where two windows meet within
         // a pixel the viewer draws min then max, a sawtooth when the value falls.
-        let style = super::lines(name, color, width).with_aggregation_policy(AggregationPolicy::Off);
+        let style = lines(name, color, width).with_aggregation_policy(AggregationPolicy::Off);
         self.rec.log_static(path.clone(), &style).map_err(rerun_err)?;
         self.send_windows(frame, &path, spans, &values)?;
         Ok(true)
@@ -245,9 +215,7 @@ impl RerunSink {
 
     fn text_doc(&mut self, path: EntityPath, md: String) -> Result<()> {
         self.rec.log_static(path.clone(), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
-        let e = self.entry(&path, EntityKind::TextDocument, None);
-        e.values += 1;
-        e.chunks += 1;
+        self.count(&path, EntityKind::TextDocument, 1);
         Ok(())
     }
 
@@ -255,7 +223,7 @@ impl RerunSink {
     ///
     /// # Errors
     /// [`crate::Error::Rerun`] when the recording refuses the data.
-    pub fn write_audit_report(&mut self, frame: &TagFrame, report: &AuditReport) -> Result<()> {
+    pub(super) fn log_audit(&mut self, frame: &TagFrame, report: &AuditReport) -> Result<()> {
         let mut layout = self.audit_layout.take().unwrap_or_default();
         let last = frame.len.saturating_sub(1);
         for a in &report.apps {
@@ -306,11 +274,11 @@ impl RerunSink {
             }
             if !entries.is_empty() {
                 entries.sort_by_key(|e| e.0);
-                self.send_text(frame, &apaths::of_app(&a.app, &["episodes"]), &entries)?;
+                self.send_text(frame, &ap::of_app(&a.app, &[ap::EPISODES]), &entries)?;
                 al.episodes = true;
             }
             self.audit_reident(a, &mut al)?;
-            self.text_doc(apaths::of_app(&a.app, &["summary"]), app_summary(frame, a))?;
+            self.text_doc(ap::of_app(&a.app, &[ap::SUMMARY]), app_summary(frame, a))?;
             layout.apps.retain(|x| x.app != a.app);
             layout.apps.push(al);
         }
@@ -320,7 +288,7 @@ impl RerunSink {
         let mut findings: Vec<&Finding> = report.findings.iter().collect();
         findings.sort_by_key(|f| std::cmp::Reverse(f.severity));
         for f in findings {
-            let path = f.app.as_deref().map_or_else(|| apaths::audit("findings"), |a| apaths::of_app(a, &["findings"]));
+            let path = f.app.as_deref().map_or_else(|| ap::audit(ap::FINDINGS), |a| ap::of_app(a, &[ap::FINDINGS]));
             let entry = (0, finding_text(f), level(f.severity));
             match by_path.iter_mut().find(|(p, _)| *p == path) {
                 Some((_, v)) => v.push(entry),
@@ -334,7 +302,7 @@ impl RerunSink {
             }
         }
         if !report.loops.is_empty() || !report.alike.is_empty() || !report.skipped.is_empty() || !report.windows.is_empty() {
-            self.text_doc(apaths::audit("summary"), audit_summary(frame, report))?;
+            self.text_doc(ap::audit(ap::SUMMARY), audit_summary(frame, report))?;
             layout.summary = true;
         }
         self.audit_layout = Some(layout);
@@ -347,7 +315,7 @@ impl RerunSink {
         let spans: Vec<(usize, usize)> = a.windows.iter().map(|w| (w.start_sample, w.end_sample)).collect();
         al.service = self.window_series(
             frame,
-            apaths::of_app(app, &["service_factor"]),
+            ap::of_app(app, &[ap::SERVICE_FACTOR]),
             &spans,
             a.windows.iter().map(|w| Some(w.service_factor_pct)).collect(),
             ("service factor", colour::SERVICE, 2.0),
@@ -372,18 +340,18 @@ impl RerunSink {
         for (name, tag) in cvs {
             let per: Vec<Option<&CvStats>> = a.windows.iter().map(|w| w.cvs.iter().find(|c| c.name == name)).collect();
             let get = |f: &dyn Fn(&CvStats) -> Option<f64>| per.iter().map(|c| c.and_then(f)).collect::<Vec<_>>();
-            let path = |parts: &[&str]| apaths::var(app, "cv", name, parts);
+            let path = |parts: &[&str]| ap::var(app, CV, name, parts);
             let mut fits = false;
             fits |= self.window_series(
                 frame,
-                path(&["fit", "simulation"]),
+                path(&[ap::FIT, ap::SIMULATION]),
                 &spans,
                 get(&|c| c.model.simulation_fit_pct),
                 ("simulation fit", colour::SIMULATION, 1.5),
             )?;
             fits |= self.window_series(
                 frame,
-                path(&["fit", "prediction_1"]),
+                path(&[ap::FIT, ap::PREDICTION_1]),
                 &spans,
                 get(&|c| c.model.prediction_fit_pct.first().copied()),
                 ("1-step prediction fit", colour::PREDICTION_1, 1.5),
@@ -391,7 +359,7 @@ impl RerunSink {
             if p > 1 {
                 fits |= self.window_series(
                     frame,
-                    path(&["fit", "prediction_p"]),
+                    path(&[ap::FIT, ap::PREDICTION_P]),
                     &spans,
                     get(&|c| c.model.prediction_fit_pct.last().copied().filter(|_| c.model.prediction_fit_pct.len() > 1)),
                     (&p_name, colour::PREDICTION_P, 1.5),
@@ -399,21 +367,21 @@ impl RerunSink {
             }
             fits |= self.window_series(
                 frame,
-                path(&["fit", "model_index"]),
+                path(&[ap::FIT, ap::MODEL_INDEX]),
                 &spans,
                 get(&|c| c.model.model_index_pct),
                 ("model index", colour::MODEL_INDEX, 2.5),
             )?;
             let mut violations = self.window_series(
                 frame,
-                path(&["out_of_limits"]),
+                path(&[ap::OUT_OF_LIMITS]),
                 &spans,
                 get(&|c| c.out_of_limits_pct),
                 ("out of limits, % of MPC-on time", colour::OUT, 1.5),
             )?;
             violations |= self.window_series(
                 frame,
-                path(&["average_violation"]),
+                path(&[ap::AVERAGE_VIOLATION]),
                 &spans,
                 get(&|c| c.average_violation_pct),
                 ("average violation, % of range", colour::AVERAGE, 1.5),
@@ -428,14 +396,14 @@ impl RerunSink {
             let low = per.iter().map(|m| m.and_then(|m| m.low_limit_activation_pct)).collect();
             let mut any = self.window_series(
                 frame,
-                apaths::var(app, "mv", name, &["high_limit_activation"]),
+                ap::var(app, MV, name, &[ap::HIGH_LIMIT_ACTIVATION]),
                 &spans,
                 high,
                 ("at its high limit", colour::HIGH, 1.5),
             )?;
             any |= self.window_series(
                 frame,
-                apaths::var(app, "mv", name, &["low_limit_activation"]),
+                ap::var(app, MV, name, &[ap::LOW_LIMIT_ACTIVATION]),
                 &spans,
                 low,
                 ("at its low limit", colour::LOW, 1.5),
@@ -458,14 +426,12 @@ impl RerunSink {
                     if step.is_empty() {
                         return Ok(());
                     }
-                    let path = apaths::reident(&a.app, &cr.cv, &ch.input, which);
+                    let path = ap::reident(&a.app, &cr.cv, &ch.input, which);
                     let x: Vec<f64> = (0..step.len()).map(|k| k as f64 * minutes).collect();
                     let y: Vec<f64> = step.iter().map(|v| if v.is_finite() { *v } else { 0.0 }).collect();
                     let chart = BarChart::new(y.as_slice()).with_abscissa(x.as_slice()).with_widths([minutes as f32]).with_color(color);
                     this.rec.log_static(path.clone(), &chart).map_err(rerun_err)?;
-                    let e = this.entry(&path, EntityKind::BarChart, None);
-                    e.values += step.len();
-                    e.chunks += 1;
+                    this.count(&path, EntityKind::BarChart, step.len());
                     shown = true;
                     Ok(())
                 };
@@ -473,10 +439,10 @@ impl RerunSink {
                 // translucent so that the new bars show through.
                 if let Some(old) = &ch.old_step {
                     let [r, g, b, alpha] = colour::OLD;
-                    bars(self, "old", old, Color::from_unmultiplied_rgba(r, g, b, alpha))?;
+                    bars(self, ap::OLD, old, Color::from_unmultiplied_rgba(r, g, b, alpha))?;
                 }
                 if ch.skipped.is_none() {
-                    bars(self, "new", &ch.step, Color::from(colour::NEW))?;
+                    bars(self, ap::NEW, &ch.step, Color::from(colour::NEW))?;
                 }
                 if shown {
                     let mut title = format!("{} ← {}: step response, grade {:?}", cr.cv, ch.input, ch.grade);
@@ -501,7 +467,7 @@ impl RerunSink {
     /// The Audit tab: findings and episodes on top, the on/off lanes, then
     /// per application its fits (beside each CV's value, LP target and
     /// limits), its limits, its re-identification and its summary.
-    pub(super) fn audit_views(&self, plots: &mut Vec<(EntityPath, super::ViewExtra)>) -> Option<ContainerLike> {
+    pub(super) fn audit_views(&self, plots: &mut Vec<(EntityPath, ViewExtra)>) -> Option<ContainerLike> {
         let l = self.audit_layout.as_ref()?;
         let logged = |root: &EntityPath| {
             let prefix = format!("{root}/");
@@ -513,23 +479,23 @@ impl RerunSink {
         let mut log = |v: TextLogView, time: bool| {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
-                plots.push((v.blueprint_path(), super::ViewExtra::Log { time }));
+                plots.push((v.blueprint_path(), ViewExtra::Log { time }));
             }
             logs.push(c);
         };
         if !l.findings.is_empty() {
             // All at sample 0: no time column.
-            log(TextLogView::new("Findings, most severe last").with_contents(l.findings.iter().map(|p| format!("+ {p}"))), false);
+            log(TextLogView::new("Findings, most severe last").with_contents(l.findings.iter().map(paths::include)), false);
         }
         let episodes: Vec<String> =
-            l.apps.iter().filter(|a| a.episodes).map(|a| format!("+ {}", apaths::of_app(&a.app, &["episodes"]))).collect();
+            l.apps.iter().filter(|a| a.episodes).map(|a| paths::include(&ap::of_app(&a.app, &[ap::EPISODES]))).collect();
         if !episodes.is_empty() {
             log(TextLogView::new("Limit violations: cause and effect").with_contents(episodes), true);
         }
         let mut plot = |v: TimeSeriesView, legend: bool| -> ContainerLike {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
-                plots.push((v.blueprint_path(), super::ViewExtra::Plot { legend }));
+                plots.push((v.blueprint_path(), ViewExtra::Plot { legend }));
             }
             c
         };
@@ -540,7 +506,7 @@ impl RerunSink {
 
         // MPC on/off on top of the plots: the lanes, else the status line.
         let lanes: Vec<String> =
-            l.apps.iter().map(|a| paths::mpc_state(&a.app)).filter(|p| self.state_paths.contains(p)).map(|p| format!("+ {p}")).collect();
+            l.apps.iter().map(|a| paths::mpc_state(&a.app)).filter(|p| self.state_paths.contains(p)).map(|p| paths::include(&p)).collect();
         if !lanes.is_empty() {
             let n = lanes.len();
             rows.push(StateTimelineView::new("MPC on/off").with_contents(lanes).into());
@@ -551,7 +517,7 @@ impl RerunSink {
                 .iter()
                 .map(|a| paths::mpc_on(&a.app))
                 .filter(|p| self.summary.entity(&p.to_string()).is_some())
-                .map(|p| format!("+ {p}"))
+                .map(|p| paths::include(&p))
                 .collect();
             if !on.is_empty() {
                 rows.push(plot(TimeSeriesView::new("MPC on").with_contents(on), false));
@@ -566,20 +532,20 @@ impl RerunSink {
             let mut cols: Vec<ContainerLike> = Vec::new();
             for (cv, tag, fits, _) in a.cvs.iter().filter(|c| c.2) {
                 let mut col = Vec::new();
-                let root = paths::mpc_var_root(app, "cv", cv);
+                let root = paths::mpc_var_root(app, CV, cv);
                 if logged(&root) {
                     col.push(plot(
                         TimeSeriesView::new(format!("{cv} ({tag}): value blue, LP target grey, limits red"))
                             .with_origin(root)
-                            .with_contents(["$origin/**"]),
+                            .with_contents([paths::ORIGIN_SUBTREE]),
                         false,
                     ));
                 }
                 if *fits {
                     col.push(plot(
                         TimeSeriesView::new(format!("{cv}: fits per window, %"))
-                            .with_origin(apaths::var(app, "cv", cv, &["fit"]))
-                            .with_contents(["$origin/**"]),
+                            .with_origin(ap::var(app, CV, cv, &[ap::FIT]))
+                            .with_contents([paths::ORIGIN_SUBTREE]),
                         true,
                     ));
                 }
@@ -595,26 +561,26 @@ impl RerunSink {
             if a.service {
                 top.push(plot(
                     TimeSeriesView::new(format!("{app}: service factor per window, %"))
-                        .with_origin(apaths::app_root(app))
-                        .with_contents(["+ $origin/service_factor"]),
+                        .with_origin(ap::app_root(app))
+                        .with_contents([paths::include_child(ap::SERVICE_FACTOR)]),
                     false,
                 ));
             }
             for (mv, tag) in &a.mvs {
                 let mut col = Vec::new();
-                let root = paths::mpc_var_root(app, "mv", mv);
+                let root = paths::mpc_var_root(app, MV, mv);
                 if logged(&root) {
                     col.push(plot(
                         TimeSeriesView::new(format!("{mv} ({tag}): set point green, LP target grey, limits red"))
                             .with_origin(root)
-                            .with_contents(["$origin/**"]),
+                            .with_contents([paths::ORIGIN_SUBTREE]),
                         false,
                     ));
                 }
                 col.push(plot(
                     TimeSeriesView::new(format!("{mv}: LP target at a limit, % of MPC-on time"))
-                        .with_origin(apaths::var(app, "mv", mv, &[]))
-                        .with_contents(["+ $origin/high_limit_activation", "+ $origin/low_limit_activation"]),
+                        .with_origin(ap::var(app, MV, mv, &[]))
+                        .with_contents([ap::HIGH_LIMIT_ACTIVATION, ap::LOW_LIMIT_ACTIVATION].map(paths::include_child)),
                     true,
                 ));
                 top.push(if col.len() == 1 { col.remove(0) } else { Vertical::new(col).into() });
@@ -626,8 +592,8 @@ impl RerunSink {
                 .map(|(cv, _, _, _)| {
                     plot(
                         TimeSeriesView::new(format!("{cv}: limit violations per window"))
-                            .with_origin(apaths::var(app, "cv", cv, &[]))
-                            .with_contents(["+ $origin/out_of_limits", "+ $origin/average_violation"]),
+                            .with_origin(ap::var(app, CV, cv, &[]))
+                            .with_contents([ap::OUT_OF_LIMITS, ap::AVERAGE_VIOLATION].map(paths::include_child)),
                         true,
                     )
                 })
@@ -658,8 +624,8 @@ impl RerunSink {
                             .iter()
                             .map(|(input, title)| {
                                 BarChartView::new(title.clone())
-                                    .with_origin(apaths::of_app(app, &["reident", cv, input]))
-                                    .with_contents(["$origin/**"])
+                                    .with_origin(ap::of_app(app, &[ap::REIDENT, cv, input]))
+                                    .with_contents([paths::ORIGIN_SUBTREE])
                                     .into()
                             })
                             .collect();
@@ -668,10 +634,10 @@ impl RerunSink {
                     .collect();
                 tabs.push(Vertical::new(cvs).with_name(format!("{app} · re-identification (new blue, old grey; min)")).into());
             }
-            tabs.push(TextDocumentView::new(format!("{app} · summary")).with_origin(apaths::of_app(app, &["summary"])).into());
+            tabs.push(TextDocumentView::new(format!("{app} · summary")).with_origin(ap::of_app(app, &[ap::SUMMARY])).into());
         }
         if l.summary {
-            tabs.push(TextDocumentView::new("Regulatory layer, windows").with_origin(apaths::audit("summary")).into());
+            tabs.push(TextDocumentView::new("Regulatory layer, windows").with_origin(ap::audit(ap::SUMMARY)).into());
         }
         if !tabs.is_empty() {
             rows.push(Tabs::new(tabs).into());

@@ -1,5 +1,5 @@
-//! The oscillation findings in the recording (entity paths in
-//! [`super::paths`]):
+//! The oscillation findings in the recording and their tab (entity paths
+//! in [`super::paths::oscillation`]):
 //!
 //! | entity | what | archetype |
 //! | --- | --- | --- |
@@ -20,11 +20,14 @@
 
 use std::fmt::Write as _;
 
-use rerun::blueprint::{BarChartView, ContainerLike, Grid, Spatial2DView, Tabs, TextDocumentView, TextLogView, TimeSeriesView, Vertical};
+use rerun::blueprint::{BarChartView, ContainerLike, Grid, Spatial2DView, TextDocumentView, TextLogView, TimeSeriesView, Vertical};
 use rerun::components::TextLogLevel;
 use rerun::{BarChart, ColorModel, EntityPath, Image, LineStrips2D, Points2D, Scalars, SeriesLines, SeriesPoints, TextDocument, TextLog};
 
-use super::{RerunSink, SAMPLE_TIMELINE, TIME_TIMELINE, paths, rerun_err};
+use super::layout::ViewExtra;
+use super::paths::{self, oscillation as osc};
+use super::stream::rerun_err;
+use super::{EntityKind, RerunSink};
 use crate::diag::nonlinearity::Verdict;
 use crate::diag::plantwide::OscillationReport;
 use crate::error::Result;
@@ -96,43 +99,26 @@ fn matrix_markdown(title: &str, nodes: &[String], matrix: &[Vec<u8>], marked: &[
 }
 
 impl RerunSink {
-    fn at(&self, frame: &TagFrame, k: usize) {
-        self.rec.set_time_sequence(SAMPLE_TIMELINE, k as i64);
-        self.rec.set_timestamp_nanos_since_epoch(TIME_TIMELINE, frame.time_ns(k));
-    }
-
-    fn count(&mut self, path: &EntityPath, kind: super::EntityKind, values: usize) {
-        let e = self.entry(path, kind, None);
-        e.values += values;
-        e.chunks += 1;
-    }
-
     /// Draw an [`OscillationReport`] (see the module docs for the paths).
     ///
     /// # Errors
     /// [`crate::Error::Rerun`] when the recording refuses the data.
-    pub fn write_oscillation_report(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()> {
+    pub(super) fn log_oscillation(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()> {
         let rec = self.rec.clone();
         let ranks = report.diagnosis.len();
         // Series styles: statistic points per tag, limits as lines.
         for r in 1..=ranks {
-            rec.log_static(
-                paths::osc_limit(r),
-                &SeriesLines::new().with_names(["χ²₂(α) limit"]).with_colors([[200, 0, 0]]).with_widths([1.5]),
-            )
-            .map_err(rerun_err)?;
-            rec.log_static(
-                paths::osc_oci_limit(r),
-                &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]),
-            )
-            .map_err(rerun_err)?;
+            rec.log_static(osc::limit(r), &SeriesLines::new().with_names(["χ²₂(α) limit"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
+                .map_err(rerun_err)?;
+            rec.log_static(osc::oci_limit(r), &SeriesLines::new().with_names(["OCI = 1"]).with_colors([[200, 0, 0]]).with_widths([1.5]))
+                .map_err(rerun_err)?;
         }
         let highest = report.diagnosis.iter().map(|d| d.cycles_per_sample).fold(0.0, f64::max);
         let shown = (5.0 * highest).clamp(0.05, 0.5);
         for w in &report.windows {
             // At the window's first sample: scrubbing shows the window that
             // starts at the cursor, and a single window shows from the start.
-            self.at(frame, w.first_sample.min(frame.len.saturating_sub(1)));
+            self.at_sample(frame, w.first_sample.min(frame.len.saturating_sub(1)));
             if !w.envelope.is_empty() {
                 // One bar per Fourier frequency, as wide as the bin (the
                 // default width is 1 abscissa unit, i.e. the whole axis), up
@@ -149,8 +135,8 @@ impl RerunSink {
                     .with_abscissa(&w.frequencies[..n])
                     .with_widths(std::iter::repeat_n(bin, n))
                     .with_color([31, 119, 180]);
-                rec.log(paths::osc_envelope(), &chart).map_err(rerun_err)?;
-                self.count(&paths::osc_envelope(), super::EntityKind::BarChart, 1);
+                rec.log(osc::envelope(), &chart).map_err(rerun_err)?;
+                self.count(&osc::envelope(), EntityKind::BarChart, 1);
             }
             // One value per oscillation and window: when two peaks of a
             // window fall into one oscillation, the higher envelope's.
@@ -162,15 +148,15 @@ impl RerunSink {
                 }
             }
             for (&r, p) in &strongest {
-                rec.log(paths::osc_limit(r), &Scalars::single(report.threshold)).map_err(rerun_err)?;
-                rec.log(paths::osc_oci_limit(r), &Scalars::single(1.0)).map_err(rerun_err)?;
+                rec.log(osc::limit(r), &Scalars::single(report.threshold)).map_err(rerun_err)?;
+                rec.log(osc::oci_limit(r), &Scalars::single(1.0)).map_err(rerun_err)?;
                 for t in &p.tags {
-                    rec.log(paths::osc_statistic(r, &t.tag), &Scalars::single(t.statistic)).map_err(rerun_err)?;
+                    rec.log(osc::statistic(r, &t.tag), &Scalars::single(t.statistic)).map_err(rerun_err)?;
                     if let Some(oci) = t.oci {
-                        rec.log(paths::osc_oci(r, &t.tag), &Scalars::single(oci)).map_err(rerun_err)?;
+                        rec.log(osc::oci(r, &t.tag), &Scalars::single(oci)).map_err(rerun_err)?;
                     }
                 }
-                self.count(&paths::osc_statistic_root(r), super::EntityKind::Scalars, p.tags.len());
+                self.count(&osc::statistic_root(r), EntityKind::Scalars, p.tags.len());
             }
         }
         // The statistics are one value per window: points, not lines, so a
@@ -183,15 +169,14 @@ impl RerunSink {
                 .flat_map(|p| p.tags.iter().map(|t| t.tag.as_str()))
                 .collect();
             for t in tags {
-                rec.log_static(paths::osc_statistic(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0]))
-                    .map_err(rerun_err)?;
-                rec.log_static(paths::osc_oci(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
+                rec.log_static(osc::statistic(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
+                rec.log_static(osc::oci(r, t), &SeriesPoints::new().with_names([t]).with_marker_sizes([4.0])).map_err(rerun_err)?;
             }
         }
         for d in &report.diagnosis {
             let first = report.windows.iter().find(|w| w.peaks.iter().any(|p| p.oscillation == d.rank));
             if let Some(w) = first {
-                self.at(frame, w.first_sample);
+                self.at_sample(frame, w.first_sample);
             }
             let head = match &d.root_cause {
                 Some(rc) => format!("Oscillation {} (period {:.0} s): root cause {rc}", d.rank, d.period_s),
@@ -199,8 +184,8 @@ impl RerunSink {
             };
             let level = if d.root_cause.is_some() { TextLogLevel::WARN } else { TextLogLevel::INFO };
             let text = format!("{head}. {}", d.reasoning.join(" "));
-            rec.log(paths::osc_diagnosis(), &TextLog::new(text).with_level(level)).map_err(rerun_err)?;
-            self.count(&paths::osc_diagnosis(), super::EntityKind::TextLog, 1);
+            rec.log(osc::diagnosis(), &TextLog::new(text).with_level(level)).map_err(rerun_err)?;
+            self.count(&osc::diagnosis(), EntityKind::TextLog, 1);
             let mut md = format!("## {head}\n\n");
             for s in &d.reasoning {
                 let _ = writeln!(md, "- {s}");
@@ -231,8 +216,8 @@ impl RerunSink {
                     );
                 }
             }
-            rec.log_static(paths::osc_summary(d.rank), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
-            self.count(&paths::osc_summary(d.rank), super::EntityKind::TextDocument, 1);
+            rec.log_static(osc::summary(d.rank), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
+            self.count(&osc::summary(d.rank), EntityKind::TextDocument, 1);
         }
         rec.reset_time();
         for l in &report.loops {
@@ -248,37 +233,37 @@ impl RerunSink {
                         rgb.extend_from_slice(&v);
                     }
                 }
-                let path = paths::osc_loop(&l.name, "bicoherence");
+                let path = osc::bicoherence(&l.name);
                 rec.log_static(path.clone(), &Image::from_elements(&rgb, [w as u32, h as u32], ColorModel::RGB)).map_err(rerun_err)?;
-                self.count(&path, super::EntityKind::Image, 1);
+                self.count(&path, EntityKind::Image, 1);
             }
             if let Some((op, pv)) = &r.filtered {
                 let pts: Vec<(f32, f32)> = op.iter().zip(pv).map(|(&x, &y)| (x as f32, y as f32)).collect();
                 let colour = if r.verdict == Verdict::Stiction { [214, 39, 40] } else { [31, 119, 180] };
                 rec.log_static(
-                    paths::osc_loop(&l.name, "pv_op"),
+                    osc::pv_op(&l.name),
                     &Points2D::new(pts.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]),
                 )
                 .map_err(rerun_err)?;
-                self.count(&paths::osc_loop(&l.name, "pv_op"), super::EntityKind::Points, pts.len());
+                self.count(&osc::pv_op(&l.name), EntityKind::Points, pts.len());
                 if let Some(e) = &r.ellipse {
                     let outline: Vec<(f32, f32)> = e.outline(128).into_iter().map(|(x, y)| (x as f32, y as f32)).collect();
-                    let path = paths::osc_loop(&l.name, "pv_op").join(&EntityPath::from_single_string("ellipse"));
+                    let path = osc::ellipse(&l.name);
                     let strip = LineStrips2D::new([outline])
                         .with_colors([[255, 200, 0]])
                         .with_radii([rerun::components::Radius::new_ui_points(1.5)]);
                     rec.log_static(path.clone(), &strip).map_err(rerun_err)?;
-                    self.count(&path, super::EntityKind::Lines, 1);
+                    self.count(&path, EntityKind::Lines, 1);
                 }
             }
         }
         let marked: Vec<String> = report.diagnosis.first().map(|d| d.oscillating_loops.clone()).unwrap_or_default();
         let mut md = String::new();
-        let adjacency = report.adjacency.as_ref().map(|m| ("adjacency", "Adjacency X (§3.5)", &m.nodes, &m.matrix));
-        let reachability = report.reachability.as_ref().map(|m| ("reachability", "Reachability R (Eq. 3.4)", &m.nodes, &m.matrix));
-        for (what, title, nodes, matrix) in adjacency.into_iter().chain(reachability) {
-            rec.log_static(paths::osc_digraph(what), &matrix_image(nodes, matrix, &marked)).map_err(rerun_err)?;
-            self.count(&paths::osc_digraph(what), super::EntityKind::Image, 1);
+        let adjacency = report.adjacency.as_ref().map(|m| (osc::adjacency(), "Adjacency X (§3.5)", &m.nodes, &m.matrix));
+        let reachability = report.reachability.as_ref().map(|m| (osc::reachability(), "Reachability R (Eq. 3.4)", &m.nodes, &m.matrix));
+        for (path, title, nodes, matrix) in adjacency.into_iter().chain(reachability) {
+            rec.log_static(path.clone(), &matrix_image(nodes, matrix, &marked)).map_err(rerun_err)?;
+            self.count(&path, EntityKind::Image, 1);
             md.push_str(&matrix_markdown(title, nodes, matrix, &marked));
             md.push('\n');
         }
@@ -287,8 +272,8 @@ impl RerunSink {
                 let _ =
                     write!(md, "Oscillating loops (strongest oscillation) in **bold** and tinted in the images: {}.", marked.join(", "));
             }
-            rec.log_static(paths::osc_digraph("table"), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
-            self.count(&paths::osc_digraph("table"), super::EntityKind::TextDocument, 1);
+            rec.log_static(osc::digraph_table(), &TextDocument::from_markdown(md)).map_err(rerun_err)?;
+            self.count(&osc::digraph_table(), EntityKind::TextDocument, 1);
         }
         let layout = self.osc_layout.get_or_insert_with(OscillationLayout::default);
         layout.ranks = ranks;
@@ -299,33 +284,33 @@ impl RerunSink {
     }
 
     /// The oscillation tab.
-    pub(super) fn oscillation_views(&self, plots: &mut Vec<(EntityPath, super::ViewExtra)>) -> Option<ContainerLike> {
+    pub(super) fn oscillation_views(&self, plots: &mut Vec<(EntityPath, ViewExtra)>) -> Option<ContainerLike> {
         let l = self.osc_layout.as_ref()?;
         let mut top: Vec<ContainerLike> =
-            vec![BarChartView::new("Spectral envelope (dB above its minimum) vs cycles/sample").with_origin(paths::osc_envelope()).into()];
-        top.push(TextLogView::new("Diagnosis").with_origin(paths::osc_diagnosis()).into());
+            vec![BarChartView::new("Spectral envelope (dB above its minimum) vs cycles/sample").with_origin(osc::envelope()).into()];
+        top.push(TextLogView::new("Diagnosis").with_origin(osc::diagnosis()).into());
         let mut rows: Vec<ContainerLike> = vec![Grid::new(top).with_grid_columns(2).into()];
         for r in 1..=l.ranks.min(3) {
-            let root = paths::osc_root(r);
+            let root = osc::root(r);
             let stats = TimeSeriesView::new(format!("Oscillation {r}: χ² statistic per tag"))
                 .with_origin(root.clone())
-                .with_contents([format!("+ {}/**", paths::osc_statistic_root(r)), format!("+ {}", paths::osc_limit(r))]);
+                .with_contents([paths::include_subtree(&osc::statistic_root(r)), paths::include(&osc::limit(r))]);
             let oci = TimeSeriesView::new(format!("Oscillation {r}: OCI"))
                 .with_origin(root.clone())
-                .with_contents([format!("+ {}/**", paths::osc_oci_root(r)), format!("+ {}", paths::osc_oci_limit(r))]);
-            let summary = TextDocumentView::new(format!("Oscillation {r}")).with_origin(paths::osc_summary(r));
+                .with_contents([paths::include_subtree(&osc::oci_root(r)), paths::include(&osc::oci_limit(r))]);
+            let summary = TextDocumentView::new(format!("Oscillation {r}")).with_origin(osc::summary(r));
             let (stats, oci) = (ContainerLike::from(stats), ContainerLike::from(oci));
             for v in [&stats, &oci] {
                 if let ContainerLike::View(v) = v {
-                    plots.push((v.blueprint_path(), super::ViewExtra::Plot { legend: true }));
+                    plots.push((v.blueprint_path(), ViewExtra::Plot { legend: true }));
                 }
             }
             rows.push(Grid::new([stats, oci, summary.into()]).with_grid_columns(3).into());
         }
         let mut loops: Vec<ContainerLike> = Vec::new();
         for name in &l.loops {
-            let bic = Spatial2DView::new(format!("{name}: bicoherence")).with_origin(paths::osc_loop(name, "bicoherence"));
-            let pvop = Spatial2DView::new(format!("{name}: pv vs op")).with_origin(paths::osc_loop(name, "pv_op"));
+            let bic = Spatial2DView::new(format!("{name}: bicoherence")).with_origin(osc::bicoherence(name));
+            let pvop = Spatial2DView::new(format!("{name}: pv vs op")).with_origin(osc::pv_op(name));
             loops.push(Vertical::new([bic.into(), pvop.into()]).into());
         }
         if !loops.is_empty() {
@@ -334,38 +319,12 @@ impl RerunSink {
         }
         if l.digraph {
             let views: Vec<ContainerLike> = vec![
-                Spatial2DView::new("Adjacency").with_origin(paths::osc_digraph("adjacency")).into(),
-                Spatial2DView::new("Reachability").with_origin(paths::osc_digraph("reachability")).into(),
-                TextDocumentView::new("Digraph").with_origin(paths::osc_digraph("table")).into(),
+                Spatial2DView::new("Adjacency").with_origin(osc::adjacency()).into(),
+                Spatial2DView::new("Reachability").with_origin(osc::reachability()).into(),
+                TextDocumentView::new("Digraph").with_origin(osc::digraph_table()).into(),
             ];
             rows.push(Grid::new(views).with_grid_columns(3).into());
         }
         Some(Vertical::new(rows).with_name("Oscillation").into())
-    }
-
-    /// Put the diagnostics tabs (oscillation, validation, audit) beside the replay
-    /// layout; first when the sink was asked to focus on them.
-    /// The replay's tabs (Overview, when there is one, then Tags) and the
-    /// diagnostics' tabs after them, or before them with
-    /// [`RerunSink::focus_diagnostics`]; the first tab opens.
-    pub(super) fn with_diagnostics_tabs(
-        &self,
-        mut replay: Vec<ContainerLike>,
-        plots: &mut Vec<(EntityPath, super::ViewExtra)>,
-    ) -> ContainerLike {
-        let mut tabs: Vec<ContainerLike> = Vec::new();
-        tabs.extend(self.oscillation_views(plots));
-        tabs.extend(self.validation_views(plots));
-        tabs.extend(self.audit_views(plots));
-        if tabs.is_empty() && replay.len() == 1 {
-            return replay.remove(0);
-        }
-        if self.diag_focus {
-            tabs.extend(replay);
-        } else {
-            replay.extend(tabs);
-            tabs = replay;
-        }
-        Tabs::new(tabs).into()
     }
 }

@@ -1,4 +1,6 @@
-//! The loop-validation findings (ch. 5–6) in the recording:
+//! The loop-validation findings (ch. 5–6) and the parity-space findings
+//! (ch. 4) in the recording, and their tab (entity paths in
+//! [`super::paths::validation`] and [`super::paths::mismatch`]):
 //!
 //! | entity | what | archetype |
 //! | --- | --- | --- |
@@ -16,43 +18,18 @@
 
 use rerun::blueprint::{BarChartView, ContainerLike, Grid, TextLogView, TimeSeriesView, Vertical};
 use rerun::components::TextLogLevel;
-use rerun::{BarChart, EntityPath, EntityPathPart, TextLog};
+use rerun::{BarChart, EntityPath, TextLog};
 
-use super::{EntityKind, RerunSink, rerun_err};
+use super::layout::ViewExtra;
+use super::paths::{self, child, mismatch as mpaths, validation as vpaths};
+use super::stream::rerun_err;
+use super::{EntityKind, RerunSink};
 use crate::diag::alarm::{AlarmInterval, Series};
 use crate::diag::mismatch::Isolation;
 use crate::diag::mismatch::app::AppMismatch;
 use crate::diag::validation::loops::ValidationReport;
 use crate::error::Result;
 use crate::frame::{TagFrame, human_duration, rfc3339};
-
-/// Entity paths of the validation findings.
-pub mod vpaths {
-    use super::{EntityPath, EntityPathPart};
-
-    fn path(parts: &[&str]) -> EntityPath {
-        EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
-    }
-
-    /// `diag/validation/<loop>/<parts…>`.
-    pub fn of_loop(name: &str, parts: &[&str]) -> EntityPath {
-        let mut v = vec!["diag", "validation", name];
-        v.extend_from_slice(parts);
-        path(&v)
-    }
-
-    /// `diag/validation/alarms`.
-    pub fn alarms() -> EntityPath {
-        path(&["diag", "validation", "alarms"])
-    }
-
-    /// `diag/mismatch/<app>/<parts…>`.
-    pub fn of_app(app: &str, parts: &[&str]) -> EntityPath {
-        let mut v = vec!["diag", "mismatch", app];
-        v.extend_from_slice(parts);
-        path(&v)
-    }
-}
 
 /// What the validation tab shows.
 #[derive(Debug, Clone, Default)]
@@ -74,9 +51,7 @@ impl RerunSink {
                 human_duration(a.len() as f64 * frame.period_secs())
             );
             self.rec.log(vpaths::alarms(), &TextLog::new(text).with_level(TextLogLevel::WARN)).map_err(rerun_err)?;
-            let e = self.entry(&vpaths::alarms(), EntityKind::TextLog, None);
-            e.values += 1;
-            e.chunks += 1;
+            self.count(&vpaths::alarms(), EntityKind::TextLog, 1);
         }
         Ok(())
     }
@@ -85,7 +60,7 @@ impl RerunSink {
     ///
     /// # Errors
     /// [`crate::Error::Rerun`] when the recording refuses the data.
-    pub fn write_validation_report(&mut self, frame: &TagFrame, report: &ValidationReport) -> Result<()> {
+    pub(super) fn log_validation(&mut self, frame: &TagFrame, report: &ValidationReport) -> Result<()> {
         // Callable once per batch of loops (replay streams them): a loop
         // drawn again replaces its layout entry, the others stay in order.
         let mut layout = self.val_layout.take().unwrap_or_default();
@@ -96,11 +71,11 @@ impl RerunSink {
             let mut algs = Vec::new();
             if let Some(d) = &l.divergence {
                 for a in &d.algorithms {
-                    let alg = format!("alg{}", a.algorithm);
                     let stat_name = if a.algorithm == 1 { "eta" } else { "mu" };
-                    let p_stat = vpaths::of_loop(name, &["divergence", &alg, "statistic"]);
-                    let p_cusum = vpaths::of_loop(name, &["divergence", &alg, "cusum"]);
-                    let p_limit = vpaths::of_loop(name, &["divergence", &alg, "limit"]);
+                    let root = vpaths::divergence(name, a.algorithm);
+                    let p_stat = child(&root, vpaths::STATISTIC);
+                    let p_cusum = child(&root, vpaths::CUSUM);
+                    let p_limit = child(&root, vpaths::LIMIT);
                     self.line_style(&p_stat, if a.algorithm == 1 { "η_t" } else { "μ_t" }, [150, 150, 150], 1.0)?;
                     self.line_style(&p_cusum, "CUSUM s_L", [31, 119, 180], 1.5)?;
                     self.line_style(&p_limit, "H", [214, 39, 40], 1.5)?;
@@ -120,9 +95,10 @@ impl RerunSink {
             let mut props = Vec::new();
             if let Some(rb) = &l.robust {
                 for p in &rb.propositions {
-                    let p_worst = vpaths::of_loop(name, &["robust", p.method, "worst"]);
-                    let p_limit = vpaths::of_loop(name, &["robust", p.method, "limit"]);
-                    let p_spec = vpaths::of_loop(name, &["robust", p.method, "spectrum"]);
+                    let root = vpaths::robust(name, p.method);
+                    let p_worst = child(&root, vpaths::WORST);
+                    let p_limit = child(&root, vpaths::LIMIT);
+                    let p_spec = child(&root, vpaths::SPECTRUM);
                     self.line_style(&p_worst, "largest test value", [31, 119, 180], 1.5)?;
                     self.line_style(&p_limit, "limit 1", [214, 39, 40], 1.5)?;
                     let worst: Vec<Option<f64>> = p.windows.iter().map(|w| w.worst_value).collect();
@@ -139,9 +115,7 @@ impl RerunSink {
                         let df = if p.frequencies.len() > 1 { p.frequencies[1] - p.frequencies[0] } else { 1.0 };
                         let chart = BarChart::new(bars.as_slice()).with_abscissa(p.frequencies.as_slice()).with_widths([df as f32]);
                         self.rec.log(p_spec.clone(), &chart).map_err(rerun_err)?;
-                        let e = self.entry(&p_spec, EntityKind::BarChart, None);
-                        e.values += bars.len();
-                        e.chunks += 1;
+                        self.count(&p_spec, EntityKind::BarChart, bars.len());
                     }
                     self.alarm_logs(frame, &format!("{name} {}", p.method.replace('_', " ")), &p.alarms)?;
                     props.push(p.method.to_string());
@@ -151,8 +125,9 @@ impl RerunSink {
             if let Some(fm) = &l.fm {
                 has_fm = true;
                 let ends: Vec<usize> = fm.windows.iter().map(|w| w.end_sample).collect();
-                let p_fm = vpaths::of_loop(name, &["fm", "fm"]);
-                let p_rmqi = vpaths::of_loop(name, &["fm", "rmqi"]);
+                let root = vpaths::fm(name);
+                let p_fm = child(&root, vpaths::FM);
+                let p_rmqi = child(&root, vpaths::RMQI);
                 self.line_style(&p_fm, "FM", [31, 119, 180], 1.5)?;
                 self.line_style(&p_rmqi, "RMQI", [44, 160, 44], 1.5)?;
                 let fmv: Vec<Option<f64>> = fm.windows.iter().map(|w| w.fm).collect();
@@ -160,7 +135,7 @@ impl RerunSink {
                 self.send_series(frame, &p_fm, &fmv, |i| ends[i])?;
                 self.send_series(frame, &p_rmqi, &rq, |i| ends[i])?;
                 if let Some(limit) = fm.limit {
-                    let p_limit = vpaths::of_loop(name, &["fm", "limit"]);
+                    let p_limit = child(&root, vpaths::LIMIT);
                     let label = match fm.limit_on {
                         Some("rmqi") => "RMQI limit".to_string(),
                         Some(x) => format!("{} limit", x.to_uppercase()),
@@ -171,22 +146,18 @@ impl RerunSink {
                     self.send_series(frame, &p_limit, &lim, |i| ends[i])?;
                 }
                 if !fm.inv_g_delta.is_empty() {
-                    let p_inv = vpaths::of_loop(name, &["fm", "inv_g_delta"]);
+                    let p_inv = child(&root, vpaths::INV_G_DELTA);
                     let df = if fm.frequencies.len() > 1 { fm.frequencies[1] - fm.frequencies[0] } else { 1.0 };
                     let chart = BarChart::new(fm.inv_g_delta.as_slice()).with_abscissa(fm.frequencies.as_slice()).with_widths([df as f32]);
                     self.rec.log_static(p_inv.clone(), &chart).map_err(rerun_err)?;
-                    let e = self.entry(&p_inv, EntityKind::BarChart, None);
-                    e.values += fm.inv_g_delta.len();
-                    e.chunks += 1;
+                    self.count(&p_inv, EntityKind::BarChart, fm.inv_g_delta.len());
                 }
                 if !fm.t_delta_m.is_empty() {
-                    let p_t = vpaths::of_loop(name, &["fm", "t_delta_m"]);
+                    let p_t = child(&root, vpaths::T_DELTA_M);
                     let df = if fm.frequencies.len() > 1 { fm.frequencies[1] - fm.frequencies[0] } else { 1.0 };
                     let chart = BarChart::new(fm.t_delta_m.as_slice()).with_abscissa(fm.frequencies.as_slice()).with_widths([df as f32]);
                     self.rec.log_static(p_t.clone(), &chart).map_err(rerun_err)?;
-                    let e = self.entry(&p_t, EntityKind::BarChart, None);
-                    e.values += fm.t_delta_m.len();
-                    e.chunks += 1;
+                    self.count(&p_t, EntityKind::BarChart, fm.t_delta_m.len());
                 }
                 self.alarm_logs(frame, &format!("{name} FM"), &fm.alarms)?;
             }
@@ -200,7 +171,7 @@ impl RerunSink {
     ///
     /// # Errors
     /// [`crate::Error::Rerun`] when the recording refuses the data.
-    pub fn write_mismatch_report(&mut self, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
+    pub(super) fn log_mismatch(&mut self, frame: &TagFrame, r: &AppMismatch) -> Result<()> {
         let app = r.app.as_str();
         let mut shown = Vec::new();
         for ix in &r.report.indices {
@@ -213,17 +184,18 @@ impl RerunSink {
                 "eta_ac" => "η_AC",
                 _ => "η_C",
             };
-            let p_val = vpaths::of_app(app, &[name, "value"]);
+            let root = mpaths::index(app, name);
+            let p_val = child(&root, mpaths::VALUE);
             self.line_style(&p_val, label, [31, 119, 180], 1.0)?;
             self.send_series(frame, &p_val, &ix.series.values, |i| i)?;
             if let Some(limit) = ix.limit {
-                let p_lim = vpaths::of_app(app, &[name, "limit"]);
+                let p_lim = child(&root, mpaths::LIMIT);
                 self.line_style(&p_lim, &format!("χ²_{}(α)", ix.dof), [214, 39, 40], 1.5)?;
                 let first = ix.first_sample.unwrap_or(0);
                 let lim: Vec<Option<f64>> = (0..frame.len).map(|k| (k >= first).then_some(limit)).collect();
                 self.send_series(frame, &p_lim, &lim, |i| i)?;
             }
-            let p_iso = vpaths::of_app(app, &["isolation"]);
+            let p_iso = mpaths::isolation(app);
             for a in &ix.alarms {
                 self.at_sample(frame, a.start_sample);
                 let text = format!(
@@ -233,15 +205,13 @@ impl RerunSink {
                     human_duration(a.len() as f64 * frame.period_secs())
                 );
                 self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(TextLogLevel::WARN)).map_err(rerun_err)?;
-                let e = self.entry(&p_iso, EntityKind::TextLog, None);
-                e.values += 1;
-                e.chunks += 1;
+                self.count(&p_iso, EntityKind::TextLog, 1);
             }
             shown.push(name);
         }
         // One entry per η_ABC alarm with Table 4.1 over it (the per-sample
         // verdicts flicker as η_AC crosses its limit; they are in the JSON).
-        let p_iso = vpaths::of_app(app, &["isolation"]);
+        let p_iso = mpaths::isolation(app);
         for e in &r.report.episodes {
             self.at_sample(frame, e.start_sample);
             let level = if e.matrices == Isolation::None { TextLogLevel::INFO } else { TextLogLevel::WARN };
@@ -252,9 +222,7 @@ impl RerunSink {
                 rfc3339(frame.time_ns(e.end_sample))
             );
             self.rec.log(p_iso.clone(), &TextLog::new(text).with_level(level)).map_err(rerun_err)?;
-            let en = self.entry(&p_iso, EntityKind::TextLog, None);
-            en.values += 1;
-            en.chunks += 1;
+            self.count(&p_iso, EntityKind::TextLog, 1);
         }
         let layout = self.val_layout.get_or_insert_with(ValidationLayout::default);
         layout.apps.retain(|(a, _)| a != app);
@@ -263,7 +231,7 @@ impl RerunSink {
     }
 
     /// The validation tab.
-    pub(super) fn validation_views(&self, plots: &mut Vec<(EntityPath, super::ViewExtra)>) -> Option<ContainerLike> {
+    pub(super) fn validation_views(&self, plots: &mut Vec<(EntityPath, ViewExtra)>) -> Option<ContainerLike> {
         let l = self.val_layout.as_ref()?;
         let (mut rows, mut shares): (Vec<ContainerLike>, Vec<f32>) = (Vec::new(), Vec::new());
         if !l.loops.is_empty() {
@@ -274,37 +242,35 @@ impl RerunSink {
         let mut plot = |v: TimeSeriesView| -> ContainerLike {
             let c = ContainerLike::from(v);
             if let ContainerLike::View(v) = &c {
-                plots.push((v.blueprint_path(), super::ViewExtra::Plot { legend: true }));
+                plots.push((v.blueprint_path(), ViewExtra::Plot { legend: true }));
             }
             c
         };
         for (name, algs, props, fm) in &l.loops {
             let mut views: Vec<ContainerLike> = Vec::new();
             for a in algs {
-                let root = vpaths::of_loop(name, &["divergence", &format!("alg{a}")]);
                 views.push(plot(
                     TimeSeriesView::new(format!("{name}: divergence algorithm {a}, CUSUM vs H"))
-                        .with_origin(root.clone())
-                        .with_contents(["+ $origin/cusum", "+ $origin/limit"]),
+                        .with_origin(vpaths::divergence(name, *a))
+                        .with_contents([paths::include_child(vpaths::CUSUM), paths::include_child(vpaths::LIMIT)]),
                 ));
             }
             for p in props {
-                let root = vpaths::of_loop(name, &["robust", p]);
                 views.push(plot(
                     TimeSeriesView::new(format!("{name}: {} (largest test value per window)", p.replace('_', " ")))
-                        .with_origin(root)
-                        .with_contents(["+ $origin/worst", "+ $origin/limit"]),
+                        .with_origin(vpaths::robust(name, p))
+                        .with_contents([paths::include_child(vpaths::WORST), paths::include_child(vpaths::LIMIT)]),
                 ));
             }
             if *fm {
                 views.push(plot(
                     TimeSeriesView::new(format!("{name}: FM and RMQI per window"))
-                        .with_origin(vpaths::of_loop(name, &["fm"]))
-                        .with_contents(["+ $origin/fm", "+ $origin/rmqi", "+ $origin/limit"]),
+                        .with_origin(vpaths::fm(name))
+                        .with_contents([vpaths::FM, vpaths::RMQI, vpaths::LIMIT].map(paths::include_child)),
                 ));
                 views.push(
                     BarChartView::new(format!("{name}: |T̂Δm| vs cycles/sample (Eq. 6.38; below 1 is robustly stable)"))
-                        .with_origin(vpaths::of_loop(name, &["fm", "t_delta_m"]))
+                        .with_origin(child(&vpaths::fm(name), vpaths::T_DELTA_M))
                         .into(),
                 );
             }
@@ -324,11 +290,11 @@ impl RerunSink {
                 };
                 views.push(plot(
                     TimeSeriesView::new(format!("{app}: {label} vs its χ² limit"))
-                        .with_origin(vpaths::of_app(app, &[ix]))
-                        .with_contents(["+ $origin/value", "+ $origin/limit"]),
+                        .with_origin(mpaths::index(app, ix))
+                        .with_contents([paths::include_child(mpaths::VALUE), paths::include_child(mpaths::LIMIT)]),
                 ));
             }
-            views.push(TextLogView::new(format!("{app}: isolation (Table 4.1)")).with_origin(vpaths::of_app(app, &["isolation"])).into());
+            views.push(TextLogView::new(format!("{app}: isolation (Table 4.1)")).with_origin(mpaths::isolation(app)).into());
             shares.push(1.5 * views.len().div_ceil(2) as f32);
             rows.push(Grid::new(views).with_grid_columns(2).into());
         }
