@@ -44,11 +44,11 @@
 //! ```
 
 mod charts;
-mod content;
 mod doc;
 mod fmt;
 mod html;
 mod markdown;
+mod section;
 mod series;
 mod svg;
 
@@ -87,7 +87,7 @@ pub struct ReportMeta {
 /// # Errors
 /// I/O errors, wrapped with the path.
 pub fn write_report(dir: &Path, frame: &TagFrame, plant: &Plant, report: &AuditReport, meta: &ReportMeta) -> Result<Vec<PathBuf>> {
-    let doc = content::build(frame, plant, report, meta);
+    let doc = section::build(frame, plant, report, meta);
     std::fs::create_dir_all(dir).at_path(dir)?;
     let plots_dir = dir.join(PLOT_DIR);
     std::fs::create_dir_all(&plots_dir).at_path(&plots_dir)?;
