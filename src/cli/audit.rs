@@ -86,8 +86,12 @@ fn write_dir(dir: &Path, plant_path: &Path, x: &Audited, g: &Global) -> Result<(
         command: command_line(),
     };
     let sp = spinner(g, "writing the report".into());
-    crate::sink::report::write_report(dir, &x.frame, &x.plant, &x.report, &meta)?;
-    let rows = crate::sink::findings::write_findings(&dir.join("findings.parquet"), &x.frame, &x.report)?;
+    let mut report = crate::sink::report::ReportSink::new(dir, &x.plant, meta);
+    let mut findings = crate::sink::findings::FindingsSink::default();
+    for sink in [&mut report as &mut dyn Sink, &mut findings] {
+        sink.write_audit(&x.frame, &x.report)?;
+    }
+    let rows = findings.write(&dir.join("findings.parquet"))?;
     sp.finish_and_clear();
     note(g, &format!("report: {} (and report.md, audit.json, findings.parquet with {rows} rows)", dir.join("report.html").display()));
     Ok(())

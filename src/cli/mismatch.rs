@@ -11,7 +11,6 @@ use super::segment::load_plant;
 use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
 use crate::frame::{TagFrame, human_duration};
 use crate::segment::{parse_instant, parse_span};
-use crate::sink::Sink;
 
 pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
     let full = load_frame(&a.log.log, &a.log.read, g)?;

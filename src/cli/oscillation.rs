@@ -77,8 +77,9 @@ fn write_dir(dir: &Path, frame: &TagFrame, report: &OscillationReport, g: &Globa
     let mut text = serde_json::to_string_pretty(report)?;
     text.push('\n');
     std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
-    let mut df = crate::sink::findings::oscillation_table(frame, report)?;
-    let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
+    let mut findings = crate::sink::findings::FindingsSink::default();
+    findings.write_oscillation(frame, report)?;
+    let rows = findings.write(&dir.join("findings.parquet"))?;
     note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
     Ok(())
 }

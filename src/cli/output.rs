@@ -133,7 +133,7 @@ pub fn record_diagnostic(
     plant: &crate::plant::Plant,
     frame: &TagFrame,
     g: &Global,
-    write: impl FnOnce(&mut crate::sink::rerun::RerunSink) -> Result<(), Error>,
+    write: impl FnOnce(&mut dyn crate::sink::Sink) -> Result<(), Error>,
 ) -> Result<()> {
     use crate::sink::Sink;
     let Some(target) = rerun.target() else { return Ok(()) };

@@ -59,8 +59,9 @@ fn write_dir(dir: &Path, doc: &serde_json::Value, frame: &TagFrame, report: &Val
     let mut text = serde_json::to_string_pretty(doc)?;
     text.push('\n');
     std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
-    let mut df = crate::sink::findings::validation_table(frame, report)?;
-    let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
+    let mut findings = crate::sink::findings::FindingsSink::default();
+    findings.write_validation(frame, report)?;
+    let rows = findings.write(&dir.join("findings.parquet"))?;
     note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
     Ok(())
 }

@@ -17,17 +17,24 @@
 //! | `value` | f64, nullable | the number; null when the audit could not compute it; flags are 0/1 |
 //! | `text` | str, nullable | non-numeric values: `grade` (A–D), `model_verdict`, `cost_action`, `skipped` (why a channel has no model; its numbers are then null), the better loop of an `alike_*` row |
 //!
-//! Like every sink it computes nothing: the values are the
-//! [`AuditReport`]'s, the times the frame's.
+//! The oscillation analysis and the loop validation use the same columns
+//! ([`oscillation_table`], [`validation_table`]); [`FindingsSink`] takes any
+//! of them through [`Sink`] and writes one table.
+//!
+//! Like every sink it computes nothing: the values are the reports', the
+//! times the frame's.
 
 use std::path::Path;
 
 use polars::prelude::*;
 
 use crate::diag::mpc::{AuditReport, CvStats, Grade, ModelQuality, ModelVerdict, MvStats};
+use crate::diag::plantwide::OscillationReport;
+use crate::diag::validation::loops::ValidationReport;
 use crate::error::{Result, ResultExt};
 use crate::frame::TagFrame;
 use crate::plant::CostAction;
+use crate::sink::Sink;
 
 /// Where a group of rows belongs.
 #[derive(Clone, Copy)]
@@ -155,8 +162,8 @@ fn grade(g: Grade) -> &'static str {
     }
 }
 
-fn collect(frame: &TagFrame, report: &AuditReport) -> Rows {
-    let mut rows = Rows::default();
+/// The audit's rows (see the module docs).
+fn audit_rows(rows: &mut Rows, frame: &TagFrame, report: &AuditReport) {
     let t = |k: usize| frame.time_ns(k);
     let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
     for app in &report.apps {
@@ -244,7 +251,6 @@ fn collect(frame: &TagFrame, report: &AuditReport) -> Rows {
         rows.push(k, "alike_valve_travel_ratio", None, al.valve_travel_ratio, Some(al.better.clone()));
         rows.push(k, "alike_flagged", None, Some(f64::from(u8::from(al.flagged))), Some(al.better.clone()));
     }
-    rows
 }
 
 fn to_frame(rows: Rows) -> Result<DataFrame> {
@@ -282,7 +288,9 @@ pub fn write_findings(path: &Path, frame: &TagFrame, report: &AuditReport) -> Re
 /// # Errors
 /// Polars errors building the columns.
 pub fn audit_table(frame: &TagFrame, report: &AuditReport) -> Result<DataFrame> {
-    to_frame(collect(frame, report))
+    let mut rows = Rows::default();
+    audit_rows(&mut rows, frame, report);
+    to_frame(rows)
 }
 
 /// Write a findings table to `path` as Parquet (zstd); returns the row count.
@@ -314,8 +322,13 @@ fn label<T: serde::Serialize>(v: &T) -> Option<String> {
 ///
 /// # Errors
 /// Polars errors building the columns.
-pub fn oscillation_table(frame: &TagFrame, r: &crate::diag::plantwide::OscillationReport) -> Result<DataFrame> {
+pub fn oscillation_table(frame: &TagFrame, r: &OscillationReport) -> Result<DataFrame> {
     let mut rows = Rows::default();
+    oscillation_rows(&mut rows, frame, r);
+    to_frame(rows)
+}
+
+fn oscillation_rows(rows: &mut Rows, frame: &TagFrame, r: &OscillationReport) {
     let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
     for w in &r.windows {
         fn key<'a>(w: &'a crate::diag::plantwide::WindowReport, kind: &'static str, name: &'a str, tag: Option<&'a str>) -> Key<'a> {
@@ -361,7 +374,6 @@ pub fn oscillation_table(frame: &TagFrame, r: &crate::diag::plantwide::Oscillati
         rows.num(k, "apparent_stiction_pct", l.result.apparent_stiction_pct);
         rows.text(k, "verdict", label(&l.verdict()).as_deref());
     }
-    to_frame(rows)
 }
 
 /// Loop-model validation in the same long layout (`app` null, one group of
@@ -374,8 +386,13 @@ pub fn oscillation_table(frame: &TagFrame, r: &crate::diag::plantwide::Oscillati
 ///
 /// # Errors
 /// Polars errors building the columns.
-pub fn validation_table(frame: &TagFrame, r: &crate::diag::validation::loops::ValidationReport) -> Result<DataFrame> {
+pub fn validation_table(frame: &TagFrame, r: &ValidationReport) -> Result<DataFrame> {
     let mut rows = Rows::default();
+    validation_rows(&mut rows, frame, r);
+    to_frame(rows)
+}
+
+fn validation_rows(rows: &mut Rows, frame: &TagFrame, r: &ValidationReport) {
     let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
     for l in &r.loops {
         let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &l.loop_name, tag: Some(&l.pv) };
@@ -404,7 +421,74 @@ pub fn validation_table(frame: &TagFrame, r: &crate::diag::validation::loops::Va
             rows.text(k, "skipped", Some(&format!("{}: {}", s.method, s.reason)));
         }
     }
-    to_frame(rows)
+}
+
+/// The findings as one long table: every audit, oscillation analysis and
+/// loop validation written to it adds its rows ([`audit_table`],
+/// [`oscillation_table`], [`validation_table`] describe them), in the
+/// order written; [`FindingsSink::write`] writes `findings.parquet`. The
+/// other results (the frame, the periods, the parity-space test) have no
+/// rows here and are ignored.
+///
+/// ```no_run
+/// # fn run(frame: &forensics::frame::TagFrame, report: &forensics::diag::mpc::AuditReport) -> forensics::Result<()> {
+/// use forensics::sink::Sink;
+/// use forensics::sink::findings::FindingsSink;
+/// let mut findings = FindingsSink::default();
+/// findings.write_audit(frame, report)?;
+/// let rows = findings.write("out/findings.parquet".as_ref())?;
+/// # Ok(()) }
+/// ```
+#[derive(Default)]
+pub struct FindingsSink {
+    rows: Rows,
+}
+
+impl FindingsSink {
+    /// Rows so far.
+    pub fn len(&self) -> usize {
+        self.rows.metric.len()
+    }
+
+    /// Whether nothing with rows was written.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The rows as a [`DataFrame`] (the columns of the module docs).
+    ///
+    /// # Errors
+    /// Polars errors building the columns.
+    pub fn into_table(self) -> Result<DataFrame> {
+        to_frame(self.rows)
+    }
+
+    /// Write the rows to `path` as Parquet (zstd); returns the row count.
+    ///
+    /// # Errors
+    /// Polars errors, and I/O and Parquet encoding errors wrapped with the
+    /// path.
+    pub fn write(self, path: &Path) -> Result<usize> {
+        let mut df = self.into_table()?;
+        write_table(path, &mut df)
+    }
+}
+
+impl Sink for FindingsSink {
+    fn write_oscillation(&mut self, frame: &TagFrame, report: &OscillationReport) -> Result<()> {
+        oscillation_rows(&mut self.rows, frame, report);
+        Ok(())
+    }
+
+    fn write_validation(&mut self, frame: &TagFrame, report: &ValidationReport) -> Result<()> {
+        validation_rows(&mut self.rows, frame, report);
+        Ok(())
+    }
+
+    fn write_audit(&mut self, frame: &TagFrame, report: &AuditReport) -> Result<()> {
+        audit_rows(&mut self.rows, frame, report);
+        Ok(())
+    }
 }
 
 /// Where one log's findings go in a hive-partitioned tree.

@@ -13,6 +13,7 @@
 //! - [`diag`]: diagnostics on simulated plants with known truth.
 //! - [`ident`], [`plant`], [`sim`], [`report`]: identification, the plant
 //!   file, the simulator, the audit report.
+//! - [`sink`]: the sinks fed through the `Sink` trait.
 //!
 //! [`common`] holds the shared fixtures: logs, the binary, Python peers,
 //! closed loops, test signals.
@@ -25,5 +26,6 @@ mod plant;
 mod recording;
 mod report;
 mod sim;
+mod sink;
 mod source;
 mod thesis;

@@ -58,6 +58,7 @@ use crate::diag::mpc::AuditReport;
 use crate::error::{Result, ResultExt};
 use crate::frame::TagFrame;
 use crate::plant::Plant;
+use crate::sink::Sink;
 
 /// Sub-folder of the report directory holding the standalone SVG plots.
 pub const PLOT_DIR: &str = "report-plots";
@@ -115,6 +116,49 @@ pub fn write_report(dir: &Path, frame: &TagFrame, plant: &Plant, report: &AuditR
         written.push(path);
     }
     Ok(written)
+}
+
+/// The report as a [`Sink`]: [`Sink::write_audit`] writes `report.html`,
+/// `report.md` and the plots into the directory ([`write_report`]); the
+/// plant gives the MV and CV limits for the trajectories. The other results
+/// are not in the report and are ignored. One audit per directory: a
+/// second replaces the first.
+///
+/// ```no_run
+/// # fn run(frame: &forensics::frame::TagFrame, plant: &forensics::plant::Plant,
+/// #        report: &forensics::diag::mpc::AuditReport, meta: forensics::sink::report::ReportMeta) -> forensics::Result<()> {
+/// use forensics::sink::Sink;
+/// use forensics::sink::report::ReportSink;
+/// let mut sink = ReportSink::new("out", plant, meta);
+/// sink.write_audit(frame, report)?;
+/// let files = sink.finish();
+/// # Ok(()) }
+/// ```
+pub struct ReportSink<'a> {
+    dir: PathBuf,
+    plant: &'a Plant,
+    meta: ReportMeta,
+    written: Vec<PathBuf>,
+}
+
+impl<'a> ReportSink<'a> {
+    /// A report into `dir` (created when missing) for `plant`.
+    pub fn new(dir: impl Into<PathBuf>, plant: &'a Plant, meta: ReportMeta) -> ReportSink<'a> {
+        ReportSink { dir: dir.into(), plant, meta, written: Vec::new() }
+    }
+
+    /// The files written, the HTML and the Markdown first (none before
+    /// [`Sink::write_audit`]).
+    pub fn finish(self) -> Vec<PathBuf> {
+        self.written
+    }
+}
+
+impl Sink for ReportSink<'_> {
+    fn write_audit(&mut self, frame: &TagFrame, report: &AuditReport) -> Result<()> {
+        self.written = write_report(&self.dir, frame, self.plant, report, &self.meta)?;
+        Ok(())
+    }
 }
 
 /// `pNNN-….svg`, the names this module gives its plots.

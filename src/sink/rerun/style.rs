@@ -16,7 +16,7 @@ pub(super) struct Style {
     pub(super) visible: bool,
 }
 
-/// The `SeriesLines` of [`RerunSink::line_style`](super::RerunSink), for callers that add to them.
+/// The `SeriesLines` of `RerunSink::line_style`, for callers that add to them.
 pub(super) fn lines(name: &str, color: [u8; 3], width: f32) -> SeriesLines {
     SeriesLines::new().with_names([name]).with_colors([color]).with_widths([width])
 }
