@@ -3,7 +3,8 @@
 //! Data flows one way: a log ([`source`]) becomes a [`frame::RawLog`], then an
 //! aligned [`frame::TagFrame`]; [`segment`] cuts it into operating periods and
 //! windows; diagnostics (pure functions) turn windows into findings; sinks
-//! ([`sink`]) write Rerun recordings and JSON. The [`plant`] description says
+//! ([`sink`]) write Rerun recordings, the audit report and the findings
+//! table, and the commands print JSON. The [`plant`] description says
 //! what the tags mean. [`sim`] makes realistic closed-loop logs with known
 //! ground truth.
 #![warn(missing_docs)]

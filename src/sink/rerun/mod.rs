@@ -126,7 +126,7 @@ pub fn replay_to_rerun(
 /// [`replay_to_rerun`] with explicit options.
 ///
 /// # Errors
-/// See [`replay_to_rerun`]; [`Error::BadOption`] for invalid options.
+/// See [`replay_to_rerun`]; [`crate::Error::BadOption`] for invalid options.
 pub fn replay_to_rerun_with(
     frame: &TagFrame,
     plant: Option<&Plant>,

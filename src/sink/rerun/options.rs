@@ -48,7 +48,7 @@ pub struct RerunOptions {
     /// its neighbours' is not sent, except one in [`REPEAT_ANCHOR`]; the line
     /// drawn (linear or stepped) and the value at every time are the same,
     /// and limits, modes, status tags and LP targets shrink to their changes.
-    /// The summary counts them as [`EntitySummary::repeats`].
+    /// The summary counts them as [`EntitySummary::repeats`](super::EntitySummary::repeats).
     pub keep_repeats: bool,
     /// Frames longer than this many samples get a min/max overview of every
     /// tag under `overview/…` and an **Overview** tab that shows the whole

@@ -10,7 +10,7 @@
 //! Families: the replay's (`plant/…`, `mpc/…`, `tags/…`, `overview/…`,
 //! `events/…`) at the top level, the diagnostics' in [`oscillation`],
 //! [`validation`], [`mismatch`] and [`audit`], the layout's view queries
-//! ([`include`], [`include_child`], …) and the blueprint's view properties
+//! ([`include()`], [`include_child`], …) and the blueprint's view properties
 //! ([`view_time_axis`], …) at the end.
 
 use rerun::{EntityPath, EntityPathPart};
@@ -145,8 +145,8 @@ pub fn quality(tag: Option<&str>) -> EntityPath {
     path(&["events", "quality", tag.unwrap_or("all-tags")])
 }
 
-/// The oscillation findings (`diag/oscillation/…`; see
-/// [`super::oscillation`]).
+/// The oscillation findings (`diag/oscillation/…`; drawn by
+/// `oscillation.rs`).
 pub mod oscillation {
     use super::{EntityPath, child, path};
 
@@ -241,7 +241,7 @@ pub mod oscillation {
 
 /// The loop-validation findings (`diag/validation/…`; see
 /// [`super::validation`]). Each loop's methods have a root; their series
-/// are the leaf constants under it ([`super::child`]).
+/// are the leaf constants under it ([`child`]).
 pub mod validation {
     use super::{EntityPath, path};
 

@@ -162,9 +162,9 @@ impl RerunSink {
     }
 }
 
-/// Each result goes to the file that draws it: [`super::frame`],
-/// [`super::periods`], [`super::oscillation`], [`super::validation`] (also
-/// the mismatch findings) and [`super::audit`].
+/// Each result goes to the file that draws it: `frame.rs`, `periods.rs`,
+/// `oscillation.rs`, `validation.rs` (also the mismatch findings) and
+/// `audit.rs`.
 impl Sink for RerunSink {
     fn write_frame(&mut self, frame: &TagFrame, plant: Option<&Plant>) -> Result<()> {
         self.log_frame(frame, plant)

@@ -42,7 +42,7 @@ pub struct EntitySummary {
     /// Empty rows marking a gap (line breaks, state resets).
     pub breaks: usize,
     /// Valid samples not sent because their value repeats both neighbours'
-    /// (the line drawn is the same; see [`RerunOptions::keep_repeats`]).
+    /// (the line drawn is the same; see [`RerunOptions::keep_repeats`](super::RerunOptions::keep_repeats)).
     pub repeats: usize,
     /// Chunks sent.
     pub chunks: usize,

@@ -33,7 +33,7 @@
 //! | [`tagblock`] | the TagBlock protobuf codec and descriptor |
 //! | `stage.rs` | samples decoded per chunk, not yet appended |
 //! | `collect.rs` | stages appended in file order, channel listing, the finished log |
-//! | `write.rs` | [`write`]: TagSample or TagBlock channels, interleaved in time |
+//! | `write.rs` | [`write()`]: TagSample or TagBlock channels, interleaved in time |
 
 mod collect;
 mod decode;
@@ -81,7 +81,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
 ///
 /// Damage of any kind (no footer, a summary whose CRC or records are bad, a
 /// chunk that does not decompress or fails its CRC, a torn record) is
-/// [`Error::CorruptMcap`] unless [`ReadOptions::salvage`] is set; then every
+/// [`crate::Error::CorruptMcap`] unless [`ReadOptions::salvage`] is set; then every
 /// intact chunk is read, and [`SourceInfo::lost`] lists what was not. A
 /// chunk's messages are used only once the whole chunk has decoded and
 /// passed its CRC, so damage never yields invented values.

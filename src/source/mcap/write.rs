@@ -1,4 +1,4 @@
-//! The writer: [`write`] a [`RawLog`] as `forensics.TagSample` or
+//! The writer: [`write()`] a [`RawLog`] as `forensics.TagSample` or
 //! `forensics.TagBlock` channels, messages interleaved in time order.
 
 use std::collections::{BTreeMap, BinaryHeap};
@@ -8,7 +8,7 @@ use super::{TAG_BLOCK_SCHEMA, TAG_SAMPLE_JSONSCHEMA, TAG_SAMPLE_SCHEMA, tagblock
 use crate::error::{Error, Result};
 use crate::frame::{Quality, RawLog};
 
-/// How [`write`] encodes samples.
+/// How [`write()`] encodes samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Encoding {
@@ -27,7 +27,7 @@ pub enum Encoding {
 /// time-range read decodes up to one block too many per tag at each end.
 pub const DEFAULT_BLOCK_SAMPLES: usize = 4096;
 
-/// Options of [`write`].
+/// Options of [`write()`].
 #[derive(Debug, Clone)]
 #[non_exhaustive]
 pub struct WriteOptions {
