@@ -1,5 +1,5 @@
 // Shared checks of a successfully read log (what the readers promise:
-// src/frame.rs `TagSeries`, `check_order`; src/source/mcap.rs).
+// src/frame.rs `TagSeries`, `check_order`; src/source/mcap/).
 use forensics::frame::RawLog;
 
 /// Structure every reader promises: parallel columns of equal length,
