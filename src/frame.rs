@@ -279,7 +279,7 @@ impl Grid {
         let period_ns = match opts.period_ns {
             Some(p) if p > 0 => p,
             Some(p) => {
-                return Err(Error::BadOption { option: "--period", detail: format!("must be positive, got {p} ns") });
+                return Err(Error::BadOption { option: "period_ns", detail: format!("must be positive, got {p} ns") });
             }
             None => infer_period_ns(log).ok_or_else(|| Error::EmptySelection {
                 what: "the log".into(),

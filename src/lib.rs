@@ -4,14 +4,15 @@
 //! aligned [`frame::TagFrame`]; [`segment`] cuts it into operating periods and
 //! windows; diagnostics (pure functions) turn windows into findings; sinks
 //! ([`sink`]) write Rerun recordings and JSON. The [`plant`] description says
-//! what the tags mean. [`sim`] makes realistic closed-loop logs with known
-//! ground truth.
+//! what the tags mean. [`fleet`] schedules one job per log over many logs.
+//! [`sim`] makes realistic closed-loop logs with known ground truth.
 #![warn(missing_docs)]
 
 pub mod cli;
 pub mod diag;
 pub mod dsp;
 pub mod error;
+pub mod fleet;
 pub mod frame;
 pub mod model;
 pub mod plant;

@@ -4,7 +4,81 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::source::Format;
+/// A clap value enum mirroring a library enum variant for variant, so that
+/// the library needs no clap: the variants' docs are the values' help.
+macro_rules! value_enum {
+    ($(#[$m:meta])* $name:ident => $lib:ty { $($(#[$vm:meta])* $v:ident),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+        pub enum $name {
+            $($(#[$vm])* $v),+
+        }
+
+        impl From<$name> for $lib {
+            fn from(v: $name) -> Self {
+                match v {
+                    $($name::$v => <$lib>::$v),+
+                }
+            }
+        }
+    };
+}
+
+value_enum! {
+    /// `--format` of `convert` and `simulate`.
+    FormatArg => crate::source::Format {
+        /// MCAP, one JSON channel per tag (forensics.TagSample).
+        Mcap,
+        /// Parquet, one timestamp column and one column per tag.
+        ParquetWide,
+        /// Parquet, columns timestamp, tag, value, quality.
+        ParquetLong,
+        /// CSV, wide layout.
+        CsvWide,
+        /// CSV, long layout.
+        CsvLong,
+    }
+}
+
+value_enum! {
+    /// `convert --encoding`.
+    EncodingArg => crate::source::mcap::Encoding {
+        /// One forensics.TagSample JSON message per sample.
+        Sample,
+        /// forensics.TagBlock protobuf messages of up to --block samples.
+        Block,
+    }
+}
+
+value_enum! {
+    /// `oscillation --form`.
+    FormArg => crate::diag::oscillation::Form {
+        /// Eq. 2.11, normalised tags.
+        Diagonal,
+        /// Eq. 2.9, the full covariance.
+        Full,
+    }
+}
+
+value_enum! {
+    /// `oscillation --convention`.
+    ConventionArg => crate::diag::oscillation::Convention {
+        /// The thesis.
+        Thesis,
+        /// R astsa's specenv.
+        Astsa,
+    }
+}
+
+value_enum! {
+    /// `audit --calendar`.
+    CalendarArg => crate::segment::Calendar {
+        /// UTC days.
+        Day,
+        /// ISO weeks (Monday 00:00 UTC).
+        Week,
+    }
+}
 
 /// Offline forensics of process-control plants.
 ///
@@ -37,11 +111,15 @@ pub struct Cli {
 }
 
 /// Options shared by every command.
-#[derive(Debug, Args)]
+#[derive(Debug, Args, Clone, Default)]
 pub struct Global {
     /// No progress bars or notes on stderr (errors are still printed).
     #[arg(long, short, global = true)]
     pub quiet: bool,
+    /// The flags typed on the command line (`cli::main` fills it from
+    /// clap's matches), so that an error names the flag the user typed.
+    #[arg(skip)]
+    pub typed: Vec<String>,
 }
 
 /// The commands.
@@ -53,8 +131,8 @@ pub enum Command {
     /// Convert between MCAP, Parquet (wide or long) and CSV, value-exact.
     ///
     /// Samples are copied as they are (no alignment to a grid). The output
-    /// format follows OUT's extension (.mcap, .parquet, .csv) unless --to is
-    /// given; Parquet and CSV are wide unless --long.
+    /// format follows OUT's extension (.mcap, .parquet, .csv) unless --format
+    /// is given; Parquet and CSV are wide unless --long.
     Convert(ConvertArgs),
     /// Cut a log into operating periods (MPC on/off, gaps, bad data,
     /// flat-lined sensors) and report each MPC's service factor (thesis §7.4).
@@ -119,7 +197,7 @@ pub enum Command {
     /// prints the summary (or the JSON document with --json).
     #[command(after_help = "Examples:\n  \
         forensics audit sample-logs/mpc-unit.parquet --plant sample-logs/mpc-unit.plant.toml -o audit\n  \
-        forensics audit q3.mcap --plant khu.toml --period week --step-test 2024-05-01T00:00:00Z..2024-05-10T00:00:00Z -o khu-q3\n  \
+        forensics audit q3.mcap --plant khu.toml --calendar week --step-test 2024-05-01T00:00:00Z..2024-05-10T00:00:00Z -o khu-q3\n  \
         forensics audit q3.parquet --plant nhu.toml --json --fail-on alarm > audit.json\n  \
         forensics audit logs/khu-*.parquet --plant khu.toml -o fleet      (one job per log, in parallel)\n  \
         forensics audit --manifest fleet.toml --jobs 4 --memory-budget 8GiB -o fleet\n  \
@@ -224,9 +302,12 @@ pub struct AuditArgs {
     /// default of entries without one).
     #[arg(long, required_unless_present = "manifest")]
     pub plant: Option<PathBuf>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub read: ReadArgs,
     /// Calendar windows of the trends (UTC days or ISO weeks).
     #[arg(long, value_enum, default_value = "week")]
-    pub period: crate::segment::Calendar,
+    pub calendar: CalendarArg,
     /// Write the report, findings and recording into this directory
     /// (created if needed). For a fleet: DIR/<plant>/<log>/ per log and the
     /// findings as hive-partitioned Parquet under
@@ -259,48 +340,12 @@ pub struct AuditArgs {
     /// fleet schemas/fleet.schema.json, one entry per log).
     #[arg(long)]
     pub json: bool,
-    /// Tags to read (globs, comma-separated). Default: all.
-    #[arg(long, value_delimiter = ',')]
-    pub tags: Vec<String>,
-    /// Read only samples at or after this time (RFC 3339).
-    #[arg(long)]
-    pub from: Option<String>,
-    /// Read only samples before this time (RFC 3339).
-    #[arg(long)]
-    pub to: Option<String>,
-    /// Grid period (1min, 10s). Default: the median spacing of the samples.
-    #[arg(long)]
-    pub grid: Option<String>,
-    /// Forward-fill a missing grid point from the last sample at most this long ago.
-    #[arg(long)]
-    pub hold: Option<String>,
-    /// Use every intact message of a damaged MCAP file and report what was lost.
-    #[arg(long)]
-    pub salvage: bool,
-    /// Reorder samples whose timestamps go backwards.
-    #[arg(long)]
-    pub sort: bool,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub rerun: RerunArgs,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub fleet: FleetArgs,
-}
-
-impl AuditArgs {
-    /// The read options as the other commands spell them.
-    pub fn read(&self) -> ReadArgs {
-        ReadArgs {
-            tags: self.tags.clone(),
-            from: self.from.clone(),
-            to: self.to.clone(),
-            period: self.grid.clone(),
-            hold: self.hold.clone(),
-            salvage: self.salvage,
-            sort: self.sort,
-        }
-    }
 }
 
 /// What makes `audit` exit with code 1.
@@ -482,33 +527,35 @@ pub struct ConvertArgs {
     pub input: PathBuf,
     /// Output file.
     pub output: PathBuf,
-    /// Output format (default: from OUT's extension).
+    /// Output format. Default: from the output file's extension.
     #[arg(long, value_enum)]
-    pub to: Option<Format>,
+    pub format: Option<FormatArg>,
     /// Write Parquet/CSV in the long layout (timestamp, tag, value, quality).
     #[arg(long)]
     pub long: bool,
-    /// Tags to copy (exact names or globs). Default: all.
+    /// Tags to read: exact names or globs, comma-separated or repeated
+    /// (`--tags 'LC*.pv,FC1.op'`). Default: all.
     #[arg(long, value_delimiter = ',')]
     pub tags: Vec<String>,
-    /// Copy only samples at or after this time (RFC 3339).
+    /// Read only samples at or after this time (RFC 3339, e.g. 2024-01-01T00:00:00Z).
     #[arg(long)]
     pub from: Option<String>,
-    /// Copy only samples before this time (RFC 3339).
+    /// Read only samples before this time (RFC 3339).
     #[arg(long)]
-    pub to_time: Option<String>,
-    /// Use every intact message of a damaged MCAP input.
+    pub to: Option<String>,
+    /// Use every intact message of a damaged MCAP file and report what was lost.
     #[arg(long)]
     pub salvage: bool,
-    /// Reorder samples whose timestamps go backwards.
+    /// Reorder samples whose timestamps go backwards (and keep the last of
+    /// exact duplicates) instead of refusing the file.
     #[arg(long)]
     pub sort: bool,
     /// MCAP output: `sample` writes one forensics.TagSample JSON message per
     /// sample (readable by any MCAP tool); `block` writes forensics.TagBlock
     /// protobuf messages of up to --block samples each (several times
     /// smaller and faster to read; schemas/forensics.TagBlock.proto).
-    #[arg(long, value_enum, default_value_t = crate::source::mcap::Encoding::Sample)]
-    pub encoding: crate::source::mcap::Encoding,
+    #[arg(long, value_enum, default_value_t = EncodingArg::Sample)]
+    pub encoding: EncodingArg,
     /// Most samples per TagBlock message (with --encoding block). Default
     /// 4096 (docs/benchmarks.md).
     #[arg(long, value_name = "SAMPLES", value_parser = clap::value_parser!(u32).range(1..))]
@@ -645,11 +692,11 @@ pub struct OscillationArgs {
     /// Envelope form: diagonal (Eq. 2.11, normalised tags, default) or full
     /// (Eq. 2.9, needs a well-conditioned covariance).
     #[arg(long, value_enum)]
-    pub form: Option<crate::diag::oscillation::Form>,
+    pub form: Option<FormArg>,
     /// Conventions of the envelope: thesis (default) or astsa (R astsa's
     /// specenv: no demeaning, padding, modified Daniell spans).
     #[arg(long, value_enum)]
-    pub convention: Option<crate::diag::oscillation::Convention>,
+    pub convention: Option<ConventionArg>,
     /// Largest share of a window's samples that may be invalid and bridged
     /// by straight lines; a tag with more is left out of the window.
     /// Default: 0.05.
@@ -712,9 +759,9 @@ pub struct SimulateArgs {
     /// (NAME.plant.toml, NAME.truth.json).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Output format (default: from the extension).
+    /// Output format. Default: from the output file's extension.
     #[arg(long, value_enum)]
-    pub format: Option<Format>,
+    pub format: Option<FormatArg>,
 }
 
 #[cfg(test)]
@@ -725,6 +772,23 @@ mod tests {
     #[test]
     fn cli_is_consistent() {
         Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn value_enums_spell_the_library_names() {
+        use clap::ValueEnum;
+        fn same<A: ValueEnum + Copy, L: From<A> + serde::Serialize>() {
+            for v in A::value_variants() {
+                let name = v.to_possible_value().expect("no hidden values").get_name().to_string();
+                assert_eq!(serde_json::to_value(L::from(*v)).unwrap(), name.as_str());
+            }
+        }
+        same::<FormatArg, crate::source::Format>();
+        same::<EncodingArg, crate::source::mcap::Encoding>();
+        same::<FormArg, crate::diag::oscillation::Form>();
+        same::<ConventionArg, crate::diag::oscillation::Convention>();
+        let names: Vec<String> = CalendarArg::value_variants().iter().map(|v| v.to_possible_value().unwrap().get_name().into()).collect();
+        assert_eq!(names, ["day", "week"]);
     }
 
     #[test]

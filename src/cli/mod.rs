@@ -1,30 +1,43 @@
 //! The command line: parse, call the library, print. Thin on purpose: every
 //! computation lives in the library so tests and other front ends share it.
 //!
+//! - `args`: the clap types (and the CLI's own value enums);
+//! - `commands/<command>.rs`: one file per command; commands never use each
+//!   other, they share
+//! - `load` (the log, the plant file, the options file with the flags on
+//!   top, the windows) and `output` (progress, JSON documents, `-o DIR`
+//!   files, recordings), and `fleet` (many logs: the glue around
+//!   [`crate::fleet`]);
+//! - [`keys`]: the one table from the library's option keys to the flags;
+//! - `vocabulary` (tests): one meaning per option name, and `docs/cli.md`
+//!   lists them all.
+//!
 //! Exit codes: 0 ok; 1 findings above alarm thresholds (when asked with
 //! `--fail-on`); 2 bad input or usage.
 
 mod args;
-mod audit;
-mod convert;
+mod commands;
 mod fleet;
-mod info;
-mod mismatch;
-mod oscillation;
+pub mod keys;
+mod load;
 mod output;
-mod replay;
-mod segment;
-mod simulate;
-mod validate;
+#[cfg(test)]
+mod vocabulary;
 
 pub use args::{Cli, Command};
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 
 /// Run the binary: parse `std::env::args`, dispatch, map the outcome to an
 /// exit code. Errors are printed once, on one line, as `error: …`.
 pub fn main() -> std::process::ExitCode {
-    let cli = match Cli::try_parse() {
+    let cmd = Cli::command();
+    let parsed = cmd.clone().try_get_matches().and_then(|m| {
+        let mut cli = Cli::from_arg_matches(&m)?;
+        cli.global.typed = keys::typed(&cmd, &m);
+        Ok(cli)
+    });
+    let cli = match parsed {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -44,19 +57,22 @@ pub fn main() -> std::process::ExitCode {
     }
 }
 
-/// Run one parsed command; returns the exit code on success.
+/// Run one parsed command; returns the exit code on success. A bad option
+/// is named as the user gave it ([`keys::name_flag`]).
 pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
-    match &cli.command {
-        Command::Info(a) => info::run(a, &cli.global),
-        Command::Convert(a) => convert::run(a, &cli.global),
-        Command::Segment(a) => segment::run(a, &cli.global),
-        Command::Replay(a) => replay::run(a, &cli.global),
-        Command::Oscillation(a) => oscillation::run(a, &cli.global),
-        Command::Simulate(a) => simulate::run(a, &cli.global),
-        Command::Validate(a) => validate::run(a, &cli.global),
-        Command::Mismatch(a) => mismatch::run(a, &cli.global),
-        Command::Audit(a) => audit::run(a, &cli.global),
-    }
+    let g = &cli.global;
+    let r = match &cli.command {
+        Command::Info(a) => commands::info::run(a, &cli.global),
+        Command::Convert(a) => commands::convert::run(a, &cli.global),
+        Command::Segment(a) => commands::segment::run(a, &cli.global),
+        Command::Replay(a) => commands::replay::run(a, &cli.global),
+        Command::Oscillation(a) => commands::oscillation::run(a, &cli.global),
+        Command::Simulate(a) => commands::simulate::run(a, &cli.global),
+        Command::Validate(a) => commands::validate::run(a, &cli.global),
+        Command::Mismatch(a) => commands::mismatch::run(a, &cli.global),
+        Command::Audit(a) => commands::audit::run(a, &cli.global),
+    };
+    r.map_err(|e| keys::name_flag_in(e, g))
 }
 
 fn one_line(s: &str) -> String {

@@ -1,79 +1,22 @@
-//! Shared CLI plumbing: reading a log as the user asked, progress on
-//! stderr, printing JSON.
+//! What the commands write: progress and notes on stderr, JSON documents
+//! (with log times beside sample indices), the files of `-o DIR`, Rerun
+//! recordings of one diagnostic.
 
 use std::io::{IsTerminal, Write};
-
-use anyhow::Result;
-
 use std::path::Path;
 
-use super::args::{Global, LogArgs, ReadArgs};
+use anyhow::Result;
+use serde::Serialize;
+
+use super::args::{Global, RerunArgs};
+use crate::diag::mismatch::app::AppMismatch;
+use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions, Selection};
+use crate::diag::validation::loops::ValidationReport;
 use crate::error::Error;
 pub use crate::frame::human_duration;
-use crate::frame::{AlignOptions, RawLog, TagFrame, parse_rfc3339};
-use crate::segment::parse_duration_ns;
-use crate::source::{self, ReadOptions};
-
-/// Parse `--from`/`--to`.
-pub fn parse_time(option: &'static str, s: &Option<String>) -> Result<Option<i64>, Error> {
-    s.as_deref()
-        .map(|t| {
-            parse_rfc3339(t).ok_or_else(|| Error::BadOption {
-                option,
-                detail: format!("'{t}' is not an RFC 3339 time; write e.g. 2024-01-01T00:00:00Z"),
-            })
-        })
-        .transpose()
-}
-
-/// Read options from the log arguments.
-pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
-    let mut o = ReadOptions::default();
-    o.tags = a.tags.clone();
-    o.from_ns = parse_time("--from", &a.from)?;
-    o.to_ns = parse_time("--to", &a.to)?;
-    o.salvage = a.salvage;
-    o.sort = a.sort;
-    Ok(o)
-}
-
-/// Read the log and put it on a grid, showing a spinner meanwhile.
-pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
-    let (align, sp, log) = read_raw(&a.log, &a.read, g)?;
-    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
-    sp.finish_and_clear();
-    salvaged(&a.log, &log.source, g);
-    Ok((log, frame))
-}
-
-/// The frame of the log at `path`: [`load`] for the commands that need no
-/// raw samples. Each tag's samples are freed as its column is made, so the
-/// peak is the log plus one column, not the log plus the frame (a week of
-/// 200 tags at 1 s: 2.1 instead of 3.2 GB).
-pub fn load_frame(path: &Path, a: &ReadArgs, g: &Global) -> Result<TagFrame> {
-    let (align, sp, log) = read_raw(path, a, g)?;
-    let (frame, source) = TagFrame::align_owned(log, &align).map_err(|e| e.at_path(path))?;
-    sp.finish_and_clear();
-    salvaged(path, &source, g);
-    Ok(frame)
-}
-
-fn read_raw(path: &Path, a: &ReadArgs, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
-    let opts = read_options(a)?;
-    let mut align = AlignOptions::default();
-    align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
-    align.hold_ns = a.hold.as_deref().map(|p| parse_duration_ns("--hold", p)).transpose()?.unwrap_or(0);
-    let sp = spinner(g, format!("reading {}", path.display()));
-    let log = source::read(path, &opts)?;
-    sp.set_message("aligning to the time grid");
-    Ok((align, sp, log))
-}
-
-fn salvaged(path: &Path, source: &crate::frame::SourceInfo, g: &Global) {
-    if let Some(s) = &source.salvage {
-        note(g, &format!("warning: {}: salvaged: {s}", path.display()));
-    }
-}
+use crate::frame::{TagFrame, rfc3339};
+use crate::plant::Plant;
+use crate::segment::Segmentation;
 
 /// Whether progress may be drawn: not quiet, and stdout and stderr are terminals.
 pub fn show_progress(g: &Global) -> bool {
@@ -115,8 +58,8 @@ pub fn annotate_times(v: &mut serde_json::Value, frame: &TagFrame) {
     match v {
         Value::Object(m) => {
             if let (Some(a), Some(b)) = (m.get("start_sample").and_then(Value::as_u64), m.get("end_sample").and_then(Value::as_u64)) {
-                m.entry("start").or_insert_with(|| Value::String(crate::frame::rfc3339(frame.time_ns(a as usize))));
-                m.entry("end").or_insert_with(|| Value::String(crate::frame::rfc3339(frame.time_ns(b as usize))));
+                m.entry("start").or_insert_with(|| Value::String(rfc3339(frame.time_ns(a as usize))));
+                m.entry("end").or_insert_with(|| Value::String(rfc3339(frame.time_ns(b as usize))));
             }
             m.values_mut().for_each(|x| annotate_times(x, frame));
         }
@@ -129,8 +72,8 @@ pub fn annotate_times(v: &mut serde_json::Value, frame: &TagFrame) {
 /// adds, opened on the diagnostics tab; notes where it went. Nothing
 /// without a destination in `rerun`.
 pub fn record_diagnostic(
-    rerun: &super::args::RerunArgs,
-    plant: &crate::plant::Plant,
+    rerun: &RerunArgs,
+    plant: &Plant,
     frame: &TagFrame,
     g: &Global,
     write: impl FnOnce(&mut crate::sink::rerun::RerunSink) -> Result<(), Error>,
@@ -155,12 +98,162 @@ pub fn report_document<T: serde::Serialize>(command: &str, log: &str, frame: &Ta
     let m = v.as_object_mut().expect("a struct serialises to an object");
     m.insert("command".into(), command.into());
     m.insert("log".into(), log.into());
-    m.insert("start".into(), crate::frame::rfc3339(frame.start_ns).into());
+    m.insert("start".into(), rfc3339(frame.start_ns).into());
     m.entry("period_s").or_insert_with(|| frame.period_secs().into());
     Ok(v)
 }
 
 /// Sample `k`'s time as `2024-06-10 08:00:00` (for text reports).
 pub fn clock(frame: &TagFrame, k: usize) -> String {
-    crate::frame::rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
+    rfc3339(frame.time_ns(k)).trim_end_matches('Z').replacen('T', " ", 1)
+}
+
+/// `validate --json` (and `replay --json`'s `validation`).
+pub fn validation_document(log: &str, frame: &TagFrame, r: &ValidationReport) -> Result<serde_json::Value> {
+    report_document("validate", log, frame, r)
+}
+
+/// `mismatch --json` (and each of `replay --json`'s `mismatch`).
+pub fn mismatch_document(log: &str, frame: &TagFrame, r: &AppMismatch) -> Result<serde_json::Value> {
+    report_document("mismatch", log, frame, r)
+}
+
+/// Write `doc` as pretty JSON to `dir/name` (creating `dir`); returns the path.
+pub fn write_json<T: Serialize>(dir: &Path, name: &str, doc: &T) -> Result<std::path::PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
+    let path = dir.join(name);
+    let mut text = serde_json::to_string_pretty(doc)?;
+    text.push('\n');
+    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    Ok(path)
+}
+
+/// The recording's application id: the plant's name, else the log's stem.
+pub fn app_id(plant: Option<&Plant>, log: &Path) -> String {
+    plant
+        .and_then(|p| p.file.name.clone())
+        .or_else(|| log.file_stem().map(|s| s.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "forensics".into())
+}
+
+/// [`plantwide::analyse`] with a progress bar over the windows.
+pub fn analyse_plantwide(
+    frame: &TagFrame,
+    plant: Option<&Plant>,
+    sel: &Selection,
+    o: &PlantwideOptions,
+    g: &Global,
+) -> Result<OscillationReport, Error> {
+    let pb = if show_progress(g) && sel.windows.len() > 1 {
+        let pb = indicatif::ProgressBar::new(sel.windows.len() as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} windows [{elapsed}<{eta}]").expect("valid template"),
+        );
+        pb.set_message("oscillation analysis");
+        pb
+    } else {
+        spinner(g, format!("oscillation analysis of {} tags × {} samples", sel.columns.len(), frame.len))
+    };
+    let r = plantwide::analyse(frame, plant, sel, o, &mut |_| pb.inc(1));
+    pb.finish_and_clear();
+    r
+}
+
+/// `segment --json` (schema: `schemas/segment.schema.json`; also
+/// `replay --json`'s `segments`).
+#[derive(Debug, Serialize)]
+pub struct SegmentReport {
+    /// The log.
+    pub file: String,
+    /// First grid point.
+    pub start: String,
+    /// Last grid point.
+    pub end: String,
+    /// Grid period, seconds.
+    pub period_s: f64,
+    /// Operating periods, by start.
+    pub periods: Vec<PeriodOut>,
+    /// Service factor per MPC app.
+    pub mpc: Vec<MpcOut>,
+}
+
+/// One period.
+#[derive(Debug, Serialize)]
+pub struct PeriodOut {
+    /// `mpc_on`, `mpc_off`, `gap`, `bad_data`, `flatline`.
+    pub kind: &'static str,
+    /// MPC app, or null.
+    pub app: Option<String>,
+    /// Tag concerned, or null.
+    pub tag: Option<String>,
+    /// First grid point (RFC 3339).
+    pub start: String,
+    /// End: the time just after the last grid point (start + samples·period).
+    pub end: String,
+    /// Grid points.
+    pub samples: usize,
+    /// Duration, seconds.
+    pub duration_s: f64,
+    /// First grid index.
+    pub start_index: usize,
+}
+
+/// Service factor of one MPC app (§7.4).
+#[derive(Debug, Serialize)]
+pub struct MpcOut {
+    /// App name.
+    pub app: String,
+    /// Status tag.
+    pub status_tag: String,
+    /// % of the log with the MPC on.
+    pub service_factor_pct: f64,
+    /// % of the time with known status with the MPC on.
+    pub service_factor_known_pct: f64,
+    /// Longest on stretch, seconds.
+    pub longest_on_s: f64,
+    /// Its start (RFC 3339), if any.
+    pub longest_on_start: Option<String>,
+    /// Number of on stretches.
+    pub on_stretches: usize,
+    /// Seconds with unknown status.
+    pub unknown_s: f64,
+}
+
+/// The operating periods of `frame` as [`SegmentReport`].
+pub fn segment_report(file: &str, frame: &TagFrame, seg: &Segmentation) -> SegmentReport {
+    let p = frame.period_secs();
+    SegmentReport {
+        file: file.to_string(),
+        start: rfc3339(frame.start_ns),
+        end: rfc3339(frame.end_ns()),
+        period_s: p,
+        periods: seg
+            .periods
+            .iter()
+            .map(|x| PeriodOut {
+                kind: x.kind.name(),
+                app: x.app.clone(),
+                tag: x.tag.clone(),
+                start: rfc3339(frame.time_ns(x.start)),
+                end: rfc3339(frame.time_ns(x.start) + x.samples() as i64 * frame.period_ns),
+                samples: x.samples(),
+                duration_s: x.samples() as f64 * p,
+                start_index: x.start,
+            })
+            .collect(),
+        mpc: seg
+            .mpc
+            .iter()
+            .map(|m| MpcOut {
+                app: m.app.clone(),
+                status_tag: m.status_tag.clone(),
+                service_factor_pct: m.service_factor_pct,
+                service_factor_known_pct: m.service_factor_known_pct,
+                longest_on_s: m.longest_on_s,
+                longest_on_start: m.longest_on_start.map(|k| rfc3339(frame.time_ns(k))),
+                on_stretches: m.on_stretches,
+                unknown_s: m.unknown_samples as f64 * p,
+            })
+            .collect(),
+    }
 }

@@ -91,7 +91,7 @@ pub(crate) fn check_columns<C: AsRef<[f64]>>(columns: &[C], min_len: usize) -> R
     }
     if n < min_len {
         return Err(Error::BadOption {
-            option: "--window",
+            option: "window",
             detail: format!("{n} samples are too few for spectral analysis (at least {min_len} needed)"),
         });
     }

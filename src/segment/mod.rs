@@ -25,7 +25,7 @@ use crate::frame::{TagFrame, runs};
 use crate::plant::Plant;
 
 /// What kind of operating period a stretch of the log is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PeriodKind {
     /// The MPC application's status tag is on.
@@ -261,7 +261,7 @@ pub enum WindowSpec {
 }
 
 /// Calendar window size.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Calendar {
     /// UTC days.
     Day,

@@ -38,7 +38,7 @@ pub const TAG_SAMPLE_JSONSCHEMA: &[u8] = include_bytes!("../../schemas/forensics
 pub const TAG_BLOCK_SCHEMA: &str = tagblock::SCHEMA;
 
 /// How [`write`] encodes samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Encoding {
     /// One `forensics.TagSample` JSON message per sample (the default:

@@ -11,7 +11,7 @@ use crate::error::{Error, Result, ResultExt};
 use crate::frame::RawLog;
 
 /// A log file format (with layout, for tables).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Format {
     /// MCAP, one JSON channel per tag (`forensics.TagSample`).
@@ -136,10 +136,10 @@ impl TagFilter {
             let g = globset::GlobBuilder::new(p)
                 .literal_separator(false)
                 .build()
-                .map_err(|e| Error::BadOption { option: "--tags", detail: format!("bad pattern '{p}': {e}") })?;
+                .map_err(|e| Error::BadOption { option: "tags", detail: format!("bad pattern '{p}': {e}") })?;
             b.add(g);
         }
-        let set = b.build().map_err(|e| Error::BadOption { option: "--tags", detail: e.to_string() })?;
+        let set = b.build().map_err(|e| Error::BadOption { option: "tags", detail: e.to_string() })?;
         Ok(TagFilter { set: Some(set), patterns: patterns.to_vec() })
     }
 

@@ -102,7 +102,7 @@ pub fn find_app<'a>(plant: &'a Plant, app: Option<&str>) -> Result<&'a MpcApp> {
     let names = || plant.file.mpc.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ");
     match app {
         Some(n) => plant.file.mpc.iter().find(|a| a.name == n).ok_or_else(|| Error::BadOption {
-            option: "--app",
+            option: "app",
             detail: format!("no MPC application '{n}' in the plant file; applications: {}", names()),
         }),
         None => match plant.file.mpc.as_slice() {
@@ -111,10 +111,9 @@ pub fn find_app<'a>(plant: &'a Plant, app: Option<&str>) -> Result<&'a MpcApp> {
                 hint: "the parity-space test needs an [[mpc]] entry with its MVs, FFs and CVs in the plant file".into(),
             }),
             [one] => Ok(one),
-            _ => Err(Error::BadOption {
-                option: "--app",
-                detail: format!("the plant file has several applications ({}); name one", names()),
-            }),
+            _ => {
+                Err(Error::BadOption { option: "app", detail: format!("the plant file has several applications ({}); name one", names()) })
+            }
         },
     }
 }
@@ -138,7 +137,7 @@ pub fn analyse(frame: &TagFrame, plant: &Plant, app: &MpcApp, o: &AppOptions) ->
     let reference = o.reference.clone().unwrap_or_else(|| 0..(frame.len / 4).max(1));
     if reference.end > frame.len || reference.len() < 2 {
         return Err(Error::BadOption {
-            option: "--reference",
+            option: "reference",
             detail: format!("{reference:?} is not inside the {} samples analysed", frame.len),
         });
     }
@@ -152,7 +151,7 @@ pub fn analyse(frame: &TagFrame, plant: &Plant, app: &MpcApp, o: &AppOptions) ->
         let share = n as f64 / frame.len.max(1) as f64;
         if share > o.max_fill {
             return Err(Error::BadOption {
-                option: "--max-fill",
+                option: "max_fill",
                 detail: format!(
                     "{tag} has {:.1} % invalid samples (more than {:.1} %); analyse a stretch without the gaps (--span FROM..TO)",
                     100.0 * share,

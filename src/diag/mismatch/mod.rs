@@ -423,7 +423,7 @@ struct Residuals {
 fn check_data(input: &MismatchInput) -> Result<()> {
     let (m, l) = (input.model.outputs(), input.model.inputs());
     let n = input.y.nrows();
-    let bad = |detail: String| Err(Error::BadOption { option: "mismatch.data", detail });
+    let bad = |detail: String| Err(Error::BadOption { option: "data", detail });
     if input.y.ncols() != m {
         return bad(format!("y has {} columns, the model has {m} outputs", input.y.ncols()));
     }

@@ -21,10 +21,10 @@ impl Model {
     /// A model from A (n × n), B (n × l), C (m × n).
     ///
     /// # Errors
-    /// [`Error::BadOption`] (`mismatch.model`) when the shapes do not fit,
+    /// [`Error::BadOption`] (`model`) when the shapes do not fit,
     /// a dimension is zero, or an entry is not finite.
     pub fn new(a: Mat<f64>, b: Mat<f64>, c: Mat<f64>) -> Result<Model> {
-        let bad = |detail: String| Err(Error::BadOption { option: "mismatch.model", detail });
+        let bad = |detail: String| Err(Error::BadOption { option: "model", detail });
         let n = a.nrows();
         if n == 0 || a.ncols() != n {
             return bad(format!("A is {}×{}, not square with at least one state", a.nrows(), a.ncols()));

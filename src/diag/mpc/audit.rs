@@ -287,7 +287,7 @@ fn settling(g: &Tf, cap: usize) -> usize {
 /// # Errors
 /// [`Error::Plant`] when a tag the plant names is not in the frame;
 /// [`Error::BadOption`] for invalid options.
-pub fn audit(frame: &TagFrame, plant: &Plant, o: &AuditOptions) -> Result<AuditReport> {
+pub fn analyse(frame: &TagFrame, plant: &Plant, o: &AuditOptions) -> Result<AuditReport> {
     o.validate()?;
     let mut report = AuditReport::default();
     let wins = windows(frame, &WindowSpec::Calendar(o.calendar), None);
@@ -508,7 +508,7 @@ impl Ctx<'_> {
             watched.push(Watched { name: &f.name, kind: "ff", tag: &f.tag, signal: *s, range: *range });
         }
         let time = TimeBase { start_ns: self.frame.start_ns, period_ns: self.frame.period_ns };
-        cause::analyse(&cvs, &watched, &self.s.on, time, &self.o.cause)
+        cause::run(&cvs, &watched, &self.s.on, time, &self.o.cause)
     }
 
     /// Re-identification of every CV, the CVs in parallel (rayon; each CV's

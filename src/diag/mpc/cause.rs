@@ -144,7 +144,7 @@ impl TimeBase {
 }
 
 /// Episodes, incidents and movers (module docs), for the MPC-on samples `on`.
-pub fn analyse(cvs: &[CauseCv<'_>], others: &[Watched<'_>], on: &[bool], time: TimeBase, o: &CauseOptions) -> Vec<ViolationEpisode> {
+pub fn run(cvs: &[CauseCv<'_>], others: &[Watched<'_>], on: &[bool], time: TimeBase, o: &CauseOptions) -> Vec<ViolationEpisode> {
     let dt = time.secs();
     let to_samples = |s: f64| (s / dt).round() as usize;
     let (min_len, gap) = (to_samples(o.min_episode_s).max(1), to_samples(o.merge_gap_s));
@@ -377,7 +377,7 @@ mod tests {
         ];
         let w = [Watched { name: "MV1", kind: "mv", tag: "mv", signal: Signal { value: mv, valid: ok }, range: Some(10.0) }];
         let time = TimeBase { start_ns: 0, period_ns: 60_000_000_000 };
-        let eps = analyse(&cvs, &w, ok, time, &CauseOptions::default());
+        let eps = run(&cvs, &w, ok, time, &CauseOptions::default());
         assert_eq!(eps.len(), 2);
         assert!(eps[0].initiating && eps[0].cv == "A" && eps[0].side == Side::Low);
         assert!(eps[1].sacrificed && eps[1].follows.as_deref() == Some("A"));

@@ -74,7 +74,7 @@ pub fn integrated_noise() -> Tf {
 /// [`Error::BadOption`] when N has a delay or N(∞) = 0 (N⁻¹ not causal).
 pub fn predictor_filter(noise: &Tf, k: usize) -> Result<Tf> {
     if noise.delay() > 0 || noise.num()[0] == 0.0 {
-        return Err(Error::BadOption { option: "noise model", detail: "N(q) has a delay; Eq. 7.6 needs a causal N⁻¹".into() });
+        return Err(Error::BadOption { option: "noise_model", detail: "N(q) has a delay; Eq. 7.6 needs a causal N⁻¹".into() });
     }
     let (c, d) = (noise.num(), noise.den());
     let h = noise.impulse(k);
@@ -159,7 +159,7 @@ pub struct FitSpan<'a> {
 pub fn quality(y: &[f64], u: &[&[f64]], model: &CvModel, span: &FitSpan<'_>, verdict: &VerdictOptions) -> Result<ModelQuality> {
     let n = y.len();
     if u.iter().any(|x| x.len() != n) || span.usable.len() != n || u.len() != model.inputs.len() {
-        return Err(Error::BadOption { option: "model fit", detail: "inputs, output and mask differ in length".into() });
+        return Err(Error::BadOption { option: "inputs", detail: "inputs, output and mask differ in length".into() });
     }
     let noise_name = if model.noise.is_some() { "plant file" } else { "1/(1 − q⁻¹) (default)" };
     let mut out = ModelQuality { noise_model: Some(noise_name.into()), ..ModelQuality::default() };

@@ -12,5 +12,5 @@ pub mod regulatory;
 pub mod reident;
 pub mod report;
 
-pub use audit::{AuditOptions, audit};
+pub use audit::{AuditOptions, analyse};
 pub use report::*;

@@ -115,19 +115,22 @@ impl BicoherenceOptions {
     /// [`Error::BadOption`] naming the first bad field.
     pub fn validate(&self) -> Result<()> {
         if self.segment_len < 8 {
-            return Err(Error::BadOption { option: "bicoherence.segment_len", detail: format!("{} < 8", self.segment_len) });
+            return Err(Error::BadOption { option: "nonlinearity.bicoherence.segment_len", detail: format!("{} < 8", self.segment_len) });
         }
         if self.overlap >= self.segment_len {
             return Err(Error::BadOption {
-                option: "bicoherence.overlap",
+                option: "nonlinearity.bicoherence.overlap",
                 detail: format!("overlap {} must be below the segment length {}", self.overlap, self.segment_len),
             });
         }
         if !(self.epsilon.is_finite() && (0.0..1.0).contains(&self.epsilon)) {
-            return Err(Error::BadOption { option: "bicoherence.epsilon", detail: format!("{} is not in [0, 1)", self.epsilon) });
+            return Err(Error::BadOption {
+                option: "nonlinearity.bicoherence.epsilon",
+                detail: format!("{} is not in [0, 1)", self.epsilon),
+            });
         }
         if self.min_segments < 2 {
-            return Err(Error::BadOption { option: "bicoherence.min_segments", detail: format!("{} < 2", self.min_segments) });
+            return Err(Error::BadOption { option: "nonlinearity.bicoherence.min_segments", detail: format!("{} < 2", self.min_segments) });
         }
         Ok(())
     }
@@ -274,7 +277,7 @@ pub fn bicoherence(x: &[f64], o: &BicoherenceOptions) -> Result<Bicoherence> {
     let k = o.segments(x.len());
     if k < o.min_segments {
         return Err(Error::BadOption {
-            option: "bicoherence.min_segments",
+            option: "nonlinearity.bicoherence.min_segments",
             detail: format!(
                 "{} samples give {k} segments of {}, at least {} needed ({} samples)",
                 x.len(),

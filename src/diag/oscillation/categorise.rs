@@ -90,11 +90,11 @@ impl CategoriseOptions {
     /// [`Error::BadOption`] unless 0 < α < 1 and the kernel (if any) has ≥ 3 weights.
     pub fn validate(&self) -> Result<()> {
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(Error::BadOption { option: "alpha", detail: format!("{} is not in (0, 1)", self.alpha) });
+            return Err(Error::BadOption { option: "oscillation.categorise.alpha", detail: format!("{} is not in (0, 1)", self.alpha) });
         }
         if self.kernel.as_ref().is_some_and(|k| k.len() < 3) {
             return Err(Error::BadOption {
-                option: "kernel",
+                option: "oscillation.categorise.kernel",
                 detail: "the χ² test (eq. 2.12) needs a smoothing kernel with at least 3 weights".into(),
             });
         }
@@ -169,13 +169,13 @@ pub fn categorise(env: &SpectralEnvelope, indices: &[usize], opts: &CategoriseOp
     let threshold = opts.threshold()?;
     if env.form() != Form::Diagonal {
         return Err(Error::BadOption {
-            option: "form",
+            option: "oscillation.envelope.form",
             detail: "the χ² categorisation (§2.3) uses the normalised form, eq. 2.11; compute the envelope with form = diagonal".into(),
         });
     }
     if env.kernel().len() < 3 {
         return Err(Error::BadOption {
-            option: "kernel",
+            option: "oscillation.envelope.kernel",
             detail: "the χ² test (eq. 2.12) needs a smoothing kernel with at least 3 weights".into(),
         });
     }

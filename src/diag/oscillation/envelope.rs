@@ -88,7 +88,7 @@ use crate::dsp::{Detrend, Kernel, Padding, RealDft, check_columns, detrend_in_pl
 use crate::error::{Error, Result};
 
 /// Which normalisation matrix the envelope uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Form {
     /// V̂ = diag(V̂_X) (Eq. 2.11); what the thesis uses for categorisation (§2.3) and the case studies.
@@ -98,7 +98,7 @@ pub enum Form {
 }
 
 /// Numerical conventions (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Convention {
     /// The thesis: no padding, V̂ divisor n, complex Hermitian P̂, λ in Eq. 2.7 units.
@@ -208,7 +208,8 @@ impl EnvelopeOptions {
     pub fn validate(&self) -> Result<()> {
         if !(self.max_condition.is_finite() && self.max_condition >= 1.0) {
             return Err(Error::BadOption {
-                option: "max_condition", detail: format!("{} is not a finite number ≥ 1", self.max_condition)
+                option: "oscillation.envelope.max_condition",
+                detail: format!("{} is not a finite number ≥ 1", self.max_condition),
             });
         }
         Ok(())
@@ -926,7 +927,7 @@ fn envelope_impl<C: AsRef<[f64]>>(columns: &[C], opts: &EnvelopeOptions, mode: M
     let n_freqs = n_fft / 2;
     if n_freqs < opts.kernel.len() {
         return Err(Error::BadOption {
-            option: "--window",
+            option: "window",
             detail: format!(
                 "{n} samples give {n_freqs} Fourier frequencies, fewer than the kernel's {} weights; use a longer window or a narrower kernel",
                 opts.kernel.len()

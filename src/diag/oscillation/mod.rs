@@ -123,7 +123,7 @@ pub struct OscillationFindings {
 pub fn run<C: AsRef<[f64]>>(columns: &[C], period_s: f64, options: &OscillationOptions) -> Result<OscillationFindings> {
     options.validate()?;
     if !(period_s.is_finite() && period_s > 0.0) {
-        return Err(Error::BadOption { option: "--period", detail: format!("sample period {period_s} s is not a positive number") });
+        return Err(Error::BadOption { option: "period_s", detail: format!("sample period {period_s} s is not a positive number") });
     }
     let n = check_columns(columns, 2)?;
     let all: Vec<&[f64]> = columns.iter().map(AsRef::as_ref).collect();

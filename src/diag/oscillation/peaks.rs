@@ -96,16 +96,19 @@ impl PeakOptions {
     pub fn validate(&self) -> Result<()> {
         let bad = |option, detail: String| Err(Error::BadOption { option, detail });
         if !(self.min_ratio.is_finite() && self.min_ratio >= 1.0) {
-            return bad("min_ratio", format!("{} is not a finite number ≥ 1", self.min_ratio));
+            return bad("oscillation.peaks.min_ratio", format!("{} is not a finite number ≥ 1", self.min_ratio));
         }
         if !self.log_z_margin.is_finite() {
-            return bad("log_z_margin", format!("{} is not a finite number", self.log_z_margin));
+            return bad("oscillation.peaks.log_z_margin", format!("{} is not a finite number", self.log_z_margin));
         }
         if self.min_flank_bins > self.max_flank_bins || self.min_flank_bins == 0 {
-            return bad("min_flank_bins", format!("need 1 ≤ {} ≤ max_flank_bins = {}", self.min_flank_bins, self.max_flank_bins));
+            return bad(
+                "oscillation.peaks.min_flank_bins",
+                format!("need 1 ≤ {} ≤ max_flank_bins = {}", self.min_flank_bins, self.max_flank_bins),
+            );
         }
         if self.min_flank_count == 0 || self.min_flank_count > self.min_flank_bins {
-            return bad("min_flank_count", format!("need 1 ≤ {} ≤ min_flank_bins", self.min_flank_count));
+            return bad("oscillation.peaks.min_flank_count", format!("need 1 ≤ {} ≤ min_flank_bins", self.min_flank_count));
         }
         Ok(())
     }
@@ -147,7 +150,7 @@ pub fn find_peaks(env: &SpectralEnvelope, period_s: f64, opts: &PeakOptions) -> 
 pub fn find_peaks_in(lambda: &[f64], n_fft: usize, half_width: usize, period_s: f64, opts: &PeakOptions) -> Result<Vec<Peak>> {
     opts.validate()?;
     if !(period_s.is_finite() && period_s > 0.0) {
-        return Err(Error::BadOption { option: "--period", detail: format!("sample period {period_s} s is not a positive number") });
+        return Err(Error::BadOption { option: "period_s", detail: format!("sample period {period_s} s is not a positive number") });
     }
     let kmax = lambda.len();
     assert!(kmax <= n_fft / 2, "more envelope values than Fourier frequencies");

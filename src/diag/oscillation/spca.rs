@@ -108,10 +108,10 @@ impl SpcaOptions {
     /// [`Error::BadOption`] unless 0 < `variance_target` ≤ 1 and `max_components` ≥ 1.
     pub fn validate(&self) -> Result<()> {
         if !(self.variance_target > 0.0 && self.variance_target <= 1.0) {
-            return Err(Error::BadOption { option: "variance_target", detail: format!("{} is not in (0, 1]", self.variance_target) });
+            return Err(Error::BadOption { option: "spca.variance_target", detail: format!("{} is not in (0, 1]", self.variance_target) });
         }
         if self.max_components == 0 {
-            return Err(Error::BadOption { option: "max_components", detail: "keep at least 1 component".into() });
+            return Err(Error::BadOption { option: "spca.max_components", detail: "keep at least 1 component".into() });
         }
         Ok(())
     }
@@ -205,7 +205,7 @@ pub fn spectral_pca<C: AsRef<[f64]>>(columns: &[C], opts: &SpcaOptions) -> Resul
     opts.validate()?;
     if columns.first().is_some_and(|c| c.as_ref().len() < 4) {
         return Err(Error::BadOption {
-            option: "--window",
+            option: "window",
             detail: format!("{} samples are too few for spectral PCA (at least 4 needed)", columns[0].as_ref().len()),
         });
     }

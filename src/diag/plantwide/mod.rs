@@ -88,7 +88,7 @@ impl PlantwideOptions {
         self.oscillation.validate()?;
         self.nonlinearity.validate()?;
         if !(0.0..=1.0).contains(&self.max_fill) {
-            return Err(Error::BadOption { option: "--max-fill", detail: format!("{} is not a fraction in [0, 1]", self.max_fill) });
+            return Err(Error::BadOption { option: "max_fill", detail: format!("{} is not a fraction in [0, 1]", self.max_fill) });
         }
         self.spca.validate()?;
         if !(self.spca_cluster_deg > 0.0 && self.spca_cluster_deg < 90.0) {

@@ -48,13 +48,13 @@ impl CusumOptions {
     /// [`Error::BadOption`] naming the field.
     pub fn validate(&self) -> Result<()> {
         if !self.target.is_finite() {
-            return Err(Error::BadOption { option: "cusum.target", detail: format!("must be finite, got {}", self.target) });
+            return Err(Error::BadOption { option: "divergence.cusum.target", detail: format!("must be finite, got {}", self.target) });
         }
         if !(self.k_sigmas.is_finite() && self.k_sigmas >= 0.0) {
-            return Err(Error::BadOption { option: "cusum.k_sigmas", detail: format!("must be ≥ 0, got {}", self.k_sigmas) });
+            return Err(Error::BadOption { option: "divergence.cusum.k_sigmas", detail: format!("must be ≥ 0, got {}", self.k_sigmas) });
         }
         if !(self.h_sigmas.is_finite() && self.h_sigmas > 0.0) {
-            return Err(Error::BadOption { option: "cusum.h_sigmas", detail: format!("must be > 0, got {}", self.h_sigmas) });
+            return Err(Error::BadOption { option: "divergence.cusum.h_sigmas", detail: format!("must be > 0, got {}", self.h_sigmas) });
         }
         Ok(())
     }
@@ -86,7 +86,7 @@ impl LowerCusum {
     /// [`reference_sigma`] as [`Error::BadOption`] on `cusum.reference`.
     pub fn run(x: &[Option<f64>], reference: std::ops::Range<usize>, start: usize, opts: &CusumOptions) -> Result<LowerCusum> {
         opts.validate()?;
-        let sigma = reference_sigma(x, reference).map_err(|detail| Error::BadOption { option: "cusum.reference", detail })?;
+        let sigma = reference_sigma(x, reference).map_err(|detail| Error::BadOption { option: "divergence.sigma_reference", detail })?;
         let (k, h) = (opts.k_sigmas * sigma, opts.h_sigmas * sigma);
         Ok(LowerCusum { target: opts.target, sigma, k, h, start_sample: start, s_l: lower_cusum(x, opts.target, k, start) })
     }
@@ -174,6 +174,6 @@ mod tests {
         assert!(reference_sigma(&x, 5..20).unwrap_err().contains("outside"));
         assert!(reference_sigma(&[None, None, Some(1.0)], 0..3).unwrap_err().contains("1 defined"));
         let bad = CusumOptions { h_sigmas: 0.0, ..Default::default() };
-        assert!(matches!(bad.validate(), Err(Error::BadOption { option: "cusum.h_sigmas", .. })));
+        assert!(matches!(bad.validate(), Err(Error::BadOption { option: "divergence.cusum.h_sigmas", .. })));
     }
 }

@@ -192,17 +192,17 @@ impl DivergenceOptions {
     pub fn validate(&self) -> Result<()> {
         let bad = |option: &'static str, detail: String| Err(Error::BadOption { option, detail });
         if !(self.lambda > 0.0 && self.lambda <= 1.0) {
-            return bad("validation.lambda", format!("forgetting factor must be in (0, 1], got {}", self.lambda));
+            return bad("divergence.lambda", format!("forgetting factor must be in (0, 1], got {}", self.lambda));
         }
         if self.model_reference.start >= self.model_reference.end {
-            return bad("validation.model_reference", format!("{:?} is empty", self.model_reference));
+            return bad("divergence.model_reference", format!("{:?} is empty", self.model_reference));
         }
         if self.sigma_reference.start >= self.sigma_reference.end {
-            return bad("validation.sigma_reference", format!("{:?} is empty", self.sigma_reference));
+            return bad("divergence.sigma_reference", format!("{:?} is empty", self.sigma_reference));
         }
         if self.sigma_reference.start < self.model_reference.end {
             return bad(
-                "validation.sigma_reference",
+                "divergence.sigma_reference",
                 format!(
                     "{:?} starts inside the model reference period {:?}; σ must come from samples M̂0 was not fitted on",
                     self.sigma_reference, self.model_reference
@@ -210,24 +210,24 @@ impl DivergenceOptions {
             );
         }
         if self.alarm_min_run == 0 {
-            return bad("validation.alarm_min_run", "must be at least 1 sample".into());
+            return bad("divergence.alarm_min_run", "must be at least 1 sample".into());
         }
         if !(self.initial_covariance.is_finite() && self.initial_covariance > 0.0) {
-            return bad("validation.initial_covariance", format!("must be a positive number, got {}", self.initial_covariance));
+            return bad("divergence.initial_covariance", format!("must be a positive number, got {}", self.initial_covariance));
         }
         if self.reference_passes == 0 {
-            return bad("validation.reference_passes", "must be at least 1".into());
+            return bad("divergence.reference_passes", "must be at least 1".into());
         }
         if self.burn_in >= self.model_reference.len() {
             return bad(
-                "validation.burn_in",
+                "divergence.burn_in",
                 format!("{} samples leave nothing of the model reference period {:?}", self.burn_in, self.model_reference),
             );
         }
         if let Some(o) = self.orders {
             o.validate()?;
             if o.nb == 0 {
-                return bad("validation.orders", "nb must be ≥ 1: the test needs the r → y (or u → y) relation".into());
+                return bad("divergence.orders", "nb must be ≥ 1: the test needs the r → y (or u → y) relation".into());
             }
         }
         self.cusum.validate()
@@ -433,7 +433,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     let c = match (structure, controller) {
         (Structure::KnownController, None) => {
             return Err(Error::BadOption {
-                option: "validation.structure",
+                option: "divergence.structure",
                 detail: "known_controller needs the loop's controller C (give it in the plant file) or use closed_loop".into(),
             });
         }
@@ -446,7 +446,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     let need = 2 * orders.n_params() + orders.lag() + opts.burn_in + 1;
     if mr.len() < need {
         return Err(Error::BadOption {
-            option: "validation.model_reference",
+            option: "divergence.model_reference",
             detail: format!("{} samples are too few to fit {} parameters (need at least {need})", mr.len(), orders.n_params()),
         });
     }
@@ -466,7 +466,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     let sigma0_sq = tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64;
     if !(sigma0_sq.is_finite() && sigma0_sq > 0.0) {
         return Err(Error::BadOption {
-            option: "validation.model_reference",
+            option: "divergence.model_reference",
             detail: format!("M̂0 predicts the reference period exactly (σ̂0² = {sigma0_sq}); the divergence test needs noise"),
         });
     }
@@ -557,13 +557,13 @@ fn check_data(r: &[f64], y: &[f64], opts: &DivergenceOptions) -> Result<()> {
     let n = y.len();
     if opts.model_reference.end > n {
         return Err(Error::BadOption {
-            option: "validation.model_reference",
+            option: "divergence.model_reference",
             detail: format!("{:?} is outside the data ({n} samples)", opts.model_reference),
         });
     }
     if opts.sigma_reference.end >= n {
         return Err(Error::BadOption {
-            option: "validation.sigma_reference",
+            option: "divergence.sigma_reference",
             detail: format!("{:?} leaves no sample for the CUSUM in {n} samples (the CUSUM starts after it)", opts.sigma_reference),
         });
     }
@@ -735,13 +735,13 @@ mod tests {
         let mut o = DivergenceOptions::default();
         assert!(o.validate().is_ok());
         o.sigma_reference = 500..900;
-        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.sigma_reference", .. })));
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "divergence.sigma_reference", .. })));
         let o = DivergenceOptions { lambda: 0.0, ..Default::default() };
-        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.lambda", .. })));
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "divergence.lambda", .. })));
         let o = DivergenceOptions { alarm_min_run: 0, ..Default::default() };
         assert!(o.validate().is_err());
         let o = DivergenceOptions { orders: Some(Orders { na: 2, nb: 0, nc: 0, nd: 0, nf: 0, nk: 1 }), ..Default::default() };
-        assert!(matches!(o.validate(), Err(Error::BadOption { option: "validation.orders", .. })));
+        assert!(matches!(o.validate(), Err(Error::BadOption { option: "divergence.orders", .. })));
     }
 
     #[test]
@@ -750,14 +750,14 @@ mod tests {
         let c = Tf::gain(0.5);
         let short = vec![0.0; 1500];
         let e = run(&short, &short, Some(&c), &o).unwrap_err();
-        assert!(matches!(e, Error::BadOption { option: "validation.sigma_reference", .. }), "{e}");
+        assert!(matches!(e, Error::BadOption { option: "divergence.sigma_reference", .. }), "{e}");
         let mut y = vec![0.0; 2000];
         y[7] = f64::NAN;
         let e = run(&vec![0.0; 2000], &y, Some(&c), &o).unwrap_err();
         assert!(matches!(&e, Error::NotNumeric { row: 7, .. }), "{e}");
         assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), &o), Err(Error::BadLayout { .. })));
         let o = DivergenceOptions { structure: Some(Structure::KnownController), ..Default::default() };
-        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, &o), Err(Error::BadOption { option: "validation.structure", .. })));
+        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, &o), Err(Error::BadOption { option: "divergence.structure", .. })));
     }
 
     /// y = q⁻¹ g/(1 − 0.5q⁻¹) u + 0.3 w, u = 0.5 (r − y), g = 0.5 before
@@ -855,7 +855,7 @@ mod tests {
         // 12 parameters, lag 11, burn-in 10: 46 samples needed.
         let o = DivergenceOptions { model_reference: 0..40, sigma_reference: 40..500, burn_in: 10, ..small_opts() };
         let Err(e) = run(&r, &y, None, &o) else { panic!("a 40-sample model reference was accepted") };
-        assert!(matches!(&e, Error::BadOption { option: "validation.model_reference", detail } if detail.contains("too few")), "{e}");
+        assert!(matches!(&e, Error::BadOption { option: "divergence.model_reference", detail } if detail.contains("too few")), "{e}");
         let unstable = Tf::new(vec![1.0], vec![1.0, -1.2], 1).unwrap();
         assert!(matches!(stable_s0(&unstable), Err(Error::UnstableModel { .. })));
         assert!(stable_s0(&Tf::new(vec![1.0], vec![1.0, -0.5], 1).unwrap()).is_ok());

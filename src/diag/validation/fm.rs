@@ -140,10 +140,10 @@ impl FmOptions {
     pub fn validate(&self) -> Result<()> {
         let bad = |option: &'static str, detail: String| Err(Error::BadOption { option, detail });
         if self.ar_order == Some(0) || self.max_ar_order == 0 {
-            return bad("ar_order", "the AR order of G_Δ must be at least 1".into());
+            return bad("fm.ar_order", "the AR order of G_Δ must be at least 1".into());
         }
         if self.grid_points < 3 {
-            return bad("grid_points", format!("{} < 3", self.grid_points));
+            return bad("fm.grid_points", format!("{} < 3", self.grid_points));
         }
         if let Some(w) = self.window_len
             && w < 16 * self.ar_order.unwrap_or(self.max_ar_order).max(1)
@@ -157,18 +157,18 @@ impl FmOptions {
             );
         }
         if self.step == 0 {
-            return bad("step", "the window step must be at least 1 sample".into());
+            return bad("fm.step", "the window step must be at least 1 sample".into());
         }
         if !(self.rmqi_limit.is_finite() && self.rmqi_limit > 0.0) {
-            return bad("rmqi_limit", format!("{} must be positive", self.rmqi_limit));
+            return bad("fm.rmqi_limit", format!("{} must be positive", self.rmqi_limit));
         }
         if let Some(l) = self.fm_limit
             && !(l.is_finite() && l > 0.0)
         {
-            return bad("fm_limit", format!("{l} must be positive"));
+            return bad("fm.fm_limit", format!("{l} must be positive"));
         }
         if self.alarm_min_windows == 0 {
-            return bad("alarm_min_windows", "an alarm needs at least 1 window".into());
+            return bad("fm.alarm_min_windows", "an alarm needs at least 1 window".into());
         }
         Ok(())
     }
@@ -421,7 +421,7 @@ pub fn fit_g_delta(e: &[f64], order: Option<usize>, max_order: usize) -> Result<
     match (best, first_err) {
         (Some(b), _) => Ok(b),
         (None, Some(e)) => Err(e),
-        (None, None) => Err(Error::BadOption { option: "max_ar_order", detail: "no AR order to try".into() }),
+        (None, None) => Err(Error::BadOption { option: "fm.max_ar_order", detail: "no AR order to try".into() }),
     }
 }
 

@@ -37,7 +37,7 @@ use crate::plant::{Loop, Plant};
 pub const MIN_SP_MOVES: usize = 10;
 
 /// The validation methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Two-model divergence with CUSUM (ch. 5).
@@ -109,7 +109,7 @@ impl ValidationOptions {
     pub fn validate(&self) -> Result<()> {
         let m = self.max_fill();
         if !(0.0..=1.0).contains(&m) {
-            return Err(Error::BadOption { option: "--max-fill", detail: format!("{m} must be a share in [0, 1]") });
+            return Err(Error::BadOption { option: "max_fill", detail: format!("{m} must be a share in [0, 1]") });
         }
         self.robust.validate()?;
         self.fm.validate()
@@ -224,7 +224,7 @@ pub fn default_loops(plant: &Plant) -> Vec<String> {
 /// [`Error::EmptySelection`] when no loop can be validated at all because
 /// none has a model (the message says what to add). Per-loop problems are
 /// `skipped` entries instead.
-pub fn validate(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Method], o: &ValidationOptions) -> Result<ValidationReport> {
+pub fn analyse(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Method], o: &ValidationOptions) -> Result<ValidationReport> {
     o.validate()?;
     let names = match (loops.is_empty(), o.identify) {
         (false, _) => loops.to_vec(),
@@ -242,7 +242,7 @@ pub fn validate(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Me
         .iter()
         .map(|name| {
             plant.find_loop(name).ok_or_else(|| Error::BadOption {
-                option: "--loop",
+                option: "loop",
                 detail: format!(
                     "no loop '{name}' in the plant file; loops: {}",
                     plant.file.loops.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(", ")
@@ -548,7 +548,7 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
 /// B/F (nb, nf = na, nk) with first-order noise, which is consistent in
 /// closed loop when the noise model is flexible enough (the direct method).
 fn identify(y: &[f64], u: Option<&[f64]>, o: &ValidationOptions) -> Result<Tf> {
-    let u = u.ok_or_else(|| Error::BadOption { option: "--identify", detail: "no op tag".into() })?;
+    let u = u.ok_or_else(|| Error::BadOption { option: "identify", detail: "no op tag".into() })?;
     let max_nk = o.identify_max_delay.unwrap_or(30).max(1);
     let sel = select_arx(y, &[u], &OrderGrid::new([1, 3], [1, 3], [1, max_nk]), Criterion::Bic)?;
     let (na, nb, nk) = (sel.best.na, sel.best.nb[0], sel.best.nk[0]);

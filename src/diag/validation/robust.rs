@@ -184,9 +184,17 @@ impl RobustOptions {
     pub fn validate(&self) -> Result<()> {
         let bad = |option: &'static str, detail: String| Err(Error::BadOption { option, detail });
         if !(self.gamma > 0.0 && self.gamma < 1.0) {
-            return bad("gamma", format!("γ = {} must satisfy 0 < γ < 1 (Eqs. 6.26, 6.35; Remark 6.4.1 suggests 0.4–0.6)", self.gamma));
+            return bad(
+                "robust.gamma",
+                format!("γ = {} must satisfy 0 < γ < 1 (Eqs. 6.26, 6.35; Remark 6.4.1 suggests 0.4–0.6)", self.gamma),
+            );
         }
-        self.welch.validate()?;
+        // The Welch block's own check knows its fields only.
+        self.welch.validate().map_err(|e| match e {
+            Error::BadOption { option: "segment_len", detail } => Error::BadOption { option: "robust.welch.segment_len", detail },
+            Error::BadOption { option: "overlap", detail } => Error::BadOption { option: "robust.welch.overlap", detail },
+            e => e,
+        })?;
         if self.window_len < self.welch.segment_len {
             return bad(
                 "window_len",
@@ -194,25 +202,25 @@ impl RobustOptions {
             );
         }
         if self.step == 0 {
-            return bad("step", "the window step must be at least 1 sample".into());
+            return bad("robust.step", "the window step must be at least 1 sample".into());
         }
         if !(self.min_coherence >= 0.0 && self.min_coherence < 1.0) {
-            return bad("min_coherence", format!("{} must be in [0, 1)", self.min_coherence));
+            return bad("robust.min_coherence", format!("{} must be in [0, 1)", self.min_coherence));
         }
         if !(self.relative_floor >= 0.0 && self.relative_floor < 1.0) {
-            return bad("relative_floor", format!("{} must be in [0, 1)", self.relative_floor));
+            return bad("robust.relative_floor", format!("{} must be in [0, 1)", self.relative_floor));
         }
         let [lo, hi] = self.band;
         if !(0.0 <= lo && lo < hi && hi <= 0.5) {
-            return bad("band", format!("[{lo}, {hi}] must satisfy 0 ≤ low < high ≤ 0.5 cycles/sample"));
+            return bad("robust.band", format!("[{lo}, {hi}] must satisfy 0 ≤ low < high ≤ 0.5 cycles/sample"));
         }
         if self.alarm_min_windows == 0 {
-            return bad("alarm_min_windows", "an alarm needs at least 1 window".into());
+            return bad("robust.alarm_min_windows", "an alarm needs at least 1 window".into());
         }
         if let DisturbanceSpectrum::White { variance } = self.disturbance
             && !(variance.is_finite() && variance > 0.0)
         {
-            return bad("disturbance.variance", format!("{variance} must be positive"));
+            return bad("robust.disturbance.variance", format!("{variance} must be positive"));
         }
         if let DisturbanceSpectrum::Reference { start_sample, end_sample } = self.disturbance
             && end_sample < start_sample + self.welch.segment_len
@@ -375,7 +383,7 @@ pub fn run_with_q(signals: &LoopSignals<'_>, g_hat: &Tf, q: impl Fn(f64) -> c64,
             };
             if b > n || b < a + l {
                 return Err(Error::BadOption {
-                    option: "disturbance",
+                    option: "robust.disturbance",
                     detail: format!("reference period {a}..{b} must lie within the {n} samples and hold at least {l}"),
                 });
             }
@@ -537,7 +545,7 @@ mod tests {
         for gamma in [0.0, 1.0, -0.2, 1.5, f64::NAN] {
             let opts = RobustOptions { gamma, ..Default::default() };
             let e = run(&LoopSignals { r: &x, u: &x, y: &x }, &g, &c, &opts).unwrap_err();
-            assert!(matches!(e, Error::BadOption { option: "gamma", .. }), "{e}");
+            assert!(matches!(e, Error::BadOption { option: "robust.gamma", .. }), "{e}");
         }
     }
 

@@ -183,7 +183,7 @@ fn every_statistic_matches_its_definition() {
     let f = &c.frame;
     let n = f.len;
     assert_eq!(n, 4320);
-    let doc = audit_json(&c, &["--period", "day", "--no-reident"]);
+    let doc = audit_json(&c, &["--calendar", "day", "--no-reident"]);
     let app = &c.plant.file.mpc[0];
     let a = &doc["apps"][0];
     let (status, sok) = col(f, &app.status);

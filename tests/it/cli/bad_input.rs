@@ -216,3 +216,54 @@ fn broken_pipe_is_not_an_error() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.code() == Some(0), "{:?} {err}", out.status.code());
 }
+
+/// One option name, one meaning: `convert --to` and `audit --period` are the
+/// time bound and the grid period as in every other command; their old
+/// meanings get an error naming the new spelling, not a silent other meaning.
+#[test]
+fn old_spellings_say_what_to_write() {
+    let d = tmp();
+    let p = write(d.path(), "run.mcap", &small_log(100), Format::Mcap);
+    let out = d.path().join("out.bin");
+    assert_bad_input(bin().arg("convert").arg(&p).arg(&out).args(["--to", "parquet-long"]), &["--to", "--format parquet-long"]);
+    assert_bad_input(bin().arg("convert").arg(&p).arg(&out), &["out.bin", "--format"]);
+    let rows = |bound: &[&str]| {
+        let csv = d.path().join("out.csv");
+        bin().arg("convert").arg(&p).arg(&csv).args(["--format", "csv-long"]).args(bound).assert().success();
+        std::fs::read_to_string(&csv).unwrap().lines().count()
+    };
+    // Samples 0..50 of 100 (sample 50 is at the bound, which is exclusive).
+    let (all, half) = (rows(&[]), rows(&["--to", "2024-03-04T05:06:57Z"]));
+    assert!(half > 1 && half < all * 6 / 10 && half > all * 4 / 10, "{half} of {all} rows");
+    assert_bad_input(bin().args(["audit", "--period", "week", "--plant", "p.toml"]).arg(&p), &["--period", "--calendar week"]);
+    for old in [["convert", "--to-time"], ["audit", "--grid"]] {
+        let o = bin().args(old).arg("1s").arg(&p).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{old:?} is gone");
+    }
+}
+
+/// A bad value names what the user wrote: the flag when it came from one,
+/// the options file's key (and the file) when it came from there.
+#[test]
+fn bad_values_name_the_flag_or_the_key() {
+    let d = tmp();
+    let p = write(d.path(), "run.mcap", &small_log(200), Format::Mcap);
+    let opts = d.path().join("opts.toml");
+    let flag = assert_bad_input(bin().args(["oscillation", "--max-fill", "2"]).arg(&p), &["--max-fill: 2 is not a fraction"]);
+    assert!(!flag.contains("max_fill"), "{flag}");
+    std::fs::write(&opts, "max_fill = 2.0\n").unwrap();
+    let key = assert_bad_input(bin().arg("oscillation").arg(&p).arg("--options").arg(&opts), &["opts.toml: max_fill: 2 is not a fraction"]);
+    assert!(!key.contains("--max-fill"), "{key}");
+    std::fs::write(&opts, "[oscillation.categorise]\nalpha = 1.5\n").unwrap();
+    assert_bad_input(bin().arg("oscillation").arg(&p).arg("--options").arg(&opts), &["opts.toml: oscillation.categorise.alpha: 1.5"]);
+    assert_bad_input(bin().args(["oscillation", "--alpha", "1.5", "--options"]).arg(&opts).arg(&p), &["--alpha: 1.5"]);
+    let plant = d.path().join("p.plant.toml");
+    std::fs::write(&plant, "").unwrap();
+    std::fs::write(&opts, "[divergence]\nlambda = 2.0\n").unwrap();
+    assert_bad_input(bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p), &["opts.toml: divergence.lambda: "]);
+    assert_bad_input(bin().args(["validate", "all", "--lambda", "2", "--plant"]).arg(&plant).arg(&p), &["--lambda: "]);
+    std::fs::write(&opts, "[robust]\ngamma = 1.0\n").unwrap();
+    assert_bad_input(bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p), &["opts.toml: robust.gamma: "]);
+    assert_bad_input(bin().args(["validate", "all", "--gamma", "1", "--plant"]).arg(&plant).arg(&p), &["--gamma: "]);
+    assert_bad_input(bin().args(["info", "--tags", "LC[1"]).arg(&p), &["--tags: bad pattern"]);
+}

@@ -619,7 +619,7 @@ proptest! {
 
     #[test]
     fn the_audit_is_finite_or_a_documented_error(c in columns(1500)) {
-        use forensics::diag::mpc::{AuditOptions, audit};
+        use forensics::diag::mpc::{AuditOptions, analyse};
         let n = c.cols[0].len();
         let col = |i: usize| c.cols[i % c.cols.len()].clone();
         let status: Vec<f64> = col(0).iter().map(|v| f64::from(*v > 0.0)).collect();
@@ -637,7 +637,7 @@ proptest! {
         let plant = forensics::plant::Plant::parse(AUDIT_PLANT).unwrap();
         let mut o = AuditOptions::default();
         o.identification = o.identification.clone().with_min_samples(50);
-        match audit(&frame, &plant, &o) {
+        match analyse(&frame, &plant, &o) {
             Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
             Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
         }

@@ -4,22 +4,21 @@
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
-use super::args::{FailOn, Global, OscillationArgs};
-use super::output::{load_frame, note, print_json, show_progress};
-use super::segment::load_plant;
+use crate::cli::args::{FailOn, Global, OscillationArgs};
+use crate::cli::fleet;
+use crate::cli::load::{self, load_frame, load_plant, selection};
+use crate::cli::output::{analyse_plantwide, app_id, note, print_json, write_json};
 use crate::diag::nonlinearity::Verdict;
-use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions, Selection};
-use crate::error::Error;
+use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions};
 use crate::frame::{TagFrame, human_duration};
 use crate::plant::Plant;
-use crate::segment::{Window, WindowSpec, parse_samples, windows};
 use crate::sink::Sink;
 use crate::sink::rerun::RerunSink;
 
 pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
-    let opts = options(a)?;
+    let opts = options(a, g)?;
     if a.no_data {
         let path = a.plant.as_deref().expect("clap requires --plant with --no-data");
         let plant = Plant::load(path)?;
@@ -66,17 +65,13 @@ fn compute(
     let frame = load_frame(log, &a.read, g)?;
     let plant = load_plant(plant_path, &frame, g)?;
     let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
-    let report = analyse(&frame, plant.as_ref(), &sel, opts, g).map_err(|e| e.at_path(log))?;
+    let report = analyse_plantwide(&frame, plant.as_ref(), &sel, opts, g).map_err(|e| e.at_path(log))?;
     Ok((frame, plant, report))
 }
 
 /// `-o DIR`: oscillation.json (the --json document) and findings.parquet.
 fn write_dir(dir: &Path, frame: &TagFrame, report: &OscillationReport, g: &Global) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
-    let path = dir.join("oscillation.json");
-    let mut text = serde_json::to_string_pretty(report)?;
-    text.push('\n');
-    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    let path = write_json(dir, "oscillation.json", report)?;
     let mut df = crate::sink::findings::oscillation_table(frame, report)?;
     let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
     note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
@@ -85,8 +80,8 @@ fn write_dir(dir: &Path, frame: &TagFrame, report: &OscillationReport, g: &Globa
 
 /// Several logs or a manifest: one analysis per log (docs/fleet.md).
 fn run_fleet(a: &OscillationArgs, opts: &PlantwideOptions, g: &Global) -> Result<u8> {
-    super::fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --rrd FILE)")?;
-    let f = super::fleet::Fleet {
+    fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --rrd FILE)")?;
+    let f = fleet::Fleet {
         command: "oscillation",
         args: &a.fleet,
         logs: &a.logs,
@@ -94,15 +89,15 @@ fn run_fleet(a: &OscillationArgs, opts: &PlantwideOptions, g: &Global) -> Result
         out: a.out.as_deref(),
         json: a.json,
     };
-    super::fleet::run(&f, g, |e, q| {
+    fleet::run(&f, g, |e, q| {
         let (frame, plant, report) = compute(&e.log, e.plant.as_deref(), a, opts, q)?;
-        let plant_name = super::fleet::plant_name(e, plant.as_ref());
+        let plant_name = e.plant_name(plant.as_ref());
         if let Some(out) = &a.out {
-            write_dir(&super::fleet::log_dir(out, plant_name.as_deref(), e), &frame, &report, q)?;
+            write_dir(&e.dir(out, plant_name.as_deref()), &frame, &report, q)?;
         }
         let mut summary = Vec::new();
         print_report(&mut summary, &e.log.display().to_string(), &frame, &report)?;
-        Ok(super::fleet::Done {
+        Ok(fleet::Done {
             code: fail_code(a.fail_on, &report),
             plant_name,
             report: serde_json::value::to_raw_value(&report)?,
@@ -113,81 +108,28 @@ fn run_fleet(a: &OscillationArgs, opts: &PlantwideOptions, g: &Global) -> Result
 }
 
 /// The analysis options: the TOML file, then the flags on top.
-fn options(a: &OscillationArgs) -> Result<PlantwideOptions> {
-    let mut o = match &a.options {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| Error::Io(e).at_path(p))?;
-            toml::from_str::<PlantwideOptions>(&text)
-                .map_err(|e| Error::BadOption { option: "--options", detail: e.to_string() }.at_path(p))
-                .with_context(|| "see docs/oscillation.md for the option names")?
-        }
-        None => PlantwideOptions::default(),
-    };
-    if let Some(alpha) = a.alpha {
-        o.oscillation.categorise.alpha = alpha;
-    }
-    if let Some(f) = a.form {
-        o.oscillation.envelope.form = f;
-    }
-    if let Some(c) = a.convention {
-        o.oscillation.envelope.convention = c;
-    }
-    if let Some(m) = a.max_fill {
-        o.max_fill = m;
-    }
-    o.validate()?;
-    Ok(o)
-}
-
-/// The tags (default or `--tags`) and windows (`--window/--step` or the
-/// whole frame) of an analysis.
-pub(super) fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, step: Option<&str>) -> Result<Selection, Error> {
-    let windows = match window {
-        None => vec![Window { start: 0, end: frame.len, label: "0".into() }],
-        Some(w) => {
-            let length = parse_samples("--window", w, frame.period_ns)?;
-            let step = step.map(|s| parse_samples("--step", s, frame.period_ns)).transpose()?.unwrap_or((length / 2).max(1));
-            let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
-            if ws.is_empty() {
-                return Err(Error::BadOption {
-                    option: "--window",
-                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window", frame.len),
-                });
+fn options(a: &OscillationArgs, g: &Global) -> Result<PlantwideOptions> {
+    load::options(
+        a.options.as_deref(),
+        "docs/oscillation.md",
+        g,
+        |o: &mut PlantwideOptions| {
+            if let Some(alpha) = a.alpha {
+                o.oscillation.categorise.alpha = alpha;
             }
-            ws
-        }
-    };
-    Ok(Selection { columns: plantwide::default_columns(frame, plant), windows })
-}
-
-/// [`plantwide::analyse`] with a progress bar over the windows.
-pub(super) fn analyse(
-    frame: &TagFrame,
-    plant: Option<&Plant>,
-    sel: &Selection,
-    o: &PlantwideOptions,
-    g: &Global,
-) -> Result<OscillationReport, Error> {
-    let pb = if show_progress(g) && sel.windows.len() > 1 {
-        let pb = indicatif::ProgressBar::new(sel.windows.len() as u64);
-        pb.set_style(
-            indicatif::ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} windows [{elapsed}<{eta}]").expect("valid template"),
-        );
-        pb.set_message("oscillation analysis");
-        pb
-    } else {
-        super::output::spinner(g, format!("oscillation analysis of {} tags × {} samples", sel.columns.len(), frame.len))
-    };
-    let r = plantwide::analyse(frame, plant, sel, o, &mut |_| pb.inc(1));
-    pb.finish_and_clear();
-    r
-}
-
-pub(super) fn app_id(plant: Option<&Plant>, log: &Path) -> String {
-    plant
-        .and_then(|p| p.file.name.clone())
-        .or_else(|| log.file_stem().map(|s| s.to_string_lossy().into_owned()))
-        .unwrap_or_else(|| "forensics".into())
+            if let Some(f) = a.form {
+                o.oscillation.envelope.form = f.into();
+            }
+            if let Some(c) = a.convention {
+                o.oscillation.envelope.convention = c.into();
+            }
+            if let Some(m) = a.max_fill {
+                o.max_fill = m;
+            }
+            Ok(())
+        },
+        PlantwideOptions::validate,
+    )
 }
 
 fn fail_code(fail_on: Option<FailOn>, r: &OscillationReport) -> u8 {

@@ -3,8 +3,9 @@
 use anyhow::Result;
 use serde::Serialize;
 
-use super::args::{Global, InfoArgs};
-use super::output::{human_duration, load, print_json};
+use crate::cli::args::{Global, InfoArgs};
+use crate::cli::load::load;
+use crate::cli::output::{human_duration, print_json};
 use crate::frame::{ChannelInfo, LostSpan, rfc3339};
 
 /// `info --json` (schema: `schemas/info.schema.json`). Field names are stable.

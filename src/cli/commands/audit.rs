@@ -1,16 +1,18 @@
-//! `forensics audit LOG --plant P [--period week] [-o DIR] [--json]`, and
+//! `forensics audit LOG --plant P [--calendar week] [-o DIR] [--json]`, and
 //! `forensics audit LOG… | --manifest FILE` for a fleet (`fleet.rs`).
 
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
-use super::args::{AuditArgs, AuditFailOn, Global};
-use super::fleet;
-use super::output::{clock, load_frame, note, print_json, report_document, spinner};
-use super::segment::load_plant;
-use crate::diag::mpc::{AuditOptions, AuditReport, ModelVerdict, Severity, audit};
+use clap::ValueEnum;
+
+use crate::cli::args::{AuditArgs, AuditFailOn, CalendarArg, Global};
+use crate::cli::fleet;
+use crate::cli::load::{self, load_frame, load_plant};
+use crate::cli::output::{clock, note, print_json, report_document, spinner, write_json};
+use crate::diag::mpc::{self, AuditOptions, AuditReport, ModelVerdict, Severity};
 use crate::error::Error;
 use crate::frame::{TagFrame, human_duration};
 use crate::segment::{SegmentOptions, parse_span, periods};
@@ -18,6 +20,17 @@ use crate::sink::Sink;
 use crate::sink::rerun::{RerunOptions, RerunSink, RerunTarget};
 
 pub fn run(a: &AuditArgs, g: &Global) -> Result<u8> {
+    // `--period` named the calendar window before it was the grid period as
+    // in every other command: say so rather than "not a duration".
+    if let Some(p) = &a.read.period
+        && CalendarArg::from_str(p, true).is_ok()
+    {
+        return Err(Error::BadOption {
+            option: "--period",
+            detail: format!("'{p}' is a calendar window, not a grid period: write --calendar {p} (--period is the grid period, e.g. 1min)"),
+        }
+        .into());
+    }
     if a.fleet.is_fleet(a.logs.len()) {
         return run_fleet(a, g);
     }
@@ -49,7 +62,7 @@ struct Audited {
 }
 
 fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Result<Audited> {
-    let full = load_frame(log_path, &a.read(), g)?;
+    let full = load_frame(log_path, &a.read, g)?;
     let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     if plant.file.mpc.is_empty() {
         return Err(Error::Plant {
@@ -63,9 +76,9 @@ fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Res
         Some(s) => full.slice(parse_span("--span", s, &full)?),
         None => full,
     };
-    let o = options(a, &frame)?;
+    let o = options(a, &frame, g)?;
     let sp = spinner(g, format!("auditing {} MPC application(s) over {} samples", plant.file.mpc.len(), frame.len));
-    let report = audit(&frame, &plant, &o).map_err(|e| e.at_path(plant_path))?;
+    let report = mpc::analyse(&frame, &plant, &o).map_err(|e| e.at_path(plant_path))?;
     sp.finish_and_clear();
     let log = log_path.display().to_string();
     let doc = report_document("audit", &log, &frame, &report)?;
@@ -74,11 +87,7 @@ fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Res
 
 /// `-o DIR`: audit.json, report.html, report.md, findings.parquet.
 fn write_dir(dir: &Path, plant_path: &Path, x: &Audited, g: &Global) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
-    let path = dir.join("audit.json");
-    let mut text = serde_json::to_string_pretty(&x.doc)?;
-    text.push('\n');
-    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    write_json(dir, "audit.json", &x.doc)?;
     let meta = crate::sink::report::ReportMeta {
         log: x.log.clone(),
         plant: plant_path.display().to_string(),
@@ -128,9 +137,9 @@ fn run_fleet(a: &AuditArgs, g: &Global) -> Result<u8> {
     fleet::run(&f, g, |e, q| {
         let plant_path = fleet::plant_path(e)?;
         let x = compute(&e.log, plant_path, a, q)?;
-        let plant_name = fleet::plant_name(e, Some(&x.plant));
+        let plant_name = e.plant_name(Some(&x.plant));
         if let Some(out) = &a.out {
-            let dir = fleet::log_dir(out, plant_name.as_deref(), e);
+            let dir = e.dir(out, plant_name.as_deref());
             write_dir(&dir, plant_path, &x, q)?;
             record_to(&RerunTarget::Save(dir.join("audit.rrd")), &a.rerun.options(), &x, q)?;
         }
@@ -166,24 +175,22 @@ fn record(
 }
 
 /// The options: the TOML file, then the flags on top.
-fn options(a: &AuditArgs, frame: &TagFrame) -> Result<AuditOptions> {
-    let mut o = match &a.options {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| Error::Io(e).at_path(p))?;
-            toml::from_str::<AuditOptions>(&text)
-                .map_err(|e| Error::BadOption { option: "--options", detail: e.to_string() }.at_path(p))
-                .with_context(|| "see docs/audit.md for the option names")?
-        }
-        None => AuditOptions::default(),
-    };
-    o.calendar = a.period;
-    o.step_test = a.step_test.as_deref().map(|s| parse_span("--step-test", s, frame)).transpose()?;
-    o.reident_span = a.reident_span.as_deref().map(|s| parse_span("--reident-span", s, frame)).transpose()?;
-    if a.no_reident {
-        o.reidentify = false;
-    }
-    o.validate()?;
-    Ok(o)
+fn options(a: &AuditArgs, frame: &TagFrame, g: &Global) -> Result<AuditOptions> {
+    load::options(
+        a.options.as_deref(),
+        "docs/audit.md",
+        g,
+        |o: &mut AuditOptions| {
+            o.calendar = a.calendar.into();
+            o.step_test = a.step_test.as_deref().map(|s| parse_span("--step-test", s, frame)).transpose()?;
+            o.reident_span = a.reident_span.as_deref().map(|s| parse_span("--reident-span", s, frame)).transpose()?;
+            if a.no_reident {
+                o.reidentify = false;
+            }
+            Ok(())
+        },
+        AuditOptions::validate,
+    )
 }
 
 fn fail_code(f: Option<AuditFailOn>, r: &AuditReport) -> u8 {

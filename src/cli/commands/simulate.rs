@@ -2,8 +2,8 @@
 
 use anyhow::{Result, anyhow};
 
-use super::args::{Global, SimulateArgs};
-use super::output::{note, spinner};
+use crate::cli::args::{Global, SimulateArgs};
+use crate::cli::output::{note, spinner};
 use crate::error::ResultExt;
 use crate::plant::Plant;
 use crate::sim::{Scenario, run as simulate};
@@ -11,7 +11,7 @@ use crate::source::{self, Format};
 
 pub fn run(a: &SimulateArgs, g: &Global) -> Result<u8> {
     let format = match a.format {
-        Some(f) => f,
+        Some(f) => f.into(),
         None => Format::from_extension(&a.output, false).ok_or_else(|| {
             anyhow!(
                 "{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --format",

@@ -3,9 +3,12 @@
 use anyhow::{Result, anyhow};
 use serde::Serialize;
 
-use super::args::{ConvertArgs, Global};
-use super::output::{note, parse_time, print_json, spinner};
-use crate::error::ResultExt;
+use clap::ValueEnum;
+
+use crate::cli::args::{ConvertArgs, FormatArg, Global};
+use crate::cli::load::parse_time;
+use crate::cli::output::{note, print_json, spinner};
+use crate::error::{Error, ResultExt};
 use crate::frame::Quality;
 use crate::source::mcap::{Encoding, WriteOptions};
 use crate::source::{self, Format, ReadOptions};
@@ -28,27 +31,39 @@ struct ConvertReport {
 }
 
 pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
-    let format = match a.to {
-        Some(f) => f,
+    let format = match a.format {
+        Some(f) => f.into(),
         None => Format::from_extension(&a.output, a.long).ok_or_else(|| {
-            anyhow!("{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --to", a.output.display())
+            anyhow!(
+                "{}: cannot tell the output format from the extension; use .mcap, .parquet or .csv, or pass --format",
+                a.output.display()
+            )
         })?,
     };
+    let encoding = Encoding::from(a.encoding);
     let mut mcap_opts = WriteOptions::default();
-    mcap_opts.encoding = a.encoding;
+    mcap_opts.encoding = encoding;
     if let Some(n) = a.block {
-        if a.encoding != Encoding::Block {
+        if encoding != Encoding::Block {
             return Err(anyhow!("--block {n}: only with --encoding block"));
         }
         mcap_opts.block_samples = n as usize;
     }
-    if format != Format::Mcap && a.encoding != Encoding::Sample {
+    if format != Format::Mcap && encoding != Encoding::Sample {
         return Err(anyhow!("{}: --encoding block is only for MCAP output; use a .mcap name or --to mcap", a.output.display()));
     }
     let mut opts = ReadOptions::default();
     opts.tags = a.tags.clone();
     opts.from_ns = parse_time("--from", &a.from)?;
-    opts.to_ns = parse_time("--to-time", &a.to_time)?;
+    opts.to_ns = parse_time("--to", &a.to).map_err(|e| match &a.to {
+        // `--to` named the output format before it was the time bound as in
+        // every other command: say so rather than "not a time".
+        Some(t) if FormatArg::from_str(t, true).is_ok() => Error::BadOption {
+            option: "--to",
+            detail: format!("'{t}' is a format, not a time: --to is the end of the time range; write --format {t}"),
+        },
+        _ => e,
+    })?;
     opts.salvage = a.salvage;
     opts.sort = a.sort;
     let sp = spinner(g, format!("reading {}", a.input.display()));
@@ -78,8 +93,8 @@ pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
         input: a.input.display().to_string(),
         output: a.output.display().to_string(),
         format,
-        encoding: (format == Format::Mcap).then_some(a.encoding),
-        block_samples: (format == Format::Mcap && a.encoding == Encoding::Block).then_some(mcap_opts.block_samples),
+        encoding: (format == Format::Mcap).then_some(encoding),
+        block_samples: (format == Format::Mcap && encoding == Encoding::Block).then_some(mcap_opts.block_samples),
         tags: log.series.len(),
         samples: log.series.iter().map(|s| s.len()).sum(),
         nulled_by_wide_layout: nulled,

@@ -5,9 +5,9 @@ use std::io::Write;
 
 use anyhow::Result;
 
-use super::args::{Global, MismatchArgs, MismatchFailOn};
-use super::output::{clock, load_frame, print_json, record_diagnostic, report_document, spinner};
-use super::segment::load_plant;
+use crate::cli::args::{Global, MismatchArgs, MismatchFailOn};
+use crate::cli::load::{load_frame, load_plant};
+use crate::cli::output::{clock, mismatch_document, print_json, record_diagnostic, spinner};
 use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
 use crate::frame::{TagFrame, human_duration};
 use crate::segment::{parse_instant, parse_span};
@@ -38,17 +38,12 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
     sp.finish_and_clear();
     record_diagnostic(&a.rerun, &plant, &frame, g, |sink| sink.write_mismatch(&frame, &report))?;
     if a.json {
-        print_json(&document(&a.log.log.display().to_string(), &frame, &report)?)?;
+        print_json(&mismatch_document(&a.log.log.display().to_string(), &frame, &report)?)?;
     } else if !g.quiet {
         print_report(&a.log.log.display().to_string(), &frame, &report)?;
     }
     let hit = a.fail_on == Some(MismatchFailOn::Mismatch) && !report.report.alarms.is_empty();
     Ok(u8::from(hit))
-}
-
-/// The JSON document: the report with log times beside every sample range.
-pub(super) fn document(log: &str, frame: &TagFrame, r: &AppMismatch) -> Result<serde_json::Value> {
-    report_document("mismatch", log, frame, r)
 }
 
 fn print_report(file: &str, frame: &TagFrame, r: &AppMismatch) -> Result<()> {

@@ -4,14 +4,14 @@
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
-use super::args::{Global, ValidateArgs, ValidateFailOn, ValidateMethod};
-use super::output::{clock, load_frame, note, print_json, record_diagnostic, report_document, spinner};
-use super::segment::load_plant;
+use crate::cli::args::{Global, ValidateArgs, ValidateFailOn, ValidateMethod};
+use crate::cli::fleet;
+use crate::cli::load::{self, load_frame, load_plant};
+use crate::cli::output::{clock, note, print_json, record_diagnostic, spinner, validation_document, write_json};
 use crate::diag::validation::divergence;
 use crate::diag::validation::loops::{self, LoopValidation, Method, ValidationOptions, ValidationReport};
-use crate::error::Error;
 use crate::frame::{TagFrame, human_duration};
 use crate::plant::Plant;
 use crate::segment::{parse_samples, parse_span};
@@ -25,7 +25,7 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
     let plant_path = a.plant.as_deref().expect("clap requires --plant without --manifest");
     let (frame, plant, report) = compute(log, plant_path, a, g)?;
     record_diagnostic(&a.rerun, &plant, &frame, g, |sink| sink.write_validation(&frame, &report))?;
-    let doc = document(&log.display().to_string(), &frame, &report)?;
+    let doc = validation_document(&log.display().to_string(), &frame, &report)?;
     if let Some(dir) = &a.out {
         write_dir(dir, &doc, &frame, &report, g)?;
     }
@@ -44,21 +44,17 @@ fn compute(log: &Path, plant_path: &Path, a: &ValidateArgs, g: &Global) -> Resul
         Some(s) => full.slice(parse_span("--span", s, &full)?),
         None => full,
     };
-    let o = options(a, &frame)?;
+    let o = options(a, &frame, g)?;
     let methods = methods(a.method);
     let sp = spinner(g, format!("validating loop models over {} samples", frame.len));
-    let report = loops::validate(&frame, &plant, &a.loops, &methods, &o).map_err(|e| e.at_path(log))?;
+    let report = loops::analyse(&frame, &plant, &a.loops, &methods, &o).map_err(|e| e.at_path(log))?;
     sp.finish_and_clear();
     Ok((frame, plant, report))
 }
 
 /// `-o DIR`: validate.json (the --json document) and findings.parquet.
 fn write_dir(dir: &Path, doc: &serde_json::Value, frame: &TagFrame, report: &ValidationReport, g: &Global) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::Io(e).at_path(dir))?;
-    let path = dir.join("validate.json");
-    let mut text = serde_json::to_string_pretty(doc)?;
-    text.push('\n');
-    std::fs::write(&path, text).map_err(|e| Error::Io(e).at_path(&path))?;
+    let path = write_json(dir, "validate.json", doc)?;
     let mut df = crate::sink::findings::validation_table(frame, report)?;
     let rows = crate::sink::findings::write_table(&dir.join("findings.parquet"), &mut df)?;
     note(g, &format!("wrote {} and findings.parquet with {rows} rows", path.display()));
@@ -67,26 +63,20 @@ fn write_dir(dir: &Path, doc: &serde_json::Value, frame: &TagFrame, report: &Val
 
 /// Several logs or a manifest: one validation per log (docs/fleet.md).
 fn run_fleet(a: &ValidateArgs, g: &Global) -> Result<u8> {
-    super::fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --plant P --rrd FILE)")?;
-    let f = super::fleet::Fleet {
-        command: "validate",
-        args: &a.fleet,
-        logs: &a.logs,
-        plant: a.plant.as_deref(),
-        out: a.out.as_deref(),
-        json: a.json,
-    };
-    super::fleet::run(&f, g, |e, q| {
-        let plant_path = super::fleet::plant_path(e)?;
+    fleet::refuse_recording(&a.rerun, "replay each log (forensics replay LOG --plant P --rrd FILE)")?;
+    let f =
+        fleet::Fleet { command: "validate", args: &a.fleet, logs: &a.logs, plant: a.plant.as_deref(), out: a.out.as_deref(), json: a.json };
+    fleet::run(&f, g, |e, q| {
+        let plant_path = fleet::plant_path(e)?;
         let (frame, plant, report) = compute(&e.log, plant_path, a, q)?;
-        let plant_name = super::fleet::plant_name(e, Some(&plant));
-        let doc = document(&e.log.display().to_string(), &frame, &report)?;
+        let plant_name = e.plant_name(Some(&plant));
+        let doc = validation_document(&e.log.display().to_string(), &frame, &report)?;
         if let Some(out) = &a.out {
-            write_dir(&super::fleet::log_dir(out, plant_name.as_deref(), e), &doc, &frame, &report, q)?;
+            write_dir(&e.dir(out, plant_name.as_deref()), &doc, &frame, &report, q)?;
         }
         let mut summary = Vec::new();
         print_report(&mut summary, &e.log.display().to_string(), &frame, &report)?;
-        Ok(super::fleet::Done {
+        Ok(fleet::Done {
             code: fail_code(a.fail_on, &report),
             plant_name,
             report: serde_json::value::to_raw_value(&doc)?,
@@ -106,42 +96,37 @@ fn methods(m: ValidateMethod) -> Vec<Method> {
 }
 
 /// The options: the TOML file, then the flags on top.
-fn options(a: &ValidateArgs, frame: &TagFrame) -> Result<ValidationOptions> {
-    let mut o = match &a.options {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| Error::Io(e).at_path(p))?;
-            toml::from_str::<ValidationOptions>(&text)
-                .map_err(|e| Error::BadOption { option: "--options", detail: e.to_string() }.at_path(p))
-                .with_context(|| "see docs/validation.md for the option names")?
-        }
-        None => ValidationOptions::default(),
-    };
-    o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, frame)).transpose()?;
-    o.sigma_reference = a.sigma_reference.as_deref().map(|s| parse_span("--sigma-reference", s, frame)).transpose()?;
-    if let Some(l) = a.lambda {
-        o.divergence.lambda = l;
-    }
-    if let Some(gm) = a.gamma {
-        o.robust.gamma = gm;
-    }
-    if let Some(w) = &a.window {
-        o.robust.window_len = parse_samples("--window", w, frame.period_ns)?;
-    }
-    if let Some(s) = &a.step {
-        o.robust.step = parse_samples("--step", s, frame.period_ns)?;
-    }
-    if let Some(m) = a.max_fill {
-        o.max_fill = Some(m);
-    }
-    o.identify = a.identify;
-    o.divergence.validate()?;
-    o.validate()?;
-    Ok(o)
-}
-
-/// The JSON document: the report with log times beside every sample range.
-pub(super) fn document(log: &str, frame: &TagFrame, r: &ValidationReport) -> Result<serde_json::Value> {
-    report_document("validate", log, frame, r)
+fn options(a: &ValidateArgs, frame: &TagFrame, g: &Global) -> Result<ValidationOptions> {
+    load::options(
+        a.options.as_deref(),
+        "docs/validation.md",
+        g,
+        |o: &mut ValidationOptions| {
+            o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, frame)).transpose()?;
+            o.sigma_reference = a.sigma_reference.as_deref().map(|s| parse_span("--sigma-reference", s, frame)).transpose()?;
+            if let Some(l) = a.lambda {
+                o.divergence.lambda = l;
+            }
+            if let Some(gm) = a.gamma {
+                o.robust.gamma = gm;
+            }
+            if let Some(w) = &a.window {
+                o.robust.window_len = parse_samples("--window", w, frame.period_ns)?;
+            }
+            if let Some(s) = &a.step {
+                o.robust.step = parse_samples("--step", s, frame.period_ns)?;
+            }
+            if let Some(m) = a.max_fill {
+                o.max_fill = Some(m);
+            }
+            o.identify = a.identify;
+            Ok(())
+        },
+        |o| {
+            o.divergence.validate()?;
+            o.validate()
+        },
+    )
 }
 
 fn fail_code(f: Option<ValidateFailOn>, r: &ValidationReport) -> u8 {

@@ -4,10 +4,11 @@
 use anyhow::{Result, bail};
 use serde::Serialize;
 
-use super::args::{Global, ReplayArgs};
-use super::oscillation::{analyse, app_id, selection};
-use super::output::{load_frame, note, print_json, spinner};
-use super::segment::{SegmentReport, load_plant, report};
+use crate::cli::args::{Global, ReplayArgs};
+use crate::cli::load::{load_frame, load_plant, selection};
+use crate::cli::output::{
+    SegmentReport, analyse_plantwide, app_id, mismatch_document, note, print_json, segment_report, spinner, validation_document,
+};
 use crate::diag::plantwide::{OscillationReport, PlantwideOptions};
 use crate::segment::{SegmentOptions, periods};
 use crate::sink::Sink;
@@ -54,7 +55,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         None
     } else {
         let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
-        match analyse(&frame, plant.as_ref(), &sel, &PlantwideOptions::default(), g) {
+        match analyse_plantwide(&frame, plant.as_ref(), &sel, &PlantwideOptions::default(), g) {
             Ok(r) => Some(r),
             Err(e) => {
                 note(g, &format!("warning: oscillation analysis skipped: {e}"));
@@ -90,7 +91,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             let mut all: Option<vloops::ValidationReport> = None;
             for (b, chunk) in names.chunks(batch).enumerate() {
                 let sp = spinner(g, format!("validating loop models ({} of {})", (b * batch + chunk.len()), names.len()));
-                match vloops::validate(&frame, p, chunk, &Method::ALL, &vo) {
+                match vloops::analyse(&frame, p, chunk, &Method::ALL, &vo) {
                     Ok(mut r) => {
                         sink.write_validation(&frame, &r)?;
                         r.loops.iter_mut().for_each(vloops::LoopValidation::drop_series);
@@ -126,12 +127,11 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         }
     }
     let recording = sink.finish()?;
-    let segments = report(&a.log.log.display().to_string(), &frame, &seg);
+    let segments = segment_report(&a.log.log.display().to_string(), &frame, &seg);
     if a.json {
         let log = a.log.log.display().to_string();
-        let validation = validation.as_ref().map(|r| super::validate::document(&log, &frame, r).map(without_series)).transpose()?;
-        let mismatch =
-            mismatch.iter().map(|r| super::mismatch::document(&log, &frame, r).map(without_series)).collect::<Result<Vec<_>>>()?;
+        let validation = validation.as_ref().map(|r| validation_document(&log, &frame, r).map(without_series)).transpose()?;
+        let mismatch = mismatch.iter().map(|r| mismatch_document(&log, &frame, r).map(without_series)).collect::<Result<Vec<_>>>()?;
         print_json(&ReplayReport { recording, segments, oscillation, diagnostics_error, validation, mismatch, model_errors })?;
     } else if !g.quiet {
         use std::io::Write;

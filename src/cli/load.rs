@@ -1,0 +1,143 @@
+//! What the commands read, as the user asked for it: the log (on its grid),
+//! the plant file, the `--options` file with the flags on top, and the
+//! windows of an analysis.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use super::args::{Global, LogArgs, ReadArgs};
+use super::keys;
+use super::output::{note, spinner};
+use crate::diag::plantwide::{self, Selection};
+use crate::error::Error;
+use crate::frame::{AlignOptions, RawLog, SourceInfo, TagFrame, parse_rfc3339};
+use crate::plant::Plant;
+use crate::segment::{Window, WindowSpec, parse_duration_ns, parse_samples, windows};
+use crate::source::{self, ReadOptions};
+
+/// Parse `--from`/`--to`.
+pub fn parse_time(option: &'static str, s: &Option<String>) -> Result<Option<i64>, Error> {
+    s.as_deref()
+        .map(|t| {
+            parse_rfc3339(t).ok_or_else(|| Error::BadOption {
+                option,
+                detail: format!("'{t}' is not an RFC 3339 time; write e.g. 2024-01-01T00:00:00Z"),
+            })
+        })
+        .transpose()
+}
+
+/// Read options from the log arguments.
+pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
+    let mut o = ReadOptions::default();
+    o.tags = a.tags.clone();
+    o.from_ns = parse_time("--from", &a.from)?;
+    o.to_ns = parse_time("--to", &a.to)?;
+    o.salvage = a.salvage;
+    o.sort = a.sort;
+    Ok(o)
+}
+
+/// Read the log and put it on a grid, showing a spinner meanwhile.
+pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
+    let (align, sp, log) = read_raw(&a.log, &a.read, g)?;
+    let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
+    sp.finish_and_clear();
+    salvaged(&a.log, &log.source, g);
+    Ok((log, frame))
+}
+
+/// The frame of the log at `path`: [`load`] for the commands that need no
+/// raw samples. Each tag's samples are freed as its column is made, so the
+/// peak is the log plus one column, not the log plus the frame (a week of
+/// 200 tags at 1 s: 2.1 instead of 3.2 GB).
+pub fn load_frame(path: &Path, a: &ReadArgs, g: &Global) -> Result<TagFrame> {
+    let (align, sp, log) = read_raw(path, a, g)?;
+    let (frame, source) = TagFrame::align_owned(log, &align).map_err(|e| e.at_path(path))?;
+    sp.finish_and_clear();
+    salvaged(path, &source, g);
+    Ok(frame)
+}
+
+fn read_raw(path: &Path, a: &ReadArgs, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
+    let opts = read_options(a)?;
+    let mut align = AlignOptions::default();
+    align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
+    align.hold_ns = a.hold.as_deref().map(|p| parse_duration_ns("--hold", p)).transpose()?.unwrap_or(0);
+    let sp = spinner(g, format!("reading {}", path.display()));
+    let log = source::read(path, &opts)?;
+    sp.set_message("aligning to the time grid");
+    Ok((align, sp, log))
+}
+
+fn salvaged(path: &Path, source: &SourceInfo, g: &Global) {
+    if let Some(s) = &source.salvage {
+        note(g, &format!("warning: {}: salvaged: {s}", path.display()));
+    }
+}
+
+/// Load the plant, check its tags against the frame, print its warnings.
+pub fn load_plant(path: Option<&Path>, frame: &TagFrame, g: &Global) -> Result<Option<Plant>> {
+    let Some(path) = path else { return Ok(None) };
+    let plant = Plant::load(path)?;
+    plant.check_tags(&frame.tags).map_err(|e| e.at_path(path))?;
+    for w in &plant.warnings {
+        note(g, &format!("note: {}: {}: {}", path.display(), w.key, w.detail));
+    }
+    if let Some(p) = plant.file.period_s
+        && (p - frame.period_secs()).abs() > 1e-9 * p.max(1.0)
+    {
+        note(g, &format!("warning: {}: period_s = {p} but the log's period is {} s; using the log's", path.display(), frame.period_secs()));
+    }
+    Ok(Some(plant))
+}
+
+/// A command's options: the `--options` file (or the defaults), then the
+/// flags on top (`flags`), then `check`. A bad value is named as the user
+/// gave it: the flag when one was typed ([`keys::name_flag`]), else the
+/// file's key with the file's path. `docs` names the page listing the keys.
+pub fn options<T: serde::de::DeserializeOwned + Default>(
+    file: Option<&Path>,
+    docs: &str,
+    g: &Global,
+    flags: impl FnOnce(&mut T) -> Result<(), Error>,
+    check: impl FnOnce(&T) -> Result<(), Error>,
+) -> Result<T> {
+    let mut o = match file {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| Error::Io(e).at_path(p))?;
+            toml::from_str::<T>(&text)
+                .map_err(|e| Error::BadOption { option: "--options", detail: e.to_string() }.at_path(p))
+                .with_context(|| format!("see {docs} for the option names"))?
+        }
+        None => T::default(),
+    };
+    flags(&mut o)?;
+    check(&o).map_err(|e| match (keys::name_flag(e, g), file) {
+        (e @ Error::BadOption { option, .. }, Some(p)) if !option.starts_with('-') => e.at_path(p),
+        (e, _) => e,
+    })?;
+    Ok(o)
+}
+
+/// The tags (default or `--tags`) and windows (`--window/--step` or the
+/// whole frame) of a plant-wide analysis.
+pub fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, step: Option<&str>) -> Result<Selection, Error> {
+    let windows = match window {
+        None => vec![Window { start: 0, end: frame.len, label: "0".into() }],
+        Some(w) => {
+            let length = parse_samples("--window", w, frame.period_ns)?;
+            let step = step.map(|s| parse_samples("--step", s, frame.period_ns)).transpose()?.unwrap_or((length / 2).max(1));
+            let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
+            if ws.is_empty() {
+                return Err(Error::BadOption {
+                    option: "--window",
+                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window", frame.len),
+                });
+            }
+            ws
+        }
+    };
+    Ok(Selection { columns: plantwide::default_columns(frame, plant), windows })
+}
