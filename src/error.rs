@@ -121,10 +121,15 @@ pub enum Error {
         /// What the user can do.
         hint: String,
     },
-    /// A bad command-line value.
+    /// A bad option value.
     #[error("{option}: {detail}")]
     BadOption {
-        /// The option, as typed (`--period`).
+        /// The option's key in an `--options` file, dotted for nested
+        /// sections (`max_fill`, `divergence.lambda`,
+        /// `oscillation.categorise.alpha`); a setting no file holds is named
+        /// by its parameter (`loop`, `app`, `tags`, `window`). Never a flag:
+        /// the CLI names the flag when the value came from one
+        /// (`cli::keys`).
         option: &'static str,
         /// What was wrong.
         detail: String,

@@ -17,27 +17,26 @@ pub const FLAGS: &[(&str, &str)] = &[
     // Read and grid (every command that reads a log).
     ("tags", "--tags"),
     ("period_ns", "--period"),
-    ("hold_ns", "--hold"),
     // oscillation, replay: `PlantwideOptions` and the windows.
     ("oscillation.categorise.alpha", "--alpha"),
     ("oscillation.envelope.form", "--form"),
-    ("oscillation.envelope.convention", "--convention"),
     ("window", "--window"),
     ("max_fill", "--max-fill"),
-    // validate: `ValidationOptions`.
+    // validate: `ValidationOptions` (the periods are set from the flags).
     ("divergence.lambda", "--lambda"),
+    ("divergence.model_reference", "--reference"),
+    ("divergence.sigma_reference", "--sigma-reference"),
     ("robust.gamma", "--gamma"),
     ("robust.window_len", "--window"),
     ("robust.step", "--step"),
-    ("reference", "--reference"),
-    ("sigma_reference", "--sigma-reference"),
     ("loop", "--loop"),
     ("identify", "--identify"),
     // mismatch: `AppOptions`.
     ("app", "--app"),
+    ("reference", "--reference"),
     ("mismatch.alpha", "--alpha"),
     ("mismatch.k_f", "--kf"),
-    ("n4sid.order", "--order"),
+    ("n4sid", "--order"),
     // Fleets.
     ("logs", "LOG"),
     ("manifest", "--manifest"),

@@ -1,6 +1,7 @@
 //! One vocabulary across the commands, checked: an option name means the
-//! same in every command that has it, and `docs/cli.md` lists every option
-//! clap knows, with the commands that take it and clap's defaults.
+//! same in every command that has it; `docs/cli.md` lists every option clap
+//! knows, with the commands that take it and clap's defaults; the library
+//! names options by key, never by flag, and knows no clap.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -131,4 +132,31 @@ fn docs_cli_md_lists_every_option() {
         bad.push(format!("docs/cli.md 'Phrased per command' {per_command:?} differs from PER_COMMAND {ours:?}"));
     }
     assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// The library's sources: every `.rs` file under `src/` but `src/cli/`.
+fn library_sources() -> String {
+    fn walk(dir: &std::path::Path, out: &mut String) {
+        for e in std::fs::read_dir(dir).expect("src/").flatten() {
+            let p = e.path();
+            if p.is_dir() && !p.ends_with("cli") {
+                walk(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push_str(&std::fs::read_to_string(&p).expect("a source file"));
+            }
+        }
+    }
+    let mut out = String::new();
+    walk(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/src")), &mut out);
+    out
+}
+
+#[test]
+fn the_library_names_keys_and_knows_no_clap() {
+    let lib = library_sources();
+    for (key, _) in super::keys::FLAGS {
+        assert!(lib.contains(&format!("\"{key}\"")), "cli::keys::FLAGS has {key}, which no library error names");
+    }
+    assert!(!lib.contains("option: \"--") && !lib.contains("bad(\"--"), "a library error names a flag instead of a key");
+    assert!(!lib.contains("clap"), "clap outside src/cli");
 }
