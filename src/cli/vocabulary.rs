@@ -5,7 +5,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use clap::CommandFactory;
+use clap::{ArgAction, CommandFactory};
 
 use super::Cli;
 
@@ -40,7 +40,11 @@ fn uses() -> BTreeMap<String, Vec<Use>> {
     cmd.build();
     let mut out: BTreeMap<String, Vec<Use>> = BTreeMap::new();
     for sc in cmd.get_subcommands().filter(|c| c.get_name() != "help") {
-        for a in sc.get_arguments() {
+        // clap's own --help and --version word their help by what the command has.
+        for a in sc
+            .get_arguments()
+            .filter(|a| !matches!(a.get_action(), ArgAction::Help | ArgAction::HelpShort | ArgAction::HelpLong | ArgAction::Version))
+        {
             let Some(long) = a.get_long() else { continue };
             let values = if a.get_action().takes_values() {
                 a.get_value_names().map_or_else(|| a.get_id().as_str().to_uppercase(), |v| v.join(" "))

@@ -70,11 +70,8 @@ fn one_line(s: &str) -> String {
 /// commas, quotes or line breaks, CRLF, a UTF-8 BOM); `#` lines are
 /// comments, blank lines are skipped, fields are trimmed, empty ones absent.
 fn parse_csv(text: &str) -> Result<Vec<ManifestEntry>, String> {
-    let mut r = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_reader(text.trim_start_matches('\u{feff}').as_bytes());
+    let text = text.trim_start_matches('\u{feff}');
+    let mut r = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).flexible(true).from_reader(text.as_bytes());
     let header = r.headers().map_err(|e| format!("header: {e}"))?.clone();
     if header.is_empty() {
         return Ok(Vec::new());
@@ -93,7 +90,7 @@ fn parse_csv(text: &str) -> Result<Vec<ManifestEntry>, String> {
     let mut out = Vec::new();
     for rec in r.records() {
         let rec = rec.map_err(|e| e.to_string())?;
-        let line = rec.position().map_or(0, csv::Position::line);
+        let line = rec.position().map_or(0, |p| line_of(text, p.byte() as usize));
         if rec.len() > header.len() {
             return Err(format!("line {line}: {} fields but the header has {}", rec.len(), header.len()));
         }
@@ -102,6 +99,16 @@ fn parse_csv(text: &str) -> Result<Vec<ManifestEntry>, String> {
         out.push(ManifestEntry { path, plant: get("plant"), plant_name: get("plant_name"), app: get("app") });
     }
     Ok(out)
+}
+
+/// The file's line of a record the reader says starts at `byte`: the
+/// reader counts neither the comment nor the blank lines it skipped, and
+/// places the record where it started looking, before them.
+fn line_of(text: &str, byte: usize) -> usize {
+    let before = text.get(..byte).map_or(0, |t| t.matches('\n').count());
+    let skipped =
+        text.get(byte..).unwrap_or_default().lines().take_while(|l| l.trim().is_empty() || l.trim_start().starts_with('#')).count();
+    before + skipped + 1
 }
 
 /// One log of a fleet, resolved.

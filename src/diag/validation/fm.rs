@@ -149,7 +149,7 @@ impl FmOptions {
             && w < 16 * self.ar_order.unwrap_or(self.max_ar_order).max(1)
         {
             return bad(
-                "window_len",
+                "fm.window_len",
                 format!(
                     "a window of {w} samples is too short for AR order {} (need 16 per parameter)",
                     self.ar_order.unwrap_or(self.max_ar_order)

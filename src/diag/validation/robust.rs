@@ -197,7 +197,7 @@ impl RobustOptions {
         })?;
         if self.window_len < self.welch.segment_len {
             return bad(
-                "window_len",
+                "robust.window_len",
                 format!("window of {} samples is shorter than one spectral segment ({})", self.window_len, self.welch.segment_len),
             );
         }
@@ -226,7 +226,7 @@ impl RobustOptions {
             && end_sample < start_sample + self.welch.segment_len
         {
             return bad(
-                "disturbance",
+                "robust.disturbance",
                 format!("reference period {start_sample}..{end_sample} is shorter than one spectral segment ({})", self.welch.segment_len),
             );
         }
