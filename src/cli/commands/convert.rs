@@ -31,6 +31,18 @@ struct ConvertReport {
 }
 
 pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
+    let mut opts = ReadOptions::default();
+    opts.tags = a.tags.clone();
+    opts.from_ns = parse_time("--from", &a.from)?;
+    opts.to_ns = parse_time("--to", &a.to).map_err(|e| match &a.to {
+        // `--to` named the output format before it was the time bound as in
+        // every other command: say so rather than "not a time".
+        Some(t) if FormatArg::from_str(t, true).is_ok() => Error::BadOption {
+            option: "--to",
+            detail: format!("'{t}' is a format, not a time: --to is the end of the time range; write --format {t}"),
+        },
+        _ => e,
+    })?;
     let format = match a.format {
         Some(f) => f.into(),
         None => Format::from_extension(&a.output, a.long).ok_or_else(|| {
@@ -50,20 +62,8 @@ pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
         mcap_opts.block_samples = n as usize;
     }
     if format != Format::Mcap && encoding != Encoding::Sample {
-        return Err(anyhow!("{}: --encoding block is only for MCAP output; use a .mcap name or --to mcap", a.output.display()));
+        return Err(anyhow!("{}: --encoding block is only for MCAP output; use a .mcap name or --format mcap", a.output.display()));
     }
-    let mut opts = ReadOptions::default();
-    opts.tags = a.tags.clone();
-    opts.from_ns = parse_time("--from", &a.from)?;
-    opts.to_ns = parse_time("--to", &a.to).map_err(|e| match &a.to {
-        // `--to` named the output format before it was the time bound as in
-        // every other command: say so rather than "not a time".
-        Some(t) if FormatArg::from_str(t, true).is_ok() => Error::BadOption {
-            option: "--to",
-            detail: format!("'{t}' is a format, not a time: --to is the end of the time range; write --format {t}"),
-        },
-        _ => e,
-    })?;
     opts.salvage = a.salvage;
     opts.sort = a.sort;
     let sp = spinner(g, format!("reading {}", a.input.display()));
