@@ -36,8 +36,8 @@ fn every_sink_takes_the_results_through_the_trait() {
     assert!(names.len() >= 2, "the sample plant has loops to validate in two batches");
     let (first, rest) = names.split_at(1);
     let o = ValidationOptions::default();
-    let v1 = loops::validate(&frame, &plant, first, &Method::ALL, &o).expect("validation");
-    let v2 = loops::validate(&frame, &plant, rest, &Method::ALL, &o).expect("validation");
+    let v1 = loops::analyse(&frame, &plant, first, &Method::ALL, &o).expect("validation");
+    let v2 = loops::analyse(&frame, &plant, rest, &Method::ALL, &o).expect("validation");
 
     let dir = tempfile::tempdir().unwrap();
     let mut findings = FindingsSink::default();

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::frame::{Quality, RawLog};
 
 /// How [`write()`] encodes samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Encoding {
     /// One `forensics.TagSample` JSON message per sample (the default:
