@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Write the scale scenarios (benches/data/scale-*.scenario.toml).
+"""Write the scale scenarios (benches/data/scale-*.scenario.toml) and the
+test suite's small plant of the same shape (tests/data/multi-unit-3w).
 
     scripts/scale-scenario.py            # rewrites both files
     scripts/scale-scenario.py --check    # exit 1 if a committed file differs
@@ -180,6 +181,12 @@ def main():
             "scale-week-1s", "200 tags x 604 800 samples: a week at 1 s, 32 loops and one MPC.",
             seed=6200, period_s=1.0, sim_step_s=1.0, samples=604800, units=8,
             apps=[(6, 12, 5)], analysers=0, sticky={2, 7}, step_test_s=86400.0, t=1.0),
+        # The same shape, small enough for the test suite: three sticky
+        # valves in three units, one under each MPC and one outside both.
+        "tests/data/multi-unit-3w.scenario.toml": scenario(
+            "multi-unit-3w", "Test plant: 3 weeks at 1 minute, 8 units (32 loops), two MPCs of 3 MVs, three sticky valves.",
+            seed=6600, period_s=60.0, sim_step_s=20.0, samples=30240, units=8,
+            apps=[(3, 4, 2), (3, 4, 2)], analysers=0, sticky={2, 5, 8}, step_test_s=259200.0, t=10.0),
     }
     check = "--check" in sys.argv[1:]
     bad = False

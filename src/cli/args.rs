@@ -601,11 +601,14 @@ pub struct ReplayArgs {
     /// Skip the diagnostics: replay the tags and operating periods only.
     #[arg(long)]
     pub no_diagnostics: bool,
-    /// Oscillation analysis window (samples or a duration such as 4h).
-    /// Default: the whole log as one window.
-    #[arg(long)]
+    /// Oscillation analysis window: `auto` (default: about a day, 4 096 to
+    /// 16 384 samples, every half window; the whole log when it is at most
+    /// 1.5 such windows), `whole` (the log as one window), or a length in
+    /// samples or a duration such as 4h.
+    #[arg(long, value_name = "auto|whole|LENGTH")]
     pub window: Option<String>,
-    /// Step between windows (samples or duration). Default: half a window.
+    /// Step between windows (samples or duration) of a --window LENGTH.
+    /// Default: half a window.
     #[arg(long, requires = "window")]
     pub step: Option<String>,
     /// Reference period for model validation and the mismatch test,
@@ -678,11 +681,14 @@ pub struct OscillationArgs {
     /// interaction edges. Without it only the spectral part runs.
     #[arg(long, required_if_eq("no_data", "true"))]
     pub plant: Option<PathBuf>,
-    /// Analysis window (samples, or a duration such as 4h). Default: the
-    /// whole log as one window.
-    #[arg(long)]
+    /// Analysis window: `auto` (default: about a day, 4 096 to 16 384
+    /// samples, every half window; the whole log when it is at most 1.5
+    /// such windows), `whole` (the log as one window), or a length in
+    /// samples or a duration such as 4h.
+    #[arg(long, value_name = "auto|whole|LENGTH")]
     pub window: Option<String>,
-    /// Step between window starts (samples or duration). Default: half a window.
+    /// Step between window starts (samples or duration) of a --window
+    /// LENGTH. Default: half a window.
     #[arg(long, requires = "window")]
     pub step: Option<String>,
     /// Significance level α of the χ² test (Eq. 2.13). Default: 0.001

@@ -13,7 +13,7 @@ use crate::diag::plantwide::{self, Selection};
 use crate::error::Error;
 use crate::frame::{AlignOptions, RawLog, SourceInfo, TagFrame, parse_rfc3339};
 use crate::plant::Plant;
-use crate::segment::{Window, WindowSpec, parse_duration_ns, parse_samples, windows};
+use crate::segment::{self, parse_duration_ns, parse_samples};
 use crate::source::{self, ReadOptions};
 
 /// Parse `--from`/`--to`.
@@ -121,23 +121,34 @@ pub fn options<T: serde::de::DeserializeOwned + Default>(
     Ok(o)
 }
 
-/// The tags (default or `--tags`) and windows (`--window/--step` or the
-/// whole frame) of a plant-wide analysis.
+/// The tags (default or `--tags`) and windows of a plant-wide analysis:
+/// `--window` absent or `auto`, windows chosen from the log
+/// ([`segment::auto_windows`]); `whole`, the log as one window; else a
+/// length (samples or a duration) with `--step` (default half of it).
 pub fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, step: Option<&str>) -> Result<Selection, Error> {
-    let windows = match window {
-        None => vec![Window { start: 0, end: frame.len, label: "0".into() }],
-        Some(w) => {
+    let keyword = window.map(|w| w.trim().to_ascii_lowercase());
+    if let (Some(k @ ("auto" | "whole")), Some(_)) = (keyword.as_deref(), step) {
+        return Err(Error::BadOption {
+            option: "--step",
+            detail: format!("--window {k} chooses its own step; give --window a length (4h, 8192) to set --step"),
+        });
+    }
+    let (windows, windowing) = match keyword.as_deref() {
+        None | Some("auto") => segment::auto_windows(frame),
+        Some("whole" | "all") => segment::whole_window(frame),
+        Some(_) => {
+            let w = window.unwrap_or_default();
             let length = parse_samples("--window", w, frame.period_ns)?;
             let step = step.map(|s| parse_samples("--step", s, frame.period_ns)).transpose()?.unwrap_or((length / 2).max(1));
-            let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
+            let (ws, windowing) = segment::given_windows(frame, length, step);
             if ws.is_empty() {
                 return Err(Error::BadOption {
                     option: "--window",
-                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window", frame.len),
+                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window or --window whole", frame.len),
                 });
             }
-            ws
+            (ws, windowing)
         }
     };
-    Ok(Selection { columns: plantwide::default_columns(frame, plant), windows })
+    Ok(Selection { columns: plantwide::default_columns(frame, plant), windows, windowing: Some(windowing) })
 }

@@ -320,6 +320,142 @@ pub fn windows(frame: &TagFrame, spec: &WindowSpec, within: Option<(&[Period], P
     out
 }
 
+/// How the windows of an analysis were chosen, for the report: the user
+/// reads which windows the verdicts stand on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Windowing {
+    /// `auto` (chosen from the log), `whole` (the log as one window) or
+    /// `given` (`--window`/`--step`).
+    pub mode: WindowMode,
+    /// Window length, samples.
+    pub length: usize,
+    /// Step between window starts, samples (the length for one window).
+    pub step: usize,
+    /// Window length, seconds.
+    pub length_s: f64,
+    /// Step, seconds.
+    pub step_s: f64,
+    /// Number of windows.
+    pub windows: usize,
+    /// Why these windows, in words.
+    pub reason: String,
+}
+
+/// How windows were chosen ([`Windowing::mode`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WindowMode {
+    /// Chosen from the log's length and period ([`auto_windows`]).
+    Auto,
+    /// The whole log as one window.
+    Whole,
+    /// Given by the user.
+    Given,
+    /// No log was read (`oscillation --no-data`).
+    NoData,
+}
+
+/// Shortest automatic window, samples: the peak rule needs a peak at
+/// Fourier index k ≥ 7 with an octave of flank below it, so 4096 samples
+/// find periods up to about 580 samples and resolve a limit cycle from
+/// drifts a few times slower.
+pub const AUTO_MIN_SAMPLES: usize = 4096;
+/// Longest automatic window, samples: longer windows spread a wandering
+/// limit cycle (period ±10 % with the load) over many Fourier bins and
+/// cost memory per window for nothing.
+pub const AUTO_MAX_SAMPLES: usize = 16_384;
+/// The window the automatic rule aims for, seconds: a day (a shift
+/// pattern, a diurnal cycle, a day of MPC schedule in each window).
+pub const AUTO_TARGET_S: f64 = 86_400.0;
+
+/// Windows chosen from the log: a day of samples clamped to
+/// [`AUTO_MIN_SAMPLES`] … [`AUTO_MAX_SAMPLES`], each starting half a
+/// window after the previous one, the last one ending at the log's end; the
+/// whole log as one window when it is at most 1.5 such windows long (two
+/// overlapping windows would see the same thing). At 1 s a day is clamped
+/// to 16 384 samples (4.6 h); at 10 s it is 8 640; at 1 min it is raised to
+/// 4 096 (2.8 days), so a quarter at 1 min is 63 windows.
+pub fn auto_windows(frame: &TagFrame) -> (Vec<Window>, Windowing) {
+    let period_s = frame.period_secs();
+    let day = if period_s > 0.0 { (AUTO_TARGET_S / period_s).round() as usize } else { AUTO_MAX_SAMPLES };
+    let length = day.clamp(AUTO_MIN_SAMPLES, AUTO_MAX_SAMPLES);
+    if frame.len * 2 <= length * 3 {
+        let mut w = whole_window(frame);
+        w.1.mode = WindowMode::Auto;
+        w.1.reason = format!(
+            "the log ({}) is at most 1.5 automatic windows ({} samples) long: one window",
+            crate::frame::human_duration(frame.len as f64 * period_s),
+            length
+        );
+        return w;
+    }
+    let step = length / 2;
+    let mut ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
+    // The tail the sliding windows leave out gets a window ending at the
+    // log's end, so the last time an oscillation is seen is not cut short.
+    if ws.last().is_some_and(|w| w.end < frame.len) {
+        ws.push(Window { start: frame.len - length, end: frame.len, label: ws.len().to_string() });
+    }
+    let why = if day < AUTO_MIN_SAMPLES {
+        format!("a day is {day} samples, raised to {AUTO_MIN_SAMPLES} so slow cycles have room")
+    } else if day > AUTO_MAX_SAMPLES {
+        format!("a day is {day} samples, cut to {AUTO_MAX_SAMPLES} so a wandering limit cycle keeps a sharp peak")
+    } else {
+        "about a day each".to_string()
+    };
+    let windowing = Windowing {
+        mode: WindowMode::Auto,
+        length,
+        step,
+        length_s: length as f64 * period_s,
+        step_s: step as f64 * period_s,
+        windows: ws.len(),
+        reason: format!(
+            "{} windows of {} every {} ({why}); --window whole analyses the log as one window",
+            ws.len(),
+            crate::frame::human_duration(length as f64 * period_s),
+            crate::frame::human_duration(step as f64 * period_s)
+        ),
+    };
+    (ws, windowing)
+}
+
+/// The whole frame as one window.
+pub fn whole_window(frame: &TagFrame) -> (Vec<Window>, Windowing) {
+    let period_s = frame.period_secs();
+    let windowing = Windowing {
+        mode: WindowMode::Whole,
+        length: frame.len,
+        step: frame.len,
+        length_s: frame.len as f64 * period_s,
+        step_s: frame.len as f64 * period_s,
+        windows: 1,
+        reason: "the whole log as one window".to_string(),
+    };
+    (vec![Window { start: 0, end: frame.len, label: "0".into() }], windowing)
+}
+
+/// Sliding windows the user gave, described.
+pub fn given_windows(frame: &TagFrame, length: usize, step: usize) -> (Vec<Window>, Windowing) {
+    let period_s = frame.period_secs();
+    let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
+    let windowing = Windowing {
+        mode: WindowMode::Given,
+        length,
+        step,
+        length_s: length as f64 * period_s,
+        step_s: step as f64 * period_s,
+        windows: ws.len(),
+        reason: format!(
+            "{} windows of {} every {} (--window, --step)",
+            ws.len(),
+            crate::frame::human_duration(length as f64 * period_s),
+            crate::frame::human_duration(step as f64 * period_s)
+        ),
+    };
+    (ws, windowing)
+}
+
 /// The label of the calendar window holding `t_ns` and the start of the next.
 fn calendar_bounds(t_ns: i64, cal: Calendar) -> (String, i64) {
     use chrono::{Datelike, Duration, NaiveTime};

@@ -30,6 +30,7 @@ fn every_sink_takes_the_results_through_the_trait() {
     let sel = Selection {
         columns: plantwide::default_columns(&frame, Some(&plant)),
         windows: vec![Window { start: 0, end: frame.len, label: "0".into() }],
+        windowing: None,
     };
     let oscillation = plantwide::analyse(&frame, Some(&plant), &sel, &PlantwideOptions::default(), &mut |_| {}).expect("oscillation");
     let names = loops::default_loops(&plant);

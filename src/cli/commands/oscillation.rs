@@ -169,6 +169,7 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
         r.tags.len(),
         r.threshold
     )?;
+    writeln!(out, "  windows: {}", r.windowing.reason)?;
     let excluded: Vec<String> = r.windows.iter().flat_map(|w| w.excluded.iter().map(|e| format!("{} ({})", e.tag, e.reason))).collect();
     if !excluded.is_empty() {
         writeln!(out, "  left out: {}", dedup(excluded).join("; "))?;
@@ -182,8 +183,17 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
     }
     if r.diagnosis.is_empty() {
         writeln!(out, "\nNo oscillation found.")?;
+    } else {
+        writeln!(out, "\nSummary")?;
+        for d in r.diagnosis.iter().filter(|d| !d.is_harmonic()) {
+            writeln!(out, "  {}. {}", d.rank, d.headline())?;
+        }
     }
     for d in &r.diagnosis {
+        if let (Some(of), Some(n)) = (d.harmonic_of, d.harmonic) {
+            writeln!(out, "\nOscillation {}: period {}, the {n}× harmonic of oscillation {of} (same loops, same root cause)", d.rank, human_duration(d.period_s))?;
+            continue;
+        }
         writeln!(
             out,
             "\nOscillation {}: period {} ({:.1} samples), {} tags, {} loops",
@@ -219,9 +229,14 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
                 }
             )?;
         }
-        match &d.root_cause {
-            Some(rc) => writeln!(out, "  root cause   {rc}")?,
-            None => writeln!(out, "  root cause   not determined")?,
+        writeln!(out, "  confidence   {} (the oscillation)", d.confidence.name())?;
+        match (&d.root_cause, d.root_cause_confidence) {
+            (Some(rc), Some(c)) => writeln!(out, "  root cause   {rc} (confidence {})", c.name())?,
+            (Some(rc), None) => writeln!(out, "  root cause   {rc}")?,
+            (None, _) => writeln!(out, "  root cause   not determined")?,
+        }
+        for c in &d.caveats {
+            writeln!(out, "  caveat       {c}")?;
         }
         writeln!(out, "  reasoning")?;
         for s in &d.reasoning {

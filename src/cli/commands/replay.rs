@@ -138,19 +138,14 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         write!(std::io::stdout().lock(), "{recording}")?;
         note(g, &format!("{} operating periods logged as events", segments.periods.len()));
         if let Some(r) = &oscillation {
-            let d: Vec<String> = r
-                .diagnosis
-                .iter()
-                .map(|d| match &d.root_cause {
-                    Some(rc) => format!("period {:.0} s, root cause {rc}", d.period_s),
-                    None => format!("period {:.0} s, root cause not determined", d.period_s),
-                })
-                .collect();
+            // Harmonics are folded into their fundamental's line.
+            let d: Vec<String> = r.diagnosis.iter().filter(|d| !d.is_harmonic()).map(|d| d.headline()).collect();
             note(
                 g,
                 &format!(
-                    "{} oscillation(s) diagnosed{}",
+                    "{} oscillation(s) diagnosed over {}{}",
                     d.len(),
+                    r.windowing.reason,
                     if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }
                 ),
             );

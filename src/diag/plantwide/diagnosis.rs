@@ -184,11 +184,24 @@ pub(crate) fn split(groups: Vec<Group>, w: &[WindowReport], loop_of: &LoopMap, d
             sources.push(mine.iter().map(|&j| names[j].clone()).collect());
             uncovered = rest;
         }
-        for (s, loops) in sources.into_iter().enumerate() {
-            let members: Vec<(usize, usize)> =
-                g.members.iter().copied().filter(|&m| Group::peak(w, m).oscillating_loops.iter().any(|l| loops.contains(l))).collect();
-            out.push(Group { members, only: Some(loops), loopless: s == 0 });
-        }
+        let split: Vec<Group> = sources
+            .into_iter()
+            .enumerate()
+            .map(|(s, loops)| {
+                let members: Vec<(usize, usize)> =
+                    g.members.iter().copied().filter(|&m| Group::peak(w, m).oscillating_loops.iter().any(|l| loops.contains(l))).collect();
+                Group { members, only: Some(loops), loopless: s == 0 }
+            })
+            .collect();
+        // A source seen once where its frequency is found in several
+        // windows (a loop flagged once beside a strong oscillation) is no
+        // oscillation of its own: its loops stay listed as unexplained.
+        // Only that: a second, weaker source in the same frequency band is
+        // often real (two sticky valves of similar periods).
+        let seen: Vec<usize> = split.iter().map(|s| s.windows().len()).collect();
+        let most = seen.iter().copied().max().unwrap_or(0);
+        let floor = if g.windows().len() <= 2 { 0 } else { MIN_SOURCE_WINDOWS };
+        out.extend(split.into_iter().zip(seen).filter(|&(_, n)| n >= floor || n == most).map(|(s, _)| s));
     }
     let strength = |g: &Group| {
         let (_, p) = g.strongest(w, loop_of);
@@ -199,6 +212,68 @@ pub(crate) fn split(groups: Vec<Group>, w: &[WindowReport], loop_of: &LoopMap, d
     // Stable: equal strengths keep the order of the frequency groups.
     keyed.sort_by(|a, b| b.0.0.total_cmp(&a.0.0).then(b.0.1.total_cmp(&a.0.1)));
     keyed.into_iter().map(|(_, g)| g).collect()
+}
+
+/// A source split from a frequency group must be seen in at least this many
+/// windows when the group spans more than two.
+const MIN_SOURCE_WINDOWS: usize = 2;
+/// Oscillations are one wandering limit cycle ([`merge_wandering`]) when
+/// they share loops, their nearest peaks are within this fraction in
+/// frequency …
+const WANDER_STEP: f64 = 0.2;
+/// … and their strongest peaks within this one (short of a 2nd harmonic).
+const WANDER: f64 = 0.45;
+
+/// Join oscillations that are one limit cycle seen at different periods in
+/// different windows (a sticky valve's period moves with the load and the
+/// loop's gain, by ±20 % over weeks): some peak of one within
+/// [`WANDER_STEP`] of a peak of the other, the strongest within [`WANDER`],
+/// at least half of the smaller one's loops shared, and,
+/// with a digraph, one of the joint loops reaching all of them (so the
+/// join is still one source). Ordered as before, by the stronger member.
+pub(crate) fn merge_wandering(groups: Vec<Group>, w: &[WindowReport], loop_of: &LoopMap, digraph: Option<&Digraph>, plant: Option<&Plant>) -> Vec<Group> {
+    let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
+    let mut out: Vec<Group> = Vec::new();
+    for g in groups {
+        let f = g.cycles_per_sample(w, loop_of);
+        let loops = g.loops(w);
+        let home = out.iter_mut().find(|h| {
+            let f0 = h.cycles_per_sample(w, loop_of);
+            let mine = h.loops(w);
+            let shared = loops.iter().filter(|l| mine.contains(l)).count();
+            if (f - f0).abs() > WANDER * f0 || loops.is_empty() || mine.is_empty() || 2 * shared < loops.len().min(mine.len()) {
+                return false;
+            }
+            let step = |a: f64, b: f64| (a - b).abs() <= WANDER_STEP * a.max(b);
+            let cps = |m: &(usize, usize)| Group::peak(w, *m).cycles_per_sample;
+            if !h.members.iter().any(|a| g.members.iter().any(|b| step(cps(a), cps(b)))) {
+                return false;
+            }
+            let mut joint = mine.clone();
+            joint.extend(loops.iter().filter(|l| !mine.contains(l)).cloned());
+            let idx: Vec<usize> = joint.iter().filter_map(|l| names.iter().position(|n| n == l)).collect();
+            match digraph.filter(|d| d.has_edges()) {
+                Some(d) => idx.iter().any(|&i| idx.iter().all(|&j| i == j || d.reaches(i, j))),
+                None => true,
+            }
+        });
+        match home {
+            Some(h) => {
+                let whole = h.only.is_none() && g.only.is_none();
+                let mut joint = h.loops(w);
+                joint.extend(loops.into_iter().filter(|l| !joint.contains(l)).collect::<Vec<_>>());
+                for m in g.members {
+                    if !h.members.contains(&m) {
+                        h.members.push(m);
+                    }
+                }
+                h.only = (!whole).then_some(joint);
+                h.loopless |= g.loopless;
+            }
+            None => out.push(g),
+        }
+    }
+    out
 }
 
 /// How strong the evidence is.
@@ -212,6 +287,17 @@ pub enum Confidence {
     Medium,
     /// Every sign agrees.
     High,
+}
+
+impl Confidence {
+    /// The word, as in the JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Confidence::Low => "low",
+            Confidence::Medium => "medium",
+            Confidence::High => "high",
+        }
+    }
 }
 
 /// One oscillation, diagnosed.
@@ -288,6 +374,8 @@ pub struct Diagnosis {
     pub disagreeing_windows: Vec<WindowLead>,
     /// The reasoning, one sentence per step.
     pub reasoning: Vec<String>,
+    /// The one-line summary ([`Diagnosis::headline`]).
+    pub headline: String,
 }
 
 /// A harmonic of an oscillation.
@@ -353,6 +441,33 @@ impl Diagnosis {
     pub(crate) fn candidates(&self) -> Vec<String> {
         let any = !self.digraph_candidates.is_empty();
         self.ranking.iter().filter(|r| r.oscillating && (!any || r.digraph_candidate)).map(|r| r.name.clone()).collect()
+    }
+
+    /// One line for summaries: period, spread, confidence, root cause and
+    /// harmonics folded in (`14 min oscillation in 12 tags, 5 of 9 windows
+    /// (confidence high): root cause FC1 (confidence high); harmonics 2×, 3×`).
+    pub fn headline(&self) -> String {
+        let seen = if self.windows_analysed > 1 { format!(", {} of {} windows", self.windows, self.windows_analysed) } else { String::new() };
+        let cause = match (&self.root_cause, self.root_cause_confidence) {
+            (Some(rc), Some(c)) => format!("root cause {rc} (confidence {})", c.name()),
+            (Some(rc), None) => format!("root cause {rc}"),
+            (None, _) => match self.candidates().as_slice() {
+                [] => "root cause not determined".to_string(),
+                c => format!("root cause not determined (candidates {})", list(&c.iter().take(4).cloned().collect::<Vec<_>>())),
+            },
+        };
+        let harmonics = if self.harmonics.is_empty() {
+            String::new()
+        } else {
+            format!("; harmonics {}", self.harmonics.iter().map(|h| format!("{}×", h.n)).collect::<Vec<_>>().join(", "))
+        };
+        format!(
+            "{} oscillation in {} tag{}{seen} (confidence {}): {cause}{harmonics}",
+            human_duration(self.period_s),
+            self.oscillating_tags.len(),
+            if self.oscillating_tags.len() == 1 { "" } else { "s" },
+            self.confidence.name()
+        )
     }
 
     /// Whether a summary folds it into another oscillation.
@@ -474,6 +589,7 @@ pub(crate) fn diagnose(
                 caveats: Vec::new(),
                 disagreeing_windows: Vec::new(),
                 reasoning: Vec::new(),
+                headline: String::new(),
             };
             d.root_cause = root_cause(&d, has_edges);
             d.confidence = oscillation_confidence(g, windows, &d, &loop_of);
@@ -493,6 +609,7 @@ pub(crate) fn diagnose(
         d.root_cause_confidence = d.root_cause.as_ref().map(|_| root_cause_confidence(d, loops, has_edges));
         d.caveats = caveats(d, loops, has_edges, plant.is_some());
         d.reasoning = reasoning(d, w0, &tags, loops, has_edges);
+        d.headline = d.headline();
     }
     out
 }
@@ -637,6 +754,14 @@ fn caveats(d: &Diagnosis, loops: &[LoopReport], has_edges: bool, has_plant: bool
              see different parts of it.",
             d.disagreeing_windows.len(),
             d.windows
+        ));
+    }
+    if !d.unexplained_loops.is_empty() {
+        c.push(format!(
+            "{} also oscillate{} at about this frequency but cannot be reached from this oscillation's candidates: another source \
+             (see same_frequency_as) or a coincidence.",
+            list(&d.unexplained_loops),
+            if d.unexplained_loops.len() == 1 { "s" } else { "" }
         ));
     }
     if let Some(rc) = &d.root_cause {

@@ -30,7 +30,7 @@ use crate::diag::topology::{Adjacency, Digraph, Reachability};
 use crate::error::{Error, Result};
 use crate::frame::{TagFrame, rfc3339};
 use crate::plant::Plant;
-use crate::segment::Window;
+use crate::segment::{Window, WindowMode, Windowing};
 use prepare::{Prepared, prepare};
 
 /// Options of [`analyse`]; every block has the thesis's defaults.
@@ -148,6 +148,9 @@ pub struct OscillationReport {
     pub threshold: f64,
     /// Tags analysed (before per-window exclusions).
     pub tags: Vec<String>,
+    /// How the windows were chosen (automatically from the log, the whole
+    /// log, or given), in numbers and words.
+    pub windowing: Windowing,
     /// Per-window findings, in time order.
     pub windows: Vec<WindowReport>,
     /// Per-loop nonlinearity and stiction verdicts.
@@ -328,6 +331,8 @@ pub struct Selection {
     pub columns: Vec<usize>,
     /// Windows over the frame (one covering it all when none were asked).
     pub windows: Vec<Window>,
+    /// How they were chosen; `None`: described from the windows as given.
+    pub windowing: Option<Windowing>,
 }
 
 /// The default tags of an analysis: every tag of the frame except the ones
@@ -391,6 +396,7 @@ pub fn analyse(
     }
     let digraph = plant.filter(|p| !p.file.loops.is_empty()).map(|p| Digraph::from_plant(&p.file)).transpose()?;
     let groups = diagnosis::split(diagnosis::group(&windows, o.same_frequency), &windows, &loop_of, digraph.as_ref(), plant);
+    let groups = diagnosis::merge_wandering(groups, &windows, &loop_of, digraph.as_ref(), plant);
     // A peak shared by several sources is labelled with the strongest.
     for (rank, g) in groups.iter().enumerate().rev() {
         for &(i, p) in &g.members {
@@ -404,6 +410,7 @@ pub fn analyse(
         period_s,
         threshold,
         tags: sel.columns.iter().map(|&j| frame.tags[j].clone()).collect(),
+        windowing: sel.windowing.clone().unwrap_or_else(|| described(frame, &sel.windows)),
         windows,
         loops,
         adjacency: digraph.as_ref().map(Digraph::adjacency),
@@ -412,6 +419,23 @@ pub fn analyse(
         root_cause_candidates,
         diagnosis,
     })
+}
+
+/// Windows a caller built itself, described from their lengths.
+fn described(frame: &TagFrame, windows: &[Window]) -> Windowing {
+    let length = windows.iter().map(|w| w.end - w.start).max().unwrap_or(0);
+    let step = windows.windows(2).map(|p| p[1].start - p[0].start).min().unwrap_or(length);
+    let whole = windows.len() == 1 && windows[0].start == 0 && windows[0].end == frame.len;
+    let period_s = frame.period_secs();
+    Windowing {
+        mode: if whole { WindowMode::Whole } else { WindowMode::Given },
+        length,
+        step,
+        length_s: length as f64 * period_s,
+        step_s: step as f64 * period_s,
+        windows: windows.len(),
+        reason: if whole { "the whole log as one window".into() } else { format!("{} windows given by the caller", windows.len()) },
+    }
 }
 
 /// Which loop a tag belongs to (as its pv, op or sp).
@@ -653,6 +677,15 @@ pub fn no_data(plant: &Plant, oscillating: &[String]) -> Result<OscillationRepor
         period_s: 0.0,
         threshold: 0.0,
         tags: Vec::new(),
+        windowing: Windowing {
+            mode: WindowMode::NoData,
+            length: 0,
+            step: 0,
+            length_s: 0.0,
+            step_s: 0.0,
+            windows: 0,
+            reason: "no log: the digraph alone".into(),
+        },
         windows: Vec::new(),
         loops: Vec::new(),
         adjacency: Some(g.adjacency()),

@@ -2,6 +2,7 @@
 //! numerical guards.
 
 mod nonlinearity;
+mod multi_unit;
 mod plantwide;
 mod reident;
 mod robustness;

@@ -176,7 +176,7 @@ fn report(out: &SimOutput, o: &PlantwideOptions) -> OscillationReport {
     let frame = TagFrame::align(&out.log, &a).unwrap();
     let plant = Plant::from_file(out.plant.clone()).unwrap();
     let sel =
-        Selection { columns: default_columns(&frame, Some(&plant)), windows: vec![Window { start: 0, end: frame.len, label: "0".into() }] };
+        Selection { columns: default_columns(&frame, Some(&plant)), windows: vec![Window { start: 0, end: frame.len, label: "0".into() }], windowing: None };
     analyse(&frame, Some(&plant), &sel, o, &mut |_| ()).unwrap()
 }
 

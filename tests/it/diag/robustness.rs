@@ -420,7 +420,7 @@ proptest! {
             valid,
             stats: vec![Default::default(); c.cols.len()],
         };
-        let sel = Selection { columns: (0..c.cols.len()).collect(), windows: vec![Window { start: 0, end: n, label: "0".into() }] };
+        let sel = Selection { columns: (0..c.cols.len()).collect(), windows: vec![Window { start: 0, end: n, label: "0".into() }], windowing: None };
         match plantwide::analyse(&frame, None, &sel, &PlantwideOptions::default(), &mut |_| {}) {
             Ok(r) => {
                 let bad = non_finite(&r);
