@@ -82,7 +82,7 @@ pub enum Error {
         value: String,
     },
     /// Two samples of one tag carry the same timestamp.
-    #[error("tag '{tag}': duplicate timestamp {time} (sample {index}); hint: de-duplicate the export, or pass --dedup keep-last")]
+    #[error("tag '{tag}': duplicate timestamp {time} (sample {index}); hint: de-duplicate the export, or pass --sort (orders the samples and keeps the last of exact duplicates)")]
     DuplicateTimestamp {
         /// The tag.
         tag: String,

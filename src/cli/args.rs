@@ -395,6 +395,26 @@ pub struct MismatchArgs {
     /// start or a sample). Default: s + 1 samples after the first η_ABC alarm.
     #[arg(long)]
     pub kf: Option<String>,
+    /// Parity order s (Eq. 4.5; `mismatch.order`). Default: n, the model's
+    /// states (§4.3.1).
+    #[arg(long)]
+    pub parity_order: Option<usize>,
+    /// EWMA factor λ of the residual filter (§4.3.2; `mismatch.ewma_lambda`,
+    /// 1: no filter). Default: 0.2.
+    #[arg(long)]
+    pub ewma: Option<f64>,
+    /// Fewest consecutive samples above the limit that make an alarm
+    /// (`mismatch.min_run`). Default: 15.
+    #[arg(long)]
+    pub min_run: Option<usize>,
+    /// Runs above the limit at most this many samples apart are one alarm
+    /// (`mismatch.merge_gap`). Default: 5.
+    #[arg(long)]
+    pub merge_gap: Option<usize>,
+    /// Every option from a TOML file (max_fill and sections [mismatch],
+    /// [n4sid]; see docs/mismatch.md). Flags override it.
+    #[arg(long)]
+    pub options: Option<PathBuf>,
     /// Largest share of invalid samples per tag bridged by straight lines.
     /// Default: 0.05.
     #[arg(long)]

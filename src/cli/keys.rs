@@ -36,6 +36,9 @@ pub const FLAGS: &[(&str, &str)] = &[
     ("reference", "--reference"),
     ("mismatch.alpha", "--alpha"),
     ("mismatch.k_f", "--kf"),
+    ("mismatch.order", "--parity-order"),
+    ("mismatch.ewma_lambda", "--ewma"),
+    ("mismatch.min_run", "--min-run"),
     ("n4sid", "--order"),
     // Fleets.
     ("logs", "LOG"),

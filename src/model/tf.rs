@@ -313,6 +313,42 @@ impl Tf {
         y
     }
 
+    /// Samples of output history the recursion reaches back to before every
+    /// term of it lies inside the record: max(d + nb − 1, na − 1).
+    pub fn history_len(&self) -> usize {
+        (self.delay + self.num.len() - 1).max(self.den.len() - 1)
+    }
+
+    /// y = G u continuing from a known start: the first `start.len()` outputs
+    /// are `start` (a record's own values) and the recursion carries on from
+    /// them, with u before the first sample taken as 0. With
+    /// [`Tf::history_len`] samples of a record that G produced, the result
+    /// is that record: the filter's state, an integrator's included, is the
+    /// record's, not rest.
+    pub fn filter_from(&self, u: &[f64], start: &[f64]) -> Vec<f64> {
+        let (b, a, d) = (&self.num, &self.den, self.delay);
+        let mut y = vec![0.0; u.len()];
+        for k in 0..u.len() {
+            if let Some(&s) = start.get(k) {
+                y[k] = s;
+                continue;
+            }
+            let mut acc = 0.0;
+            for (i, bi) in b.iter().enumerate() {
+                if let Some(j) = k.checked_sub(d + i) {
+                    acc += bi * u[j];
+                }
+            }
+            for (j, aj) in a.iter().enumerate().skip(1) {
+                if let Some(l) = k.checked_sub(j) {
+                    acc -= aj * y[l];
+                }
+            }
+            y[k] = acc;
+        }
+        y
+    }
+
     /// The first `n` impulse-response coefficients g0, g1, ….
     pub fn impulse(&self, n: usize) -> Vec<f64> {
         let mut u = vec![0.0; n];
@@ -450,6 +486,22 @@ mod tests {
         for &w in &[0.05, 0.7, 2.0] {
             assert!(close(sum.freq_response(w), c64::new(1.0, 0.0)));
         }
+    }
+
+    #[test]
+    fn filter_from_a_record_continues_it_where_filter_from_rest_sits_offset() {
+        // The integrating controller C run on e from t = −300: the record
+        // from t = 0 on starts with a non-zero integral state.
+        let c = sample_c();
+        let e: Vec<f64> = (0..600).map(|k| ((k * 7919) % 13) as f64 / 6.0 - 1.0 + if k < 300 { 0.3 } else { 0.0 }).collect();
+        let full = c.filter(&e);
+        let (e, u) = (&e[300..], &full[300..]);
+        let h = c.history_len();
+        assert_eq!(h, 4);
+        let cont = c.filter_from(e, &u[..h]);
+        assert!(cont.iter().zip(u).all(|(a, b)| (a - b).abs() < 1e-9));
+        let rest = c.filter(e);
+        assert!((rest[299] - u[299]).abs() > 1.0, "from rest {} vs {}", rest[299], u[299]);
     }
 
     #[test]

@@ -211,7 +211,10 @@ impl Limit {
 pub struct MpcApp {
     /// Application name (`KHU`); unique.
     pub name: String,
-    /// Tag that is non-zero while the MPC is on.
+    /// Tag that is non-zero while the MPC is on; empty when the file gives
+    /// none (the parity-space test reads none; the audit and the MPC on/off
+    /// periods need it).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub status: String,
     /// Control interval, seconds.
     pub control_interval_s: f64,

@@ -352,7 +352,9 @@ pub(super) fn referenced_tags(file: &PlantFile) -> Vec<(String, String)> {
         }
     }
     for (a, app) in file.mpc.iter().enumerate() {
-        push(format!("mpc[{a}].status"), &app.status);
+        if !app.status.is_empty() {
+            push(format!("mpc[{a}].status"), &app.status);
+        }
         for (i, mv) in app.mv.iter().enumerate() {
             push(format!("mpc[{a}].mv[{i}].sp"), &mv.sp);
             if let Some(t) = &mv.lp_target {

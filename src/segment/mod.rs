@@ -136,7 +136,7 @@ pub struct Segmentation {
 pub fn periods(frame: &TagFrame, plant: Option<&Plant>, opts: &SegmentOptions) -> Result<Segmentation> {
     let mut out = Segmentation::default();
     if let Some(plant) = plant {
-        for (a, app) in plant.file.mpc.iter().enumerate() {
+        for (a, app) in plant.file.mpc.iter().enumerate().filter(|(_, app)| !app.status.is_empty()) {
             let j = frame.column(&app.status).ok_or_else(|| Error::Plant {
                 key: format!("mpc[{a}].status"),
                 detail: format!("status tag '{}' of MPC '{}' is not in the log (or not selected)", app.status, app.name),

@@ -18,6 +18,7 @@
 //! [`common`] holds the shared fixtures: logs, the binary, Python peers,
 //! closed loops, test signals.
 
+mod acceptance;
 mod cli;
 mod common;
 mod diag;

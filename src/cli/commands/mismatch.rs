@@ -6,7 +6,7 @@ use std::io::Write;
 use anyhow::Result;
 
 use crate::cli::args::{Global, MismatchArgs, MismatchFailOn};
-use crate::cli::load::{load_frame, load_plant};
+use crate::cli::load::{self, load_frame, load_plant};
 use crate::cli::output::{clock, mismatch_document, print_json, record_diagnostic, spinner};
 use crate::diag::mismatch::app::{self, AppMismatch, AppOptions, ModelSource};
 use crate::frame::{TagFrame, human_duration};
@@ -20,18 +20,42 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
         None => full,
     };
     let application = app::find_app(&plant, a.app.as_deref()).map_err(|e| e.at_path(&a.plant))?;
-    let mut o = AppOptions::default();
-    o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, &frame)).transpose()?;
-    o.identify = a.identify;
-    o.n4sid.order = a.order;
-    if let Some(alpha) = a.alpha {
-        o.mismatch.alpha = alpha;
-    }
-    o.mismatch.k_f = a.kf.as_deref().map(|t| parse_instant("--kf", t, &frame)).transpose()?;
-    if let Some(m) = a.max_fill {
-        o.max_fill = m;
-    }
-    o.mismatch.validate()?;
+    let o = load::options(
+        a.options.as_deref(),
+        "docs/mismatch.md",
+        g,
+        |o: &mut AppOptions| {
+            o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, &frame)).transpose()?;
+            o.identify = a.identify;
+            if a.order.is_some() {
+                o.n4sid.order = a.order;
+            }
+            let m = &mut o.mismatch;
+            if let Some(alpha) = a.alpha {
+                m.alpha = alpha;
+            }
+            if let Some(k) = &a.kf {
+                m.k_f = Some(parse_instant("--kf", k, &frame)?);
+            }
+            if a.parity_order.is_some() {
+                m.order = a.parity_order;
+            }
+            if let Some(l) = a.ewma {
+                m.ewma_lambda = l;
+            }
+            if let Some(r) = a.min_run {
+                m.min_run = r;
+            }
+            if let Some(gap) = a.merge_gap {
+                m.merge_gap = gap;
+            }
+            if let Some(f) = a.max_fill {
+                o.max_fill = f;
+            }
+            Ok(())
+        },
+        |o| o.mismatch.validate(),
+    )?;
     let sp = spinner(g, format!("parity-space test of {} over {} samples", application.name, frame.len));
     let report = app::analyse(&frame, &plant, application, &o).map_err(|e| e.at_path(&a.log.log))?;
     sp.finish_and_clear();

@@ -22,6 +22,21 @@ pub fn run(a: &OscillationArgs, g: &Global) -> Result<u8> {
     if a.no_data {
         let path = a.plant.as_deref().expect("clap requires --plant with --no-data");
         let plant = Plant::load(path)?;
+        // There is no log here: an unknown name is a loop the plant file lacks.
+        let names: Vec<String> = plant.file.loops.iter().map(|l| l.name.clone()).collect();
+        if let Some(bad) = a.oscillating.iter().find(|o| !names.contains(o)) {
+            let near = crate::frame::near_names(bad, &names);
+            return Err(crate::error::Error::BadOption {
+                option: "--oscillating",
+                detail: format!(
+                    "no loop '{bad}' in {}{}; loops: {}",
+                    path.display(),
+                    near.first().map(|n| format!(" (did you mean '{n}'?)")).unwrap_or_default(),
+                    names.join(", ")
+                ),
+            }
+            .into());
+        }
         let report = plantwide::no_data(&plant, &a.oscillating).map_err(|e| e.at_path(path))?;
         if a.json {
             print_json(&report)?;

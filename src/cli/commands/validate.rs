@@ -188,6 +188,9 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Validati
         }
         if let Some(d) = &l.divergence {
             writeln!(out, "  divergence    {}", verdict_text(d.verdict))?;
+            for c in &d.caveats {
+                writeln!(out, "    caveat: {c}")?;
+            }
             for alg in &d.algorithms {
                 writeln!(
                     out,
@@ -221,6 +224,9 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Validati
         }
         for s in &l.skipped {
             writeln!(out, "  {:<13} not run: {}", s.method, s.reason)?;
+        }
+        for c in &l.caveats {
+            writeln!(out, "  caveat        {c}")?;
         }
     }
     Ok(())

@@ -63,16 +63,20 @@ pub struct AppMismatch {
     pub report: MismatchReport,
 }
 
-/// Options of the procedure.
-#[derive(Debug, Clone, PartialEq)]
+/// Options of the procedure (an `--options` file: `max_fill` and the
+/// sections `[mismatch]`, `[n4sid]`).
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 #[non_exhaustive]
 pub struct AppOptions {
     /// The parity-space options; their reference period is set from
     /// `reference`.
     pub mismatch: MismatchOptions,
     /// Reference period; `None`: the first quarter of the log.
+    #[serde(skip)]
     pub reference: Option<Range<usize>>,
     /// Identify the model by N4SID when the plant file has none.
+    #[serde(skip)]
     pub identify: bool,
     /// N4SID settings (order: from the singular values unless given).
     pub n4sid: N4sidOptions,

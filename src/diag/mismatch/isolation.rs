@@ -18,6 +18,10 @@ pub enum Isolation {
     /// (1, 1, 1): mismatch in C, possibly with A and/or B.
     #[serde(rename = "C or AC or BC or ABC")]
     COrAny,
+    /// η_ABC and η_AC alarm and η_C is not available: A or C (or both,
+    /// with or without B), the union of the last two rows of Table 4.1.
+    #[serde(rename = "A or AB or C or AC or BC or ABC")]
+    AOrC,
     /// A combination Table 4.1 does not list, e.g. (0, 1, 0) or (1, 0, 1):
     /// the indices contradict each other (a false alarm of one, or a
     /// mismatch the model structure does not cover).
@@ -37,6 +41,7 @@ impl Isolation {
             Isolation::B => "B",
             Isolation::AOrAb => "A or AB",
             Isolation::COrAny => "C or AC or BC or ABC",
+            Isolation::AOrC => "A or AB or C or AC or BC or ABC",
             Isolation::Inconsistent => "inconsistent",
             Isolation::Undetermined => "undetermined",
         }
@@ -70,7 +75,10 @@ pub fn isolate(abc: Option<bool>, ac: Option<bool>, c: Option<bool>) -> Isolatio
         (Some(true), Some(true), Some(false)) => Isolation::AOrAb,
         (Some(true), Some(true), Some(true)) => Isolation::COrAny,
         (Some(true), Some(false), Some(true)) => Isolation::Inconsistent,
-        (Some(true), _, _) => Isolation::Undetermined,
+        // η_AC is sensitive to A and C: without its alarm neither drifted.
+        (Some(true), Some(false), None) => Isolation::B,
+        (Some(true), Some(true), None) => Isolation::AOrC,
+        (Some(true), None, _) => Isolation::Undetermined,
     }
 }
 
@@ -114,6 +122,8 @@ mod tests {
         assert_eq!(isolate(f, f, t), Isolation::Inconsistent);
         assert_eq!(isolate(t, f, t), Isolation::Inconsistent);
         assert_eq!(isolate(t, None, f), Isolation::Undetermined);
+        assert_eq!(isolate(t, f, None), Isolation::B);
+        assert_eq!(isolate(t, t, None), Isolation::AOrC);
         assert_eq!(isolate(None, f, f), Isolation::Undetermined);
     }
 

@@ -88,14 +88,17 @@ pub struct MismatchOptions {
     /// Default: 0.2. The covariance R is that of the *filtered* residual
     /// (see [`residual_covariance`] and `docs/mismatch.md`).
     pub ewma_lambda: f64,
-    /// First sample of the fault-free reference period. Default: 0.
+    /// First sample of the fault-free reference period. Default: 0. Not an
+    /// options-file key: a log's reference period is set by time.
+    #[serde(skip)]
     pub reference_start: usize,
     /// End (exclusive) of the fault-free reference period. R is estimated
     /// from the filtered residuals of samples max(reference_start, s +
     /// EWMA warm-up) … reference_end − 1 when no noise covariances are
     /// given; the residuals are centred on their mean over
     /// [reference_start, reference_end) when `centre` is set. Default: 500
-    /// (the mismatch of §4.4 starts at sample 500).
+    /// (the mismatch of §4.4 starts at sample 500). Not an options-file key.
+    #[serde(skip)]
     pub reference_end: usize,
     /// Subtract the reference-period mean of each residual before
     /// filtering, which removes the operating point of absolute (not
@@ -306,6 +309,11 @@ pub struct IndexReport {
     pub first_sample: Option<usize>,
     /// Share of the defined samples above the limit (no persistence rule).
     pub share_above: Option<f64>,
+    /// Samples of the reference period inside runs that would be alarms
+    /// elsewhere. The reference period is taken as mismatch-free, so they
+    /// are not alarms; more than none means the model does not fit the
+    /// stretch it is trusted on (the verdict reason says so).
+    pub reference_alarm_samples: usize,
     /// Why the index could not be computed, if it could not.
     pub not_computable: Option<String>,
 }
@@ -322,6 +330,7 @@ impl IndexReport {
             excitation_condition: None,
             first_sample: None,
             share_above: None,
+            reference_alarm_samples: 0,
             not_computable: Some(reason),
         }
     }
@@ -574,11 +583,18 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
         let lim = limit.unwrap_or(f64::INFINITY);
         let above: Vec<bool> = values.iter().map(|v| v.is_some_and(|v| v > lim)).collect();
         let defined = eta.len().max(1) as f64;
+        // Runs inside the mismatch-free reference period are no alarms; the
+        // samples of such runs are counted apart.
+        let in_reference = |k: usize| (o.reference_start..o.reference_end).contains(&k);
+        let alarms = alarm_intervals(above.iter().enumerate().map(|(k, &a)| a && !in_reference(k)), persistence);
+        let inside: usize =
+            alarm_intervals(above.iter().enumerate().map(|(k, &a)| a && in_reference(k)), persistence).iter().map(AlarmInterval::len).sum();
         IndexReport {
             index,
             limit,
             dof,
-            alarms: alarm_intervals(above.iter().copied(), persistence),
+            reference_alarm_samples: inside,
+            alarms,
             share_above: Some(above.iter().filter(|&&a| a).count() as f64 / defined),
             series: Series { name: index.as_str().into(), values },
             covariance_condition: Some(wh.condition),
@@ -602,7 +618,7 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
             0,
             None,
             format!(
-                "Γ_s ({}×{}) has rank {} = m_s: no left null space (raise the parity order s)",
+                "Γ_s ({}×{}) has rank {} = m_s: no left null space (raise the parity order s, mismatch.order)",
                 ps.gamma.nrows(),
                 ps.gamma.ncols(),
                 w_o.rank
@@ -631,10 +647,19 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
             0,
             None,
             format!(
-                "Ψ_s = [Γ_s | G_s] ({}×{}) has rank {} = m_s: no left null space, so η_C is not computable (raise the parity order s)",
+                "Ψ_s = [Γ_s | G_s] ({}×{}) has rank {} = m_s: no left null space, so η_C is not computable ({})",
                 psi.nrows(),
                 psi.ncols(),
-                w_u.rank
+                w_u.rank,
+                if input.model.a().nrows() >= input.y.ncols() {
+                    format!(
+                        "Ψ_s has n(s + 1) columns for m(s + 1) rows: with n = {} states and m = {} outputs no parity order s gives one; η_C needs a model with fewer states than outputs. Isolation then rests on η_AC alone",
+                        input.model.a().nrows(),
+                        input.y.ncols()
+                    )
+                } else {
+                    "raise the parity order s (mismatch.order)".to_string()
+                }
             ),
         )
     } else {
@@ -724,6 +749,13 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
             (v, format!("η_ABC alarms on {total} samples from sample {} ({} alarms); {why}", abc.alarms[0].start_sample, abc.alarms.len()))
         }
     };
+    let verdict_reason = match abc.reference_alarm_samples {
+        0 => verdict_reason,
+        k => format!(
+            "{verdict_reason}. Caveat: inside the reference period [{}, {}), taken as mismatch-free, η_ABC exceeds its limit persistently on {k} samples (not counted as alarms): the model does not fit the stretch it is trusted on; choose a reference period without a change, or check the model",
+            o.reference_start, o.reference_end
+        ),
+    };
     let episodes = abc
         .alarms
         .iter()
@@ -765,14 +797,30 @@ pub fn run(input: &MismatchInput, o: &MismatchOptions) -> Result<MismatchReport>
 
 /// Table 4.1 over η_ABC alarm samples `ks`: η_AC (η_C) reads 1 when it
 /// alarms on at least `share` of the samples of `ks` where both are defined.
+/// When η_C is not computable at all (no left null space of Ψ_s), η_AC
+/// reads alone (Table 4.1 with η_C unknown: "B" or "A or C").
 fn summarise(ks: &[usize], ac: &IndexReport, c: &IndexReport, share: f64) -> (Isolation, String) {
-    let both: Vec<usize> = ks.iter().copied().filter(|&k| ac.flag(k).is_some() && c.flag(k).is_some()).collect();
+    let without_c = c.not_computable.is_some();
+    let both: Vec<usize> = ks.iter().copied().filter(|&k| ac.flag(k).is_some() && (without_c || c.flag(k).is_some())).collect();
     if both.is_empty() {
         let why = ac.not_computable.as_deref().or(c.not_computable.as_deref()).unwrap_or("η_AC starts after these samples");
         return (Isolation::Undetermined, format!("η_AC or η_C is not available there ({why}): mismatch detected, not isolated"));
     }
     let frac = |ix: &IndexReport| both.iter().filter(|&&k| ix.flag(k) == Some(true)).count() as f64 / both.len() as f64;
-    let (f_ac, f_c) = (frac(ac), frac(c));
+    let f_ac = frac(ac);
+    if without_c {
+        let v = isolate(Some(true), Some(f_ac >= share), None);
+        return (
+            v,
+            format!(
+                "on the {} of them where η_AC is defined, η_AC alarms on {:.1} % (threshold {:.0} %); η_C is not computable, so C is not told apart: \"{v}\"",
+                both.len(),
+                100.0 * f_ac,
+                100.0 * share
+            ),
+        );
+    }
+    let f_c = frac(c);
     let v = isolate(Some(true), Some(f_ac >= share), Some(f_c >= share));
     (
         v,

@@ -142,6 +142,15 @@ struct AppSignals<'a> {
 }
 
 fn resolve<'a>(frame: &'a TagFrame, plant: &Plant, a: usize, app: &MpcApp) -> Result<AppSignals<'a>> {
+    if app.status.is_empty() {
+        return Err(Error::Plant {
+            key: format!("mpc[{a}]"),
+            detail: format!(
+                "the audit needs MPC {}'s status tag (non-zero while the MPC is on): add `status = \"…\"` to its [[mpc]] entry",
+                app.name
+            ),
+        });
+    }
     let status = signal(frame, &app.status, &format!("mpc[{a}].status"))?;
     let known: Vec<bool> = (0..frame.len).map(|t| status.at(t).is_some()).collect();
     let on: Vec<bool> = (0..frame.len).map(|t| status.at(t).is_some_and(|v| v != 0.0)).collect();
@@ -656,7 +665,7 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
                 ),
             );
         }
-        for cv in &a.cvs {
+        for (i, cv) in a.cvs.iter().enumerate() {
             let (Some(out_pct), Some(avg)) = (cv.out_of_limits_pct, cv.average_violation_pct) else { continue };
             if out_pct > o.out_of_limits_pct {
                 let sev = if avg > o.violation_alarm_pct { Severity::Alarm } else { Severity::Warning };
@@ -713,7 +722,8 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
                     &cv.name,
                     format!("{}'s model index is {} %", cv.name, f1(cv.model.model_index_pct.unwrap_or(0.0))),
                 ),
-                Some(ModelVerdict::Disturbance) => push(
+                // With windows that read bad, the trend below says both in one finding.
+                Some(ModelVerdict::Disturbance) if !a.windows.iter().any(|w| w.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel)) => push(
                     Severity::Info,
                     "model",
                     app,
@@ -739,12 +749,19 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
             let last_bad = a.windows.last().is_some_and(|w| w.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel));
             if !bad.is_empty() && cv.model.model_verdict != Some(ModelVerdict::BadModel) {
                 let list: Vec<String> = bad.iter().map(|(l, f)| format!("{l} (simulation fit {} %)", f1(*f))).collect();
+                let whole = match cv.model.model_verdict {
+                    Some(ModelVerdict::Disturbance) => format!(
+                        "; over the whole log its low simulation fit ({} %) with good k-step fits reads as disturbances, not the model",
+                        f1(cv.model.simulation_fit_pct.unwrap_or(0.0))
+                    ),
+                    _ => String::new(),
+                };
                 push(
                     if last_bad { Severity::Alarm } else { Severity::Warning },
                     "model",
                     app,
                     &cv.name,
-                    format!("{}'s model reads bad in {} of {} windows: {}", cv.name, bad.len(), a.windows.len(), list.join(", ")),
+                    format!("{}'s model reads bad in {} of {} windows: {}{whole}", cv.name, bad.len(), a.windows.len(), list.join(", ")),
                 );
             }
             let initial = a

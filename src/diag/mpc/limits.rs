@@ -6,8 +6,11 @@
 //! - *Operating range* at a sample: high − low limit when both exist there;
 //!   otherwise the tag's `range` from the plant file.
 //! - *At a limit*: an LP target within `tolerance_pct` % of the operating
-//!   range of the limit, or beyond it. *Limit activation* is the share of
-//!   MPC-on samples (with a valid target and limit) at that limit.
+//!   range of the limit (§7.4.1: *at* its limit). *Limit activation* is the
+//!   share of MPC-on samples (with a valid target and limit) at that limit.
+//!   A target further beyond a limit is *out of limits* (§7.6.2) and counts
+//!   there only: each sample is at the high limit, at the low limit, out of
+//!   limits or free, once.
 //! - *Violation*: v(t) = max(0, y − high) + max(0, low − y), the measurement
 //!   beyond a limit, with no tolerance. Average violation is reported two
 //!   ways (mean of v over violating samples, and over all MPC-on samples),
@@ -151,8 +154,8 @@ impl Variable<'_> {
     }
 }
 
-/// Shares of MPC-on samples an LP target is at its high or low limit, and
-/// beyond a limit by more than the tolerance, %: `(high, low, beyond, n)`.
+/// Counts of MPC-on samples an LP target is at its high or low limit,
+/// beyond a limit by more than the tolerance, or free; each sample in one.
 pub fn activation(v: &Variable<'_>, on: &[bool], span: std::ops::Range<usize>, tolerance_pct: f64) -> Activation {
     let mut a = Activation::default();
     let Some(lp) = v.lp else { return a };
@@ -166,19 +169,16 @@ pub fn activation(v: &Variable<'_>, on: &[bool], span: std::ops::Range<usize>, t
         let tol = tolerance_pct / 100.0 * range;
         a.samples += 1;
         let (h, l) = (v.high.at(t), v.low.at(t));
-        let at_high = h.is_some_and(|h| x >= h - tol);
-        let at_low = l.is_some_and(|l| x <= l + tol);
-        if let Some(h) = h {
-            nh += 1;
-            a.high += usize::from(at_high);
-            a.beyond += usize::from(x > h + tol);
-        }
-        if let Some(l) = l {
-            nl += 1;
-            a.low += usize::from(at_low);
-            a.beyond += usize::from(x < l - tol);
-        }
-        a.free += usize::from(!at_high && !at_low);
+        let above = h.is_some_and(|h| x > h + tol);
+        let below = l.is_some_and(|l| x < l - tol);
+        let at_high = !above && h.is_some_and(|h| x >= h - tol);
+        let at_low = !below && l.is_some_and(|l| x <= l + tol);
+        nh += usize::from(h.is_some());
+        nl += usize::from(l.is_some());
+        a.high += usize::from(at_high);
+        a.low += usize::from(at_low);
+        a.beyond += usize::from(above || below);
+        a.free += usize::from(!at_high && !at_low && !above && !below);
     }
     a.high_n = nh;
     a.low_n = nl;
@@ -194,13 +194,13 @@ pub struct Activation {
     pub high_n: usize,
     /// …of which with a known low limit.
     pub low_n: usize,
-    /// At or above the high limit.
+    /// At the high limit (within the tolerance, not beyond it).
     pub high: usize,
-    /// At or below the low limit.
+    /// At the low limit (within the tolerance, not beyond it).
     pub low: usize,
     /// Beyond a limit by more than the tolerance.
     pub beyond: usize,
-    /// At neither limit.
+    /// At neither limit and not beyond one.
     pub free: usize,
 }
 
@@ -416,7 +416,7 @@ mod tests {
     }
 
     #[test]
-    fn activation_counts_targets_at_and_beyond_limits() {
+    fn activation_counts_each_target_once_at_or_beyond_a_limit() {
         let lp = [10.0, 9.95, 9.0, 0.0, 11.0];
         let ok = [true; 5];
         let v = Variable {
@@ -427,7 +427,8 @@ mod tests {
             tag_range: None,
         };
         let a = activation(&v, &[true; 5], 0..5, 1.0);
-        assert_eq!((a.high, a.low, a.beyond, a.free, a.samples), (3, 1, 1, 1, 5));
+        // 11 is beyond the high limit, not at it: counted once, out of limits.
+        assert_eq!((a.high, a.low, a.beyond, a.free, a.samples), (2, 1, 1, 1, 5));
         let w = violations(&v, &[true; 5], 0..5);
         assert_eq!(w.violating, 1);
         assert!((w.peak_pct().unwrap() - 10.0).abs() < 1e-12 && (w.average_all_pct().unwrap() - 2.0).abs() < 1e-12);

@@ -24,7 +24,7 @@ use crate::error::{Error, Result};
 
 /// Target and CUSUM constants in units of the reference σ.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 #[non_exhaustive]
 pub struct CusumOptions {
     /// Target value η_tar or μ_tar. Default: 0 (§5.6).

@@ -29,7 +29,8 @@
 //!   is needed). Then e = D̂ (y − B̂ r) (Eq. 5.14) and v = y − B̂ r (Eq. 5.29).
 //! - [`Structure::KnownController`] (the default when [`run`] is given C):
 //!   G and N identified from {u, y} with
-//!   u = C(r − y) rebuilt from the known controller C, as a Box–Jenkins model
+//!   u = C(r − y) rebuilt from the known controller C (started from the
+//!   logged u when there is one), as a Box–Jenkins model
 //!   y = q^{-nk} B/F u + C/D a; then Ŝ = 1/(1 + ĜC). Algebraically
 //!   e = (1/N̂)(y − Ĝu) equals Eq. 5.14 (the pole of 1/Ŝ at z = 1 from
 //!   integral action cancels). Default orders BJ(1, 1, 1, 1, nk 4), the
@@ -80,7 +81,7 @@
 //! let opts = DivergenceOptions::default()
 //!     .with_orders(Orders::bj(10, 0, 2, 0, 1))
 //!     .with_reference_periods(0..500, 500..1000);
-//! let report = run(&r, &y, None, &opts).unwrap();
+//! let report = run(&r, &y, None, None, &opts).unwrap();
 //! assert_eq!(report.verdict, Verdict::NoChange);
 //! ```
 
@@ -122,7 +123,7 @@ impl Structure {
 /// Settings of the two-model divergence test. Sample indices are 0-based
 /// (the thesis's sample n is index n − 1); ranges are half-open.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 #[non_exhaustive]
 pub struct DivergenceOptions {
     /// Take each CUSUM target (η_tar, μ_tar of Eqs. 5.42–5.43) as the
@@ -130,8 +131,9 @@ pub struct DivergenceOptions {
     /// Lemma 5.1 gives E(η) = 0 under H0 only for the true models; with M̂1
     /// adapting to the same data (λ = 0.97 remembers ~33 samples) η is biased
     /// below 0 on slow loops, and a target of 0 then alarms on no change.
-    /// Default: false (the thesis's 0); `forensics validate` turns it on.
-    pub target_from_reference: bool,
+    /// `None`: the caller's default, false here (the thesis's 0); `forensics
+    /// validate` takes true unless the options file says otherwise.
+    pub target_from_reference: Option<bool>,
     /// Model structure. Default `None`: [`Structure::KnownController`] when
     /// [`run`] is given the controller, else [`Structure::ClosedLoop`] (the
     /// thesis's {r, y} route, which the §5.6 tests use).
@@ -142,9 +144,14 @@ pub struct DivergenceOptions {
     /// Forgetting factor λ of M̂1. Default: 0.97 (§5.6).
     pub lambda: f64,
     /// Samples M̂0 is fitted on. Default: 0..1000 (§5.6, samples 1–1000).
+    /// Not an options-file key: a log's periods are set by time
+    /// (`--reference`).
+    #[serde(skip)]
     pub model_reference: Range<usize>,
     /// Samples σ_η, σ_μ are estimated on; the CUSUM starts after them.
-    /// Default: 1000..1900 (§5.6, samples 1001–1900).
+    /// Default: 1000..1900 (§5.6, samples 1001–1900). Not an options-file
+    /// key (`--sigma-reference`).
+    #[serde(skip)]
     pub sigma_reference: Range<usize>,
     /// CUSUM target, K and H in σ. Default: 0, 0.5σ, 5σ (§5.6).
     pub cusum: CusumOptions,
@@ -167,7 +174,7 @@ pub struct DivergenceOptions {
 impl Default for DivergenceOptions {
     fn default() -> Self {
         DivergenceOptions {
-            target_from_reference: false,
+            target_from_reference: None,
             structure: None,
             orders: None,
             lambda: 0.97,
@@ -405,6 +412,10 @@ pub struct DivergenceReport {
     pub model1_unstable_samples: usize,
     /// Algorithms 1 and 2.
     pub algorithms: Vec<AlgorithmReport>,
+    /// Documented limits that apply to this verdict, in words (empty when
+    /// none does): a `plant_change` after which the disturbance grew may be
+    /// a disturbance change (algorithm 2's μ grows with v⁰'s variance).
+    pub caveats: Vec<String>,
 }
 
 impl DivergenceReport {
@@ -416,7 +427,15 @@ impl DivergenceReport {
 
 /// Run algorithms 1 and 2 on a reference r and output y of one loop.
 /// `controller` is the loop's C(q⁻¹) (needed by
-/// [`Structure::KnownController`]).
+/// [`Structure::KnownController`]). `logged_u` is the loop's controller
+/// output on the same grid and about the same operating point, when the
+/// log has it: the rebuilt u = C(r − y) then starts from its first samples
+/// (C's state, an integrator's included, is the log's, not rest) and is
+/// moved by its mean offset from it over the model reference period (a
+/// controller without integral action keeps a bias). Without it u is
+/// rebuilt from rest, which is right only for a log that starts at rest;
+/// on one that starts in steady operation an integrating C's rebuild sits
+/// a constant offset from the u the plant got, and algorithm 1 alarms.
 ///
 /// # Errors
 /// [`Error::BadLayout`] if r and y differ in length; [`Error::NotNumeric`]
@@ -426,9 +445,9 @@ impl DivergenceReport {
 /// if M̂0's closed loop Ŝ0 or its predictor is unstable. A statistic whose σ
 /// is zero makes that algorithm (and the verdict) `not_computable`, with the
 /// reason.
-pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptions) -> Result<DivergenceReport> {
+pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, logged_u: Option<&[f64]>, opts: &DivergenceOptions) -> Result<DivergenceReport> {
     opts.validate()?;
-    check_data(r, y, opts)?;
+    check_data(r, y, logged_u, opts)?;
     let structure = opts.structure.unwrap_or(if controller.is_some() { Structure::KnownController } else { Structure::ClosedLoop });
     let c = match (structure, controller) {
         (Structure::KnownController, None) => {
@@ -452,9 +471,16 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     }
 
     // The model input: u = C(r − y) with a known controller, r otherwise.
-    let x: Vec<f64> = match &c {
-        Some(c) => c.filter(&r.iter().zip(y).map(|(r, y)| r - y).collect::<Vec<_>>()),
-        None => r.to_vec(),
+    let x: Vec<f64> = match (&c, logged_u) {
+        (Some(c), Some(u)) => {
+            let e: Vec<f64> = r.iter().zip(y).map(|(r, y)| r - y).collect();
+            let mut x = c.filter_from(&e, &u[..c.history_len().min(n)]);
+            let offset = mr.clone().map(|t| u[t] - x[t]).sum::<f64>() / mr.len() as f64;
+            x.iter_mut().for_each(|v| *v += offset);
+            x
+        }
+        (Some(c), None) => c.filter(&r.iter().zip(y).map(|(r, y)| r - y).collect::<Vec<_>>()),
+        (None, _) => r.to_vec(),
     };
 
     // M̂0 on the model reference period.
@@ -481,6 +507,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
     let mut plr = RecursivePlr::from_model(&m0, &ropts, Some(sigma0_sq))?;
     let mut eta = vec![None; n];
     let mut mu = vec![None; n];
+    let mut v0s = vec![0.0; n];
     let mut last_stable = (t0.clone(), fir_len(&t0, rho0));
     let mut unstable = 0;
     for t in 0..n {
@@ -509,6 +536,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
         // Eqs. 5.28–5.30.
         let (t1, len) = &last_stable;
         let v0 = y[t] - t0r[t];
+        v0s[t] = v0;
         let v1 = y[t] - fir_at(t1, *len, r, t);
         let m = -v0 * v0 + v1 * v1 - (v0 - v1) * (v0 - v1);
         mu[t] = m.is_finite().then_some(m);
@@ -520,6 +548,7 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
         algorithm_report(2, "mu_lower_cusum", "mu", &mu, opts, start),
     ];
     let (verdict, reason) = verdict(&algorithms);
+    let caveats = plant_change_caveat(verdict, &algorithms, &v0s, &opts.sigma_reference).into_iter().collect();
     Ok(DivergenceReport {
         method: "two_model_divergence",
         verdict,
@@ -539,17 +568,50 @@ pub fn run(r: &[f64], y: &[f64], controller: Option<&Tf>, opts: &DivergenceOptio
         model1_rejected_updates: plr.rejected_updates(),
         model1_unstable_samples: unstable,
         algorithms,
+        caveats,
     })
 }
 
-fn check_data(r: &[f64], y: &[f64], opts: &DivergenceOptions) -> Result<()> {
-    if r.len() != y.len() {
+/// Variance of v⁰ after the first alarm against the σ stretch above which a
+/// `plant_change` is said to be possibly a disturbance change.
+const DISTURBANCE_GROWTH: f64 = 2.0;
+
+/// The caveat of a `plant_change` whose disturbance grew (docs/validation.md,
+/// known limit 1): μ = −2v⁰(v⁰ − v¹) has a variance proportional to v⁰'s,
+/// so a disturbance that grows drives algorithm 2's CUSUM over H without a
+/// change of S. A real change of S raises v⁰'s variance too, so this says
+/// "may", with the ratio.
+fn plant_change_caveat(verdict: Verdict, a: &[AlgorithmReport], v0: &[f64], sigma: &Range<usize>) -> Option<String> {
+    if verdict != Verdict::PlantChange {
+        return None;
+    }
+    let first = a.iter().filter_map(|a| a.first_alarm_sample).min()?;
+    let var = |x: &[f64]| {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / x.len() as f64
+    };
+    let (before, after) = (var(v0.get(sigma.clone())?), var(v0.get(first..)?));
+    let ratio = after / before;
+    (ratio.is_finite() && ratio > DISTURBANCE_GROWTH).then(|| {
+        format!(
+            "y − T̂0 r varies {ratio:.1}× as much after the first alarm as on the σ stretch: algorithm 2 also alarms when the disturbance grows without any change of S (a documented limit), so this plant change may be a disturbance change; compare the set-point response before and after, or the {{r, y}} route (structure = \"closed_loop\")"
+        )
+    })
+}
+
+fn check_data(r: &[f64], y: &[f64], u: Option<&[f64]>, opts: &DivergenceOptions) -> Result<()> {
+    if r.len() != y.len() || u.is_some_and(|u| u.len() != y.len()) {
         return Err(Error::BadLayout {
-            detail: format!("reference r has {} samples, output y has {}", r.len(), y.len()),
-            hint: "pass r and y on the same time grid",
+            detail: format!(
+                "reference r has {} samples, output y has {}{}",
+                r.len(),
+                y.len(),
+                u.map(|u| format!(", controller output u has {}", u.len())).unwrap_or_default()
+            ),
+            hint: "pass r, y and u on the same time grid",
         });
     }
-    for (name, s) in [("r", r), ("y", y)] {
+    for (name, s) in [("r", r), ("y", y), ("u", u.unwrap_or_default())] {
         if let Some(row) = s.iter().position(|v| !v.is_finite()) {
             return Err(Error::NotNumeric { tag: format!("validation signal {name}"), row, value: s[row].to_string() });
         }
@@ -620,7 +682,7 @@ fn algorithm_report(
 ) -> AlgorithmReport {
     let stat = Series { name: name.into(), values: x.to_vec() };
     let mut cusum = opts.cusum;
-    if opts.target_from_reference {
+    if opts.target_from_reference == Some(true) {
         // The statistic's own mean over the σ stretch: an adaptive M̂1
         // biases η (less so μ) below 0 even without a change.
         let r: Vec<f64> = x.get(opts.sigma_reference.clone()).unwrap_or_default().iter().flatten().copied().collect();
@@ -749,15 +811,15 @@ mod tests {
         let o = DivergenceOptions::default();
         let c = Tf::gain(0.5);
         let short = vec![0.0; 1500];
-        let e = run(&short, &short, Some(&c), &o).unwrap_err();
+        let e = run(&short, &short, Some(&c), None, &o).unwrap_err();
         assert!(matches!(e, Error::BadOption { option: "divergence.sigma_reference", .. }), "{e}");
         let mut y = vec![0.0; 2000];
         y[7] = f64::NAN;
-        let e = run(&vec![0.0; 2000], &y, Some(&c), &o).unwrap_err();
+        let e = run(&vec![0.0; 2000], &y, Some(&c), None, &o).unwrap_err();
         assert!(matches!(&e, Error::NotNumeric { row: 7, .. }), "{e}");
-        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), &o), Err(Error::BadLayout { .. })));
+        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), None, &o), Err(Error::BadLayout { .. })));
         let o = DivergenceOptions { structure: Some(Structure::KnownController), ..Default::default() };
-        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, &o), Err(Error::BadOption { option: "divergence.structure", .. })));
+        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, None, &o), Err(Error::BadOption { option: "divergence.structure", .. })));
     }
 
     /// y = q⁻¹ g/(1 − 0.5q⁻¹) u + 0.3 w, u = 0.5 (r − y), g = 0.5 before
@@ -794,10 +856,10 @@ mod tests {
     #[test]
     fn unchanged_loop_passes_and_a_large_gain_change_alarms_both() {
         let (r, y) = small_loop(2000, usize::MAX, 0.5, 1);
-        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        let rep = run(&r, &y, None, None, &small_opts()).unwrap();
         assert_eq!(rep.verdict, Verdict::NoChange);
         let (r, y) = small_loop(2500, 1200, 1.5, 1);
-        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        let rep = run(&r, &y, None, None, &small_opts()).unwrap();
         assert_eq!(rep.verdict, Verdict::PlantChange, "{:?}", rep.algorithms.iter().map(|a| &a.alarms).collect::<Vec<_>>());
         for a in &rep.algorithms {
             assert!(a.first_alarm_sample.is_some_and(|s| (1200..1400).contains(&s)), "{:?}", a.alarms);
@@ -806,7 +868,7 @@ mod tests {
         }
         // The known-controller route sees the same change.
         let o = DivergenceOptions { orders: Some(Orders::bj(1, 0, 0, 1, 1)), ..small_opts() };
-        let rep = run(&r, &y, Some(&Tf::gain(0.5)), &o).unwrap();
+        let rep = run(&r, &y, Some(&Tf::gain(0.5)), None, &o).unwrap();
         assert_eq!(rep.verdict, Verdict::PlantChange);
         assert_eq!(rep.structure, Structure::KnownController);
     }
@@ -814,7 +876,7 @@ mod tests {
     #[test]
     fn series_are_null_before_they_are_defined_and_json_has_no_nan() {
         let (r, y) = small_loop(2000, usize::MAX, 0.5, 2);
-        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        let rep = run(&r, &y, None, None, &small_opts()).unwrap();
         let a1 = rep.algorithm(1).unwrap();
         let eta = &a1.series("eta").unwrap().values;
         assert_eq!(eta.len(), 2000);
@@ -840,7 +902,7 @@ mod tests {
         // r ≡ 0: v¹ − v⁰ = (T̂0 − T̂1) r = 0, so μ ≡ 0 and σ_μ = 0.
         let (_, y) = small_loop(1500, usize::MAX, 0.5, 3);
         let r = vec![0.0; 1500];
-        let rep = run(&r, &y, None, &small_opts()).unwrap();
+        let rep = run(&r, &y, None, None, &small_opts()).unwrap();
         assert_eq!(rep.verdict, Verdict::NotComputable);
         let a2 = rep.algorithm(2).unwrap();
         assert_eq!(a2.verdict, AlgorithmVerdict::NotComputable);
@@ -854,7 +916,7 @@ mod tests {
         let (r, y) = small_loop(1500, usize::MAX, 0.5, 4);
         // 12 parameters, lag 11, burn-in 10: 46 samples needed.
         let o = DivergenceOptions { model_reference: 0..40, sigma_reference: 40..500, burn_in: 10, ..small_opts() };
-        let Err(e) = run(&r, &y, None, &o) else { panic!("a 40-sample model reference was accepted") };
+        let Err(e) = run(&r, &y, None, None, &o) else { panic!("a 40-sample model reference was accepted") };
         assert!(matches!(&e, Error::BadOption { option: "divergence.model_reference", detail } if detail.contains("too few")), "{e}");
         let unstable = Tf::new(vec![1.0], vec![1.0, -1.2], 1).unwrap();
         assert!(matches!(stable_s0(&unstable), Err(Error::UnstableModel { .. })));

@@ -85,10 +85,8 @@ pub struct ValidationOptions {
     pub identify: bool,
     /// Largest delay (samples) tried when identifying. Default: 30.
     pub identify_max_delay: Option<usize>,
-    /// CUSUM targets of the two-model test from the σ stretch (see
-    /// [`DivergenceOptions::target_from_reference`]). Default: true.
-    pub divergence_target_from_reference: Option<bool>,
-    /// Two-model divergence (its reference periods are set from the above).
+    /// Two-model divergence (its reference periods are set from the above;
+    /// `target_from_reference` defaults to true here).
     pub divergence: DivergenceOptions,
     /// Robust-stability propositions (Φ_d from the reference period unless
     /// set otherwise).
@@ -163,6 +161,8 @@ pub struct LoopValidation {
     pub fm: Option<FmReport>,
     /// Methods not run, with the reason.
     pub skipped: Vec<Skipped>,
+    /// Documented limits that apply to the results above, in words.
+    pub caveats: Vec<String>,
 }
 
 impl LoopValidation {
@@ -282,6 +282,7 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         robust: None,
         fm: None,
         skipped: Vec::new(),
+        caveats: Vec::new(),
     };
     let period = frame.period_secs();
     let skip_all = |v: &mut LoopValidation, reason: String| {
@@ -455,7 +456,7 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                     continue;
                 }
                 let mut d = o.divergence.clone();
-                d.target_from_reference = o.divergence_target_from_reference.unwrap_or(true);
+                d.target_from_reference.get_or_insert(true);
                 d.model_reference = reference.clone();
                 d.sigma_reference = o.sigma_reference.clone().unwrap_or_else(|| {
                     let n = (frame.len / 5).max(2);
@@ -475,7 +476,7 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                     }
                     d.orders = Some(ord);
                 }
-                match divergence::run(r, &y, c.as_ref(), &d) {
+                match divergence::run(r, &y, c.as_ref(), u.as_deref(), &d) {
                     Ok(rep) => v.divergence = Some(rep),
                     Err(e) => v.skipped.push(Skipped { method: m.name(), reason: e.to_string() }),
                 }
@@ -505,7 +506,10 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
                 }
                 let s = LoopSignals { r: r.as_deref().expect("checked"), u: u.as_deref().expect("checked"), y: &y };
                 match robust::run(&s, g_hat.as_ref().expect("checked"), c.as_ref().expect("checked"), &ro) {
-                    Ok(rep) => v.robust = Some(rep),
+                    Ok(rep) => {
+                        v.caveats.extend(mpc_set_point_caveat(frame, plant, lp, &rep));
+                        v.robust = Some(rep);
+                    }
                     Err(e) => v.skipped.push(Skipped { method: m.name(), reason: e.to_string() }),
                 }
             }
@@ -541,6 +545,35 @@ fn validate_loop(frame: &TagFrame, plant: &Plant, lp: &Loop, methods: &[Method],
         }
     }
     Ok(v)
+}
+
+/// Propositions 6.4.2 and 6.4.3 divide cross spectra with r on the
+/// assumption that r is independent of the disturbance (Remark 6.4.2). A set
+/// point that an MPC application moves (the loop's sp is one of its MVs)
+/// responds to the disturbances while the MPC is on, so robust-stability
+/// alarms there may come from r, not from the model: said when most of a
+/// proposition's alarm samples fall in MPC-on time.
+fn mpc_set_point_caveat(frame: &TagFrame, plant: &Plant, lp: &Loop, rep: &RobustReport) -> Option<String> {
+    let sp = lp.sp.as_deref()?;
+    let app = plant.file.mpc.iter().find(|a| a.mv.iter().any(|m| m.sp == sp))?;
+    let j = frame.column(&app.status)?;
+    let on = |k: usize| frame.valid[j][k] && frame.columns[j][k] != 0.0;
+    let hit: Vec<String> = rep
+        .propositions
+        .iter()
+        .filter_map(|p| {
+            let samples: Vec<usize> = p.alarms.iter().flat_map(|a| a.start_sample..=a.end_sample).filter(|&k| k < frame.len).collect();
+            let share = samples.iter().filter(|&&k| on(k)).count() as f64 / samples.len().max(1) as f64;
+            (!samples.is_empty() && share > 0.5).then(|| format!("{} ({:.0} % of its alarm samples)", p.method.replace("proposition_", "proposition ").replace('_', "."), 100.0 * share))
+        })
+        .collect();
+    (!hit.is_empty()).then(|| {
+        format!(
+            "{} alarms while MPC {} moves the set point {sp}: the propositions assume r independent of the disturbance, which a set point moved by an MPC in response to the disturbances is not, so these alarms may not mean a model change (a documented limit); validate an MPC-off stretch to tell",
+            hit.join(", "),
+            app.name
+        )
+    })
 }
 
 /// Ĝ from {u, y} of the reference period: ARX orders and delay by BIC over

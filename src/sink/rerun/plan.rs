@@ -151,7 +151,7 @@ pub(super) fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
         for app in &file.mpc {
             let a = app.name.as_str();
             let mut views = Vec::new();
-            if add_tag(&mut p, paths::mpc_on(a), role::ON, &app.status) {
+            if !app.status.is_empty() && add_tag(&mut p, paths::mpc_on(a), role::ON, &app.status) {
                 p.on_from_tag.insert(a.to_string());
             }
             let mut var = |p: &mut Plan,

@@ -205,7 +205,8 @@ fn every_statistic_matches_its_definition() {
         close(&win["service_factor_pct"], 100.0 * k as f64 / 1440.0, "window service factor");
     }
 
-    // MV limit activation, tolerance 1 % of the limit span (Table 7.7).
+    // MV limit activation, tolerance 1 % of the limit span (Table 7.7): at
+    // a limit means within the tolerance of it, not further beyond it.
     for (i, mv) in app.mv.iter().enumerate() {
         let (lp, lok) = col(f, mv.lp_target.as_ref().unwrap());
         let (mut hi, mut lo, mut cnt) = (0usize, 0usize, 0usize);
@@ -213,8 +214,8 @@ fn every_statistic_matches_its_definition() {
             let (h, l) = (limit_at(f, &mv.high, t).unwrap(), limit_at(f, &mv.low, t).unwrap());
             let tol = 0.01 * (h - l);
             cnt += 1;
-            hi += usize::from(lp[t] >= h - tol);
-            lo += usize::from(lp[t] <= l + tol);
+            hi += usize::from((h - tol..=h + tol).contains(&lp[t]));
+            lo += usize::from((l - tol..=l + tol).contains(&lp[t]));
         }
         let j = &a["mvs"][i];
         let free = (0..n)
@@ -255,11 +256,11 @@ fn every_statistic_matches_its_definition() {
                 beyond += usize::from(h.is_some_and(|h| lp[t] > h + 0.01 * r)) + usize::from(l.is_some_and(|l| lp[t] < l - 0.01 * r));
                 if let Some(h) = h {
                     cnt_h += 1;
-                    hi += usize::from(lp[t] >= h - 0.01 * r);
+                    hi += usize::from((h - 0.01 * r..=h + 0.01 * r).contains(&lp[t]));
                 }
                 if let Some(l) = l {
                     cnt_l += 1;
-                    lo += usize::from(lp[t] <= l + 0.01 * r);
+                    lo += usize::from((l - 0.01 * r..=l + 0.01 * r).contains(&lp[t]));
                 }
             }
             if yok[t] {

@@ -6,5 +6,6 @@ mod determinism;
 mod fleet;
 mod limits;
 mod mismatch;
+mod options;
 mod oscillation;
 mod validate;

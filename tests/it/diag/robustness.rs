@@ -483,7 +483,7 @@ proptest! {
         o.burn_in = 0;
         o.alarm_min_run = 10;
         let (_, ctl) = loop_models();
-        match divergence::run(&r, &y, Some(&ctl), &o) {
+        match divergence::run(&r, &y, Some(&ctl), None, &o) {
             Ok(rep) => prop_assert!(non_finite(&rep).is_empty(), "non-finite: {:?}", non_finite(&rep)),
             Err(e) => prop_assert!(documented(&e), "undocumented error: {e:?}"),
         }

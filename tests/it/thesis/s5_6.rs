@@ -58,15 +58,24 @@ fn plant(kp: f64) -> Tf {
     Tf::new(vec![kp], vec![1.0, -0.67], 4).unwrap()
 }
 
-/// The closed loop of Eqs. 5.44–5.45; returns (r, y, u).
+/// The closed loop of Eqs. 5.44–5.45 from rest; returns (r, y, u).
 fn simulate(case: Case, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    simulate_after(case, seed, 0)
+}
+
+/// The same loop run `warm` samples before the log starts (the change at
+/// `CHANGE` of the log), so the log starts in steady operation: the
+/// controller's integral state, the plant and the noise filter are wherever
+/// the loop left them, not at rest.
+fn simulate_after(case: Case, seed: u64, warm: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = N + warm;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut r, mut y, mut u, mut m) = (vec![0.0; N], vec![0.0; N], vec![0.0; N], vec![0.0; N]);
+    let (mut r, mut y, mut u, mut m) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let (mut yp, mut nz, mut a_prev, mut e_prev) = (0.0, 0.0, 0.0, 0.0);
     let mut valve = case.stiction.map(|(s, j)| Stiction::inactive(s, j, VALVE_OFFSET));
-    for t in 0..N {
-        let (kp, lam) = if t >= CHANGE { (case.kp_after, case.lambda_after) } else { (0.33, 0.17) };
-        if t == CHANGE
+    for t in 0..n {
+        let (kp, lam) = if t >= CHANGE + warm { (case.kp_after, case.lambda_after) } else { (0.33, 0.17) };
+        if t == CHANGE + warm
             && let Some(v) = valve.as_mut()
         {
             v.activate();
@@ -90,13 +99,13 @@ fn simulate(case: Case, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
             None => u[t],
         };
     }
-    (r, y, u)
+    (r.split_off(warm), y.split_off(warm), u.split_off(warm))
 }
 
 /// The default test: {r, y} only.
 fn validate(case: Case, seed: u64) -> DivergenceReport {
     let (r, y, _) = simulate(case, seed);
-    run(&r, &y, None, &DivergenceOptions::default()).unwrap()
+    run(&r, &y, None, None, &DivergenceOptions::default()).unwrap()
 }
 
 fn summary(rep: &DivergenceReport) -> String {
@@ -240,7 +249,7 @@ fn known_controller_route_agrees_on_cases_1_2_2_and_3() {
     for seed in [1, 2, 3] {
         let check = |case: Case| {
             let (r, y, _) = simulate(case, seed);
-            run(&r, &y, Some(&c), &opts).unwrap()
+            run(&r, &y, Some(&c), None, &opts).unwrap()
         };
         let rep = check(NO_CHANGE);
         assert_eq!(rep.verdict, Verdict::NoChange, "seed {seed}: {}", summary(&rep));
@@ -317,7 +326,7 @@ fn measure() {
             let reps: Vec<DivergenceReport> = (1..=seeds)
                 .map(|seed| {
                     let (r, y, _) = simulate(case, seed);
-                    run(&r, &y, Some(&c), &opts).unwrap()
+                    run(&r, &y, Some(&c), None, &opts).unwrap()
                 })
                 .collect();
             let mut verdicts: Vec<String> = Vec::new();
@@ -367,4 +376,105 @@ fn measure() {
             }
         }
     }
+}
+
+/// §5.6 as `forensics validate` meets it on a real log: the plant file gives
+/// Ĝ and C, the log holds r, u and y around an operating point, and the log
+/// starts in steady operation (the loop ran 1 500 samples before it), so the
+/// controller's integral state is not zero at the first sample. The rebuilt
+/// u = C(r − y) must start where the logged u is, or it sits a constant
+/// offset away from it for ever. Known-controller route (what a plant file
+/// with a controller gets): the thesis's conclusions for cases 1, 2(2), 3,
+/// 4 and §5.6.2, and nothing before the change in case 2(1), which this
+/// route detects in some seeds (docs/validation.md); the {r, y} route reads
+/// case 2(1) as no change.
+#[test]
+fn all_six_cases_on_logs_that_start_in_steady_operation() {
+    use crate::common::{SEC, T0};
+    use forensics::diag::validation::loops::{Method, ValidationOptions, analyse};
+    use forensics::frame::{AlignOptions, Quality, RawLog, TagFrame, TagSeries};
+    use forensics::plant::Plant;
+    let plant = Plant::parse(
+        r#"
+[[loops]]
+name = "L"
+pv = "L.pv"
+op = "L.op"
+sp = "L.sp"
+model = "G"
+controller = "C"
+
+[models.G]
+type = "discrete_tf"
+num = [0.33]
+den = [1.0, -0.67]
+delay = 4
+
+[controllers.C]
+type = "discrete_tf"
+num = [0.7, -0.47]
+den = [0.33, -0.10, 0.0, 0.0, -0.23]
+"#,
+    )
+    .unwrap();
+    let check = |case: Case, seed: u64, structure: Option<Structure>| {
+        let (r, y, u) = simulate_after(case, seed, 1500);
+        let mut log = RawLog::default();
+        for (tag, x, at) in [("L.sp", &r, 40.0), ("L.op", &u, VALVE_OFFSET), ("L.pv", &y, 40.0)] {
+            let mut s = TagSeries::new(tag);
+            for (k, v) in x.iter().enumerate() {
+                s.push(T0 + k as i64 * SEC, at + v, Quality::Good);
+            }
+            log.series.push(s);
+        }
+        log.normalise();
+        let frame = TagFrame::align(&log, &AlignOptions::default()).unwrap();
+        let mut o = ValidationOptions::default();
+        o.reference = Some(0..1000);
+        o.sigma_reference = Some(1000..1900);
+        o.divergence.structure = structure;
+        let rep = analyse(&frame, &plant, &[], &[Method::Divergence], &o).unwrap();
+        let lp = rep.loops.into_iter().next().unwrap();
+        assert!(lp.skipped.is_empty(), "{:?}", lp.skipped);
+        // The same deviations with u rebuilt from rest, as before the log's
+        // u started the rebuild: what the test above guards against.
+        let y0 = y[..1000].iter().sum::<f64>() / 1000.0;
+        let (r, y): (Vec<f64>, Vec<f64>) = r.iter().zip(&y).map(|(r, y)| (r - y0, y - y0)).unzip();
+        let mut d = DivergenceOptions::default().with_reference_periods(0..1000, 1000..1900);
+        d.target_from_reference = Some(true);
+        d.orders = lp.divergence.as_ref().map(|x| x.orders);
+        let rest = structure.is_none().then(|| run(&r, &y, Some(&controller()), None, &d).unwrap().verdict);
+        (lp.divergence.unwrap(), rest)
+    };
+    let mut from_rest_wrong = Vec::new();
+    for seed in [1, 2, 3] {
+        for (name, case, expect) in [
+            ("1 no change", NO_CHANGE, Some(Verdict::NoChange)),
+            ("2(1) Kp 0.40", KP_040, None),
+            ("2(2) Kp 0.56", KP_056, Some(Verdict::PlantChange)),
+            ("3 λ 0.97", LAMBDA_097, Some(Verdict::DisturbanceChange)),
+            ("4 Kp 0.56, λ 0.97", BOTH, Some(Verdict::PlantChange)),
+            ("5.6.2 stiction", STICKY, Some(Verdict::PlantChange)),
+        ] {
+            let (rep, rest) = check(case, seed, None);
+            if let (Some(v), Some(r)) = (expect, rest)
+                && r != v
+            {
+                from_rest_wrong.push(format!("{name} seed {seed}: {r:?}"));
+            }
+            let what = format!("steady start, case {name}, seed {seed}: {}", summary(&rep));
+            assert_eq!(rep.structure, Structure::KnownController);
+            if let Some(v) = expect {
+                assert_eq!(rep.verdict, v, "{what}");
+            }
+            for a in &rep.algorithms {
+                assert!(a.alarms.iter().all(|x| x.start_sample >= CHANGE), "{what}: alarm before the change");
+            }
+        }
+        let (rep, _) = check(KP_040, seed, Some(Structure::ClosedLoop));
+        assert_eq!(rep.verdict, Verdict::NoChange, "steady start, case 2(1), {{r, y}}, seed {seed}: {}", summary(&rep));
+    }
+    // Printed, not asserted: on these logs the rebuild from rest happens to
+    // read the same (the BJ noise model absorbs the offset here).
+    println!("u rebuilt from rest misreads: {from_rest_wrong:?}");
 }

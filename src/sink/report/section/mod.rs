@@ -49,7 +49,9 @@ pub(crate) fn build(frame: &TagFrame, plant: &Plant, report: &AuditReport, meta:
         b.reident(),
         b.notes(meta),
     ];
-    Doc { title: format!("MPC health audit — {}", meta.plant), meta: b.meta(meta), sections }
+    // The plant's own name when the file gives one, else its path.
+    let plant_name = plant.file.name.clone().unwrap_or_else(|| meta.plant.clone());
+    Doc { title: format!("MPC health audit — {plant_name}"), meta: b.meta(meta), sections }
 }
 
 /// The report being built: each section is one of its methods, in its own

@@ -68,20 +68,27 @@ impl Builder<'_> {
                     _ => Tone::Neutral,
                 },
             });
-            // Bad over the whole log, or in the latest window (the trend's end is what matters now).
+            // Bad over the whole log or in any window, as the findings count
+            // them; alarm when that includes the whole log or the latest
+            // window (the trend's end is what matters now).
+            let is_bad = |q: &crate::diag::mpc::ModelQuality| q.model_verdict == Some(ModelVerdict::BadModel);
             let latest = app.windows.last();
-            let bad = (0..app.cvs.len())
-                .filter(|&i| {
-                    app.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel)
-                        || latest.is_some_and(|w| w.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel))
-                })
-                .count();
+            let (mut bad, mut bad_now) = (0, 0);
+            for (i, cv) in app.cvs.iter().enumerate() {
+                let now = is_bad(&cv.model) || latest.is_some_and(|w| is_bad(&w.cvs[i].model));
+                bad += usize::from(now || app.windows.iter().any(|w| is_bad(&w.cvs[i].model)));
+                bad_now += usize::from(now);
+            }
             let rated = app.cvs.iter().filter(|c| c.model.model_verdict.is_some()).count();
             cards.push(Card {
                 label: format!("{} bad models", app.app),
                 value: format!("{bad} of {rated}"),
-                sub: vec![t("CVs whose model reads bad, whole log or latest window (§7.3.4)")],
-                tone: if bad > 0 { Tone::Alarm } else { Tone::Good },
+                sub: vec![t(format!("CVs whose model reads bad, whole log or any window (§7.3.4); {bad_now} in the whole log or latest window"))],
+                tone: match (bad_now, bad) {
+                    (0, 0) => Tone::Good,
+                    (0, _) => Tone::Warning,
+                    _ => Tone::Alarm,
+                },
             });
         }
         blocks.push(Block::Cards(cards));
