@@ -625,7 +625,7 @@ pub struct ReplayArgs {
     /// 16 384 samples, every half window; the whole log when it is at most
     /// 1.5 such windows), `whole` (the log as one window), or a length in
     /// samples or a duration such as 4h.
-    #[arg(long, value_name = "auto|whole|LENGTH")]
+    #[arg(long)]
     pub window: Option<String>,
     /// Step between windows (samples or duration) of a --window LENGTH.
     /// Default: half a window.
@@ -705,7 +705,7 @@ pub struct OscillationArgs {
     /// samples, every half window; the whole log when it is at most 1.5
     /// such windows), `whole` (the log as one window), or a length in
     /// samples or a duration such as 4h.
-    #[arg(long, value_name = "auto|whole|LENGTH")]
+    #[arg(long)]
     pub window: Option<String>,
     /// Step between window starts (samples or duration) of a --window
     /// LENGTH. Default: half a window.

@@ -4,3 +4,4 @@
 //! documented limit), the caveat in the output is checked instead.
 
 mod models;
+mod oscillation;

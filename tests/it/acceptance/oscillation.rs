@@ -1,0 +1,125 @@
+//! Oscillation verdicts: `oscillation` (default windows) and `replay` on the
+//! sample logs, against their truth, and against each other: one log, one
+//! answer (the same windows, oscillations, root causes and loop verdicts).
+
+use std::path::PathBuf;
+
+use serde_json::Value;
+
+use crate::common::{bin, json, tmp, validate_schema};
+
+fn sample(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sample-logs").join(name).display().to_string()
+}
+
+fn truth(name: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(sample(&format!("{name}.truth.json"))).unwrap()).unwrap()
+}
+
+fn oscillation(log: &str, plant: &str) -> Value {
+    let out = bin().arg("oscillation").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--json", "-q"]).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
+    let doc = json(&out);
+    validate_schema("oscillation.schema.json", &doc);
+    doc
+}
+
+fn replay(log: &str, plant: &str) -> Value {
+    let dir = tmp();
+    let rrd = dir.path().join("r.rrd");
+    let out = bin().arg("replay").arg(sample(log)).arg("--plant").arg(sample(plant)).arg("--rrd").arg(&rrd).args(["--json", "-q"]).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
+    json(&out)
+}
+
+fn fundamentals(doc: &Value) -> Vec<&Value> {
+    doc["diagnosis"].as_array().unwrap().iter().filter(|d| d["harmonic_of"].is_null()).collect()
+}
+
+fn headlines(doc: &Value) -> Vec<String> {
+    doc["diagnosis"].as_array().unwrap().iter().map(|d| d["headline"].as_str().unwrap().to_string()).collect()
+}
+
+/// What `replay` and `oscillation` must agree on.
+fn same_answer(a: &Value, b: &Value, log: &str) {
+    assert_eq!(a["windowing"], b["windowing"], "{log}: windows differ");
+    assert_eq!(headlines(a), headlines(b), "{log}: oscillations differ");
+    let verdicts = |d: &Value| -> Vec<(String, String)> {
+        d["loops"].as_array().unwrap().iter().map(|l| (l["loop"].as_str().unwrap().to_string(), l["verdict"].to_string())).collect()
+    };
+    assert_eq!(verdicts(a), verdicts(b), "{log}: loop verdicts differ");
+}
+
+/// plant-oscillation: FC1's valve sticks from the first sample (period
+/// 368 s) and its cycle reaches LC1, LC2 and TC1; PC1 is on another vessel.
+/// One oscillation, root cause FC1, its harmonics marked as such.
+#[test]
+fn plant_oscillation_one_oscillation_rooted_at_fc1() {
+    let t = truth("plant-oscillation");
+    let sticky = &t["stiction"][0];
+    assert_eq!(sticky["loop"], "FC1");
+    let doc = oscillation("plant-oscillation.mcap", "plant-oscillation.plant.toml");
+    // A 6 h log at 1 s is one automatic window.
+    assert_eq!(doc["windowing"]["mode"], "auto");
+    assert_eq!(doc["windowing"]["windows"], 1);
+    let f = fundamentals(&doc);
+    assert_eq!(f.len(), 1, "{:#?}", headlines(&doc));
+    let d = f[0];
+    let period = d["period_s"].as_f64().unwrap();
+    let truth_period = sticky["period_s"].as_f64().unwrap();
+    assert!((period / truth_period - 1.0).abs() < 0.1, "period {period} vs {truth_period}");
+    assert_eq!(d["root_cause"], "FC1");
+    assert_eq!(d["confidence"], "high");
+    let mut loops: Vec<&str> = d["oscillating_loops"].as_array().unwrap().iter().map(|l| l.as_str().unwrap()).collect();
+    loops.sort_unstable();
+    let mut reached: Vec<&str> = sticky["reaches"].as_array().unwrap().iter().map(|l| l.as_str().unwrap()).collect();
+    reached.push("FC1");
+    reached.sort_unstable();
+    assert_eq!(loops, reached, "the oscillating loops are FC1 and the loops it reaches");
+    // Every other oscillation is a harmonic of it, folded into its headline.
+    let harmonics: Vec<&Value> = doc["diagnosis"].as_array().unwrap().iter().filter(|d| !d["harmonic_of"].is_null()).collect();
+    assert!(!harmonics.is_empty());
+    for h in &harmonics {
+        assert_eq!(h["harmonic_of"], d["rank"]);
+        assert_eq!(h["root_cause"], "FC1");
+    }
+    assert!(d["headline"].as_str().unwrap().contains("harmonics 2×"), "{}", d["headline"]);
+    let r = replay("plant-oscillation.mcap", "plant-oscillation.plant.toml");
+    same_answer(&doc, &r["oscillation"], "plant-oscillation");
+}
+
+/// mpc-audit: LC202's valve sticks from day 7 (period 22 min), on its own
+/// (it reaches no other loop). The default windows find it, on LC202 only,
+/// from day 7 on, and blame no other loop; `replay` says the same.
+#[test]
+fn mpc_audit_the_lc202_limit_cycle_and_no_other_loop_blamed() {
+    let t = truth("mpc-audit");
+    let sticky = &t["stiction"][0];
+    assert_eq!(sticky["loop"], "LC202");
+    let doc = oscillation("mpc-audit.parquet", "mpc-audit.plant.toml");
+    assert_eq!(doc["windowing"]["mode"], "auto");
+    assert!(doc["windowing"]["windows"].as_u64().unwrap() > 1, "four weeks at 1 min are several windows");
+    let truth_period = sticky["period_s"].as_f64().unwrap();
+    let f = fundamentals(&doc);
+    let d = f
+        .iter()
+        .find(|d| (d["period_s"].as_f64().unwrap() / truth_period - 1.0).abs() < 0.15)
+        .unwrap_or_else(|| panic!("no oscillation near {truth_period} s: {:#?}", headlines(&doc)));
+    assert_eq!(d["oscillating_loops"], serde_json::json!(["LC202"]), "{:#?}", headlines(&doc));
+    // Seen no earlier than one window before the valve starts sticking.
+    let earliest = chrono_like(&t["start"]) + sticky["from_s"].as_f64().unwrap() - doc["windowing"]["length_s"].as_f64().unwrap();
+    assert!(chrono_like(&d["first_seen"]) >= earliest, "first seen {} before the valve sticks", d["first_seen"]);
+    for d in &f {
+        if let Some(rc) = d["root_cause"].as_str() {
+            assert_eq!(rc, "LC202", "{:#?}", headlines(&doc));
+        }
+    }
+    let r = replay("mpc-audit.parquet", "mpc-audit.plant.toml");
+    same_answer(&doc, &r["oscillation"], "mpc-audit");
+}
+
+/// Seconds since the epoch of an RFC 3339 time.
+fn chrono_like(v: &Value) -> f64 {
+    let t = forensics::frame::parse_rfc3339(v.as_str().unwrap()).unwrap();
+    t as f64 / 1e9
+}
