@@ -295,12 +295,27 @@ pub fn audit_table(frame: &TagFrame, report: &AuditReport) -> Result<DataFrame> 
 
 /// Write a findings table to `path` as Parquet (zstd); returns the row count.
 ///
+/// Text columns are written as plain Arrow `large_string`, not the
+/// `string_view` that polars holds in memory and its eager `ParquetWriter`
+/// records in the file's Arrow schema: pyarrow (26) cannot filter a dataset
+/// on a view column, and older readers cannot read one. The lazy sink takes
+/// the compatibility level that chooses this (`CompatLevel::oldest`).
+///
 /// # Errors
 /// I/O and Parquet encoding errors, wrapped with the path.
 pub fn write_table(path: &Path, df: &mut DataFrame) -> Result<usize> {
     let n = df.height();
-    let f = std::fs::File::create(path).at_path(path)?;
-    ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(df).at_path(path)?;
+    let options = ParquetWriteOptions {
+        compression: ParquetCompression::Zstd(None),
+        compat_level: Some(CompatLevel::oldest()),
+        ..Default::default()
+    };
+    let target = SinkTarget::Path(PlRefPath::new(path.to_string_lossy().as_ref()));
+    df.clone()
+        .lazy()
+        .sink(SinkDestination::File { target }, FileWriteFormat::Parquet(Arc::new(options)), UnifiedSinkArgs::default())
+        .and_then(|lf| lf.collect_with_engine(Engine::Streaming))
+        .at_path(path)?;
     Ok(n)
 }
 
@@ -538,9 +553,14 @@ pub fn iso_week(ns: i64) -> String {
     format!("{:04}-W{:02}", w.year(), w.week())
 }
 
+/// The `week=` partition of the whole-log rows (`window = "all"`): their
+/// own folder, not the week the log starts in.
+pub const WHOLE_LOG_WEEK: &str = "all";
+
 /// Write a findings table (the long layout, with `app`) as hive partitions
 /// under `root`: `plant=<p>/app=<a>/week=<YYYY-Www>/<file_stem>.parquet`,
-/// `week` the ISO week of each row's `window_start`, `app` the row's
+/// `week` the ISO week of each row's `window_start` ([`WHOLE_LOG_WEEK`]
+/// for the whole-log rows), `app` the row's
 /// application or `part.default_app`. The partition columns are not in the
 /// files (hive readers add them from the path); `log` and `command` are
 /// added in front. Any earlier file of the same name under `root` is removed
@@ -553,11 +573,15 @@ pub fn write_hive(root: &Path, df: &DataFrame, part: &HivePart<'_>) -> Result<Ve
     let name = format!("{}.parquet", part.file_stem);
     remove_named(root, &name, 3)?;
     let apps = df.column("app")?.str()?.clone();
+    let windows = df.column("window")?.str()?.clone();
     let starts = df.column("window_start")?.as_materialized_series().to_physical_repr().i64()?.clone();
     let mut groups: std::collections::BTreeMap<(String, String), Vec<IdxSize>> = std::collections::BTreeMap::new();
     for i in 0..df.height() {
         let app = apps.get(i).or(part.default_app);
-        let week = starts.get(i).map_or_else(|| HIVE_NULL.to_string(), iso_week);
+        let week = match windows.get(i) {
+            Some("all") => WHOLE_LOG_WEEK.to_string(),
+            _ => starts.get(i).map_or_else(|| HIVE_NULL.to_string(), iso_week),
+        };
         groups.entry((hive_escape(app), week)).or_default().push(i as IdxSize);
     }
     let plant_dir = format!("plant={}", hive_escape(part.plant));

@@ -78,19 +78,22 @@ fn hive_groups(hive: &DataFrame, log: &str) -> BTreeMap<(Option<String>, Option<
 }
 
 /// The same groups computed here from one log's own findings.parquet: app
-/// the row's (else `default_app`), week the ISO week of window_start.
+/// the row's (else `default_app`), week the ISO week of window_start, or
+/// `all` for the whole-log rows.
 fn expected_groups(
     findings: &DataFrame,
     plant: Option<&str>,
     default_app: Option<&str>,
 ) -> BTreeMap<(Option<String>, Option<String>, String), usize> {
     let apps = strs(findings, "app");
+    let windows = strs(findings, "window");
     let starts: Vec<i64> =
         findings.column("window_start").unwrap().as_materialized_series().to_physical_repr().i64().unwrap().into_no_null_iter().collect();
     let mut g = BTreeMap::new();
-    for (app, start) in apps.into_iter().zip(starts) {
+    for ((app, window), start) in apps.into_iter().zip(windows).zip(starts) {
         let app = app.or(default_app.map(str::to_string));
-        *g.entry((plant.map(str::to_string), app, iso_week(start))).or_default() += 1;
+        let week = if window.as_deref() == Some("all") { "all".to_string() } else { iso_week(start) };
+        *g.entry((plant.map(str::to_string), app, week)).or_default() += 1;
     }
     g
 }
@@ -199,10 +202,12 @@ fn audit_fleet_writes_a_hive_tree_and_survives_a_bad_log() {
     assert_eq!(doc["summary"]["findings_rows"], total);
     // The plant name with a space and a slash is escaped in the path and read back as written.
     assert!(one_files.keys().any(|p| p.starts_with("findings/plant=North%202%2FB/app=UNIT")), "{:?}", one_files.keys());
-    // mpc-audit's four weeks, its regulatory loops under the manifest's app.
+    // mpc-audit's four weeks and its whole-log rows in their own partition,
+    // its regulatory loops under the manifest's app.
     let weeks: std::collections::BTreeSet<String> =
         hive_groups(&hive, &s(&sample("mpc-audit.parquet"))).keys().map(|k| k.2.clone()).collect();
-    assert_eq!(weeks.len(), 4, "{weeks:?}");
+    assert_eq!(weeks.len(), 5, "{weeks:?}");
+    assert!(weeks.contains("all") && weeks.iter().filter(|w| w.contains("-W")).count() == 4, "{weeks:?}");
     let _ = m;
 }
 
@@ -322,9 +327,8 @@ fn one_log_keeps_the_single_log_outputs() {
     assert!(json(&o).get("fleet").is_none());
 }
 
-/// DuckDB and Python polars read the same tree (optional: skipped when they
-/// are not installed, even under CI); pyarrow's hive dataset is required
-/// under CI like the other interop peers.
+/// pyarrow's hive dataset, DuckDB and Python polars read the same tree
+/// (required under CI like the other interop peers).
 #[test]
 fn python_readers_see_the_partitions() {
     let d = tmp();
@@ -347,19 +351,86 @@ fn python_readers_see_the_partitions() {
     if let Some(o) = common::python(&["pyarrow"], script, &[&s(&out)]) {
         assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), format!("{rows} ['loop-validation']"));
     }
-    let probe = std::process::Command::new("python3").args(["-c", "import duckdb, polars"]).output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        eprintln!("SKIPPED: python3 duckdb/polars not installed (optional)");
-        return;
-    }
     let script = "import sys, duckdb, polars as pl\n\
         g = sys.argv[1] + '/findings/**/*.parquet'\n\
         a = duckdb.execute(f\"select count(*), min(plant), count(distinct week) from read_parquet('{g}', hive_partitioning=true)\").fetchone()\n\
         b = pl.scan_parquet(g, hive_partitioning=True).select(pl.len(), pl.col('plant').min(), pl.col('week').n_unique()).collect().row(0)\n\
         print(tuple(a) == tuple(b), a[0], a[1])\n";
-    let o = std::process::Command::new("python3").args(["-c", script, &s(&out)]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), format!("True {rows} loop-validation"));
+    if let Some(o) = common::python(&["duckdb", "polars"], script, &[&s(&out)]) {
+        assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), format!("True {rows} loop-validation"));
+    }
+}
+
+/// The README's fleet commands as written: the audit over a manifest, then
+/// its DuckDB query (taken from README.md) with the PyPI `duckdb` package,
+/// which must agree with the same mean computed here from the tree; a
+/// pyarrow dataset filter on string columns (it has no kernel for Arrow
+/// `string_view`, so the text columns must be plain strings); the whole-log
+/// rows in their own `week=all` partition.
+#[test]
+fn readme_duckdb_query_and_pyarrow_filters_read_the_fleet() {
+    let d = tmp();
+    std::fs::write(
+        d.path().join("fleet.toml"),
+        format!("[[log]]\npath = {:?}\nplant = {:?}\n", s(&sample("mpc-unit.parquet")), s(&sample("mpc-unit.plant.toml"))),
+    )
+    .unwrap();
+    bin()
+        .current_dir(d.path())
+        .args(["audit", "--manifest", "fleet.toml", "--jobs", "4", "-o", "fleet", "--no-reident", "-q"])
+        .assert()
+        .success();
+    let readme = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let line = readme.lines().find(|l| l.starts_with("duckdb -c \"")).expect("README shows a duckdb query");
+    let query = line.trim_start_matches("duckdb -c \"").strip_suffix('"').unwrap().replace("\\\"", "\"");
+    assert!(query.contains("'fleet/findings/**/*.parquet'"), "{query}");
+    let query = query.replace("'fleet/", &format!("'{}/fleet/", d.path().display()));
+
+    // The same numbers from the tree, by polars in Rust.
+    let hive = scan_hive(&d.path().join("fleet"));
+    let (metric, window, plant, week) = (strs(&hive, "metric"), strs(&hive, "window"), strs(&hive, "plant"), strs(&hive, "week"));
+    let values = hive.column("value").unwrap().f64().unwrap().clone();
+    let mut want: BTreeMap<(String, String), (f64, usize)> = BTreeMap::new();
+    for i in 0..hive.height() {
+        if metric[i].as_deref() == Some("service_factor_pct") && window[i].as_deref() != Some("all") {
+            let e = want.entry((plant[i].clone().unwrap(), week[i].clone().unwrap())).or_default();
+            e.0 += values.get(i).unwrap();
+            e.1 += 1;
+        }
+    }
+    assert!(!want.is_empty());
+    for (w, k) in window.iter().zip(&week) {
+        assert_eq!(w.as_deref() == Some("all"), k.as_deref() == Some("all"), "whole-log rows, and only they, in week=all");
+    }
+
+    let script = "import sys, duckdb\n\
+        rows = duckdb.sql(sys.argv[1]).fetchall()\n\
+        for r in sorted(rows): print(r[0], r[1], repr(r[2]))\n";
+    if let Some(o) = common::python(&["duckdb"], script, &[&query]) {
+        let got = String::from_utf8_lossy(&o.stdout).to_string();
+        let lines: Vec<&str> = got.lines().collect();
+        assert_eq!(lines.len(), want.len(), "{got}");
+        for (line, ((p, w), (sum, n))) in lines.iter().zip(&want) {
+            let parts: Vec<&str> = line.split(' ').collect();
+            assert_eq!((parts[0], parts[1]), (p.as_str(), w.as_str()), "{got}");
+            let mean: f64 = parts[2].parse().unwrap();
+            assert!((mean - sum / *n as f64).abs() < 1e-9, "{line} vs {}", sum / *n as f64);
+        }
+    }
+
+    // pyarrow: a dataset filter on string columns, typed as plain strings.
+    let script = "import sys, pyarrow as pa, pyarrow.dataset as ds\n\
+        part = ds.partitioning(pa.schema([('plant', pa.string()), ('app', pa.string()), ('week', pa.string())]), flavor='hive')\n\
+        d = ds.dataset(sys.argv[1], format='parquet', partitioning=part)\n\
+        types = sorted({str(f.type) for f in d.schema if f.name in ('log', 'command', 'window', 'kind', 'name', 'tag', 'metric', 'text')})\n\
+        t = d.to_table(filter=(ds.field('metric') == 'service_factor_pct') & (ds.field('window') != 'all') & (ds.field('week') != 'all'))\n\
+        w = d.to_table(filter=ds.field('week') == 'all')\n\
+        print(types, t.num_rows, w.num_rows, sorted(set(w.column('window').to_pylist())))\n";
+    let whole = window.iter().filter(|w| w.as_deref() == Some("all")).count();
+    let n: usize = want.values().map(|v| v.1).sum();
+    if let Some(o) = common::python(&["pyarrow"], script, &[&s(&d.path().join("fleet/findings"))]) {
+        assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), format!("['large_string'] {n} {whole} ['all']"));
+    }
 }
 
 #[test]
