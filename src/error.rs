@@ -41,17 +41,17 @@ pub enum Error {
         /// What the mcap crate reported.
         detail: String,
     },
-    /// A channel's schema or encoding is not one we decode.
+    /// No channel of an MCAP file has a schema or encoding we decode.
     #[error(
-        "channel '{topic}': unsupported {what} '{found}'; hint: forensics reads JSON channels (schema forensics.TagSample or any JSON object with numeric fields)"
+        "no channel can be read (of {channels}); channel '{topic}': {why}; hint: forensics reads JSON channels (forensics.TagSample or any JSON object), protobuf channels with a FileDescriptorSet schema and ROS 2 channels (cdr with a ros2msg schema)"
     )]
     UnsupportedChannel {
-        /// The channel's topic.
+        /// The first channel's topic.
         topic: String,
-        /// "message encoding" or "schema encoding".
-        what: &'static str,
-        /// What the file has.
-        found: String,
+        /// Why it is not read.
+        why: String,
+        /// Channels in the file.
+        channels: usize,
     },
     /// A message body could not be decoded.
     #[error("channel '{topic}', message at log time {log_time_ns} ns: {detail}")]

@@ -152,10 +152,16 @@ pub struct ChannelInfo {
     pub schema: Option<String>,
     /// Schema encoding (`jsonschema`), if any.
     pub schema_encoding: Option<String>,
-    /// Messages read from this channel.
+    /// Messages read from this channel; for a channel not decoded in an
+    /// indexed file, the file's count from the summary statistics.
     pub messages: u64,
     /// Tags this channel contributed.
     pub tags: Vec<String>,
+    /// How its messages are read: `tag_sample`, `tag_block`, `json_fields`,
+    /// `protobuf_fields`, `ros2_fields`, or `unsupported`.
+    pub decoder: String,
+    /// Why the channel is not read (null when it is).
+    pub unsupported: Option<String>,
 }
 
 /// Where a log came from and how it was laid out.

@@ -124,6 +124,12 @@ fn print_text(r: &InfoReport) -> std::io::Result<()> {
             r.compression.join("+"),
             if r.indexed { "indexed read" } else { "linear scan (no usable summary)" }
         )?;
+        let w = r.channels.iter().map(|c| c.topic.chars().count()).max().unwrap_or(0);
+        for c in &r.channels {
+            let read = c.unsupported.as_ref().map_or_else(|| c.decoder.clone(), |why| format!("not read: {why}"));
+            let schema = c.schema.as_deref().unwrap_or("-");
+            writeln!(out, "  channel {:<w$}  {} {}  {} messages  {read}", c.topic, c.message_encoding, schema, c.messages)?;
+        }
     }
     if let Some(s) = &r.salvage {
         writeln!(out, "  SALVAGED: {s}")?;

@@ -80,7 +80,7 @@ impl<'f> Collector<'f> {
             return i;
         }
         let decoder = Decoder::for_channel(ch);
-        self.decoders.insert(ch.id, decoder);
+        self.decoders.insert(ch.id, decoder.clone());
         let wanted = decoder.wants(&ch.topic, self.plan.filter);
         let slot = (wanted && decoder.is_tag_topic()).then(|| self.slot(&ch.topic));
         if let Some(s) = slot {
@@ -97,7 +97,7 @@ impl<'f> Collector<'f> {
 
     pub(super) fn decoder(&mut self, ch: &Arc<::mcap::Channel<'static>>) -> Decoder {
         let i = self.plan_channel(ch);
-        self.plan.chans[i as usize].decoder
+        self.plan.chans[i as usize].decoder.clone()
     }
 
     /// Whether messages of this channel can contribute selected tags.
@@ -111,14 +111,23 @@ impl<'f> Collector<'f> {
             // A TagSample/TagBlock topic is a tag even when not selected (for hints).
             self.all_tags.insert(ch.topic.clone());
         }
-        self.channels.entry(ch.id).or_insert_with(|| ChannelInfo {
-            topic: ch.topic.clone(),
-            message_encoding: ch.message_encoding.clone(),
-            schema: ch.schema.as_ref().map(|s| s.name.clone()),
-            schema_encoding: ch.schema.as_ref().map(|s| s.encoding.clone()),
-            messages: 0,
-            tags: Vec::new(),
-        })
+        if !self.channels.contains_key(&ch.id) {
+            let decoder = self.decoder(ch);
+            self.channels.insert(
+                ch.id,
+                ChannelInfo {
+                    topic: ch.topic.clone(),
+                    message_encoding: ch.message_encoding.clone(),
+                    schema: ch.schema.as_ref().map(|s| s.name.clone()),
+                    schema_encoding: ch.schema.as_ref().map(|s| s.encoding.clone()),
+                    messages: 0,
+                    tags: Vec::new(),
+                    decoder: decoder.label().to_string(),
+                    unsupported: decoder.unsupported().map(str::to_string),
+                },
+            );
+        }
+        self.channels.get_mut(&ch.id).expect("inserted above")
     }
 
     /// Count a message; decode it when its channel is wanted.
@@ -205,14 +214,10 @@ impl<'f> Collector<'f> {
 
     pub(super) fn finish(self, opts: &ReadOptions, mut source: SourceInfo) -> Result<RawLog> {
         let layouts: BTreeSet<&'static str> = self.decoders.values().map(|k| k.label()).collect();
-        let decodable = self.decoders.values().any(|k| *k != Decoder::Unsupported);
+        let decodable = self.decoders.values().any(|k| k.unsupported().is_none());
         if !decodable && let Some(info) = self.channels.values().next() {
-            let (what, found) = if info.message_encoding != "json" {
-                ("message encoding", info.message_encoding.clone())
-            } else {
-                ("schema encoding", info.schema_encoding.clone().unwrap_or_default())
-            };
-            return Err(Error::UnsupportedChannel { topic: info.topic.clone(), what, found });
+            let why = info.unsupported.clone().unwrap_or_default();
+            return Err(Error::UnsupportedChannel { topic: info.topic.clone(), why, channels: self.channels.len() });
         }
         let filter = self.plan.filter;
         source.lost = self

@@ -59,18 +59,24 @@ pub(super) fn read_indexed(
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
-    // Every channel is listed by `info`.
+    // Every channel is listed by `info`; those not read with the file's
+    // message count, when the summary has statistics.
     let mut all: Vec<&Arc<::mcap::Channel<'static>>> = summary.channels.values().collect();
     all.sort_by_key(|c| c.id);
     for c in all {
-        col.info(c);
+        let info = col.info(c);
+        if !wanted.contains(&c.id)
+            && let Some(n) = summary.stats.as_ref().and_then(|s| s.channel_message_counts.get(&c.id))
+        {
+            info.messages = *n;
+        }
     }
     // How far past a chunk's last log time its blocks may reach: the wanted
     // TagBlock channels' declared span (None: one of them does not say).
     let reach: Option<i64> = wanted
         .iter()
         .filter_map(|id| summary.channels.get(id))
-        .filter(|c| col.decoder(c) == Decoder::TagBlock)
+        .filter(|c| matches!(col.decoder(c), Decoder::TagBlock))
         .map(|c| c.metadata.get(tagblock::SPAN_KEY).and_then(|v| v.parse::<i64>().ok()).filter(|v| *v >= 0))
         .try_fold(0i64, |acc, span| span.map(|s| acc.max(s)));
     let mut chunks: Vec<&::mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
@@ -176,7 +182,7 @@ fn reserve_expected(
     let mut want: Vec<(u32, u64)> = Vec::new();
     for cp in &col.plan.chans {
         let Some(slot) = cp.slot else { continue };
-        let n = match cp.decoder {
+        let n = match &cp.decoder {
             Decoder::TagSample => stats.and_then(|s| s.channel_message_counts.get(&cp.channel.id).copied()),
             Decoder::TagBlock => cp.channel.metadata.get(tagblock::SAMPLES_KEY).and_then(|v| v.parse::<u64>().ok()),
             _ => None,

@@ -6,6 +6,12 @@
 //! Any other JSON channel contributes each numeric leaf as tag
 //! `<topic>.<field.path>` (array elements as `<field>.<i>`; booleans as 0/1).
 //!
+//! Protobuf channels of any other schema (a FileDescriptorSet) and ROS 2
+//! channels (`cdr` with a `ros2msg` schema) contribute their numeric fields
+//! the same way, timed by their own stamp where they carry one
+//! (`protobuf.rs`, `ros2.rs`). Every other channel is listed with the
+//! reason it is not read.
+//!
 //! Batched channels (`schemas/forensics.TagBlock.proto`, [`tagblock`]):
 //! topic = tag, message encoding `protobuf`, schema `forensics.TagBlock`
 //! (a FileDescriptorSet), one message per run of samples, `log_time` = the
@@ -30,6 +36,8 @@
 //! | `plan.rs` | what decoding knows of each channel, shared by the decoding threads |
 //! | `decode.rs` | the decode seam: channel encoding and schema → `Decoder`, and the dispatch |
 //! | `json.rs` | TagSample bodies and the numeric leaves of other JSON ([`flatten`]) |
+//! | `protobuf.rs` | the numeric fields of any protobuf message, through prost-reflect |
+//! | `ros2.rs` | the numeric fields of ROS 2 CDR messages, through re_ros_msg |
 //! | [`tagblock`] | the TagBlock protobuf codec and descriptor |
 //! | `stage.rs` | samples decoded per chunk, not yet appended |
 //! | `collect.rs` | stages appended in file order, channel listing, the finished log |
@@ -40,7 +48,9 @@ mod decode;
 mod index;
 mod json;
 mod plan;
+mod protobuf;
 mod records;
+mod ros2;
 mod salvage;
 mod stage;
 pub mod tagblock;

@@ -48,7 +48,7 @@ fn unknown_schema() {
     w.write_to_known_channel(&h, b"\x08\x01").unwrap();
     w.finish().unwrap();
     drop(w);
-    assert_bad_input(bin().arg("info").arg(&p), &["proto.mcap", "/camera", "unsupported message encoding 'protobuf'"]);
+    assert_bad_input(bin().arg("info").arg(&p), &["proto.mcap", "/camera", "no message 'foxglove.CompressedImage'"]);
 }
 
 #[test]

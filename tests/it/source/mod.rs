@@ -1,6 +1,7 @@
 //! Readers and writers through the real crates (mcap, polars) and the real
 //! binary.
 
+mod foreign;
 mod fuzz_inputs;
 mod interop;
 mod roundtrip;
