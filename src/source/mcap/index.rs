@@ -59,15 +59,14 @@ pub(super) fn read_indexed(
         ids.sort_by_key(|(id, _)| *id);
         ids.into_iter().filter(|(_, c)| col.wants(c)).map(|(id, _)| id).collect()
     };
-    // Every channel is listed by `info`; those not read with the file's
-    // message count, when the summary has statistics.
+    // Every channel is listed by `info`; `messages` counts what was read,
+    // and for a channel no decoder reads, the file's count (statistics).
     let mut all: Vec<&Arc<::mcap::Channel<'static>>> = summary.channels.values().collect();
     all.sort_by_key(|c| c.id);
     for c in all {
+        let undecodable = matches!(col.decoder(c), Decoder::Unsupported(_));
         let info = col.info(c);
-        if !wanted.contains(&c.id)
-            && let Some(n) = summary.stats.as_ref().and_then(|s| s.channel_message_counts.get(&c.id))
-        {
+        if undecodable && let Some(n) = summary.stats.as_ref().and_then(|s| s.channel_message_counts.get(&c.id)) {
             info.messages = *n;
         }
     }
