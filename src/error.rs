@@ -71,6 +71,28 @@ pub enum Error {
         /// What the user can do.
         hint: &'static str,
     },
+    /// A table whose layout, times or delimiters are not what the reader
+    /// found or was told (the time column, its format, the delimiter).
+    #[error("{detail}; hint: {hint}")]
+    BadTable {
+        /// What was found, with the row or line.
+        detail: String,
+        /// What to pass or change.
+        hint: String,
+    },
+    /// A cell of a table holds text that is neither a number nor a
+    /// historian status.
+    #[error(
+        "tag '{tag}', {at}: value '{value}' is neither a number nor a historian status; hint: empty the cell, or see docs/historian.md for the status texts read as bad samples"
+    )]
+    BadCell {
+        /// The tag (column) name.
+        tag: String,
+        /// Where: `line 302` (CSV), `row 14` (Parquet).
+        at: String,
+        /// The offending text.
+        value: String,
+    },
     /// A value that must be numeric is not.
     #[error("tag '{tag}', row {row}: value '{value}' is not numeric")]
     NotNumeric {

@@ -70,6 +70,11 @@ pub struct TagSeries {
     pub value: Vec<f64>,
     /// Per-sample quality.
     pub quality: Vec<Quality>,
+    /// The historian's status text of each sample (`I/O Timeout`), kept as
+    /// its quality label; empty when no sample has one, else one per sample.
+    pub status: Vec<Option<&'static str>>,
+    /// Engineering unit from the file (a header `TAG [unit]`), if any.
+    pub unit: Option<String>,
 }
 
 impl TagSeries {
@@ -83,6 +88,37 @@ impl TagSeries {
         self.t_ns.push(t_ns);
         self.value.push(value);
         self.quality.push(quality);
+        if !self.status.is_empty() {
+            self.status.push(None);
+        }
+    }
+
+    /// Append an invalid sample carrying a historian status text.
+    pub fn push_status(&mut self, t_ns: i64, status: &'static str) {
+        if self.status.is_empty() {
+            self.status.resize(self.len(), None);
+        }
+        self.t_ns.push(t_ns);
+        self.value.push(f64::NAN);
+        self.quality.push(Quality::Bad);
+        self.status.push(Some(status));
+    }
+
+    /// Samples per status text, in the order of the texts' first use.
+    pub fn status_counts(&self) -> Vec<(&'static str, usize)> {
+        let mut out: Vec<(&'static str, usize)> = Vec::new();
+        for s in self.status.iter().flatten() {
+            match out.iter_mut().find(|(t, _)| t == s) {
+                Some((_, n)) => *n += 1,
+                None => out.push((s, 1)),
+            }
+        }
+        out
+    }
+
+    /// The quality label of sample `i`: its status text, else its quality.
+    pub fn label(&self, i: usize) -> &'static str {
+        self.status.get(i).copied().flatten().unwrap_or_else(|| self.quality[i].label())
     }
 
     /// Number of samples.
@@ -119,6 +155,9 @@ impl TagSeries {
             self.t_ns = idx.iter().map(|&i| self.t_ns[i]).collect();
             self.value = idx.iter().map(|&i| self.value[i]).collect();
             self.quality = idx.iter().map(|&i| self.quality[i]).collect();
+            if !self.status.is_empty() {
+                self.status = idx.iter().map(|&i| self.status[i]).collect();
+            }
         }
         if let Some(i) = self.t_ns.windows(2).position(|w| w[1] == w[0]) {
             if !sort {
@@ -136,6 +175,8 @@ impl TagSeries {
             self.value.retain(|_| *k.next().unwrap());
             let mut k = keep.iter();
             self.quality.retain(|_| *k.next().unwrap());
+            let mut k = keep.iter();
+            self.status.retain(|_| *k.next().unwrap());
         }
         Ok(())
     }
@@ -180,6 +221,48 @@ pub struct SourceInfo {
     /// with its time span and channels (empty when nothing was lost, e.g. a
     /// damaged summary over an intact data section).
     pub lost: Vec<LostSpan>,
+    /// Tables: how the time column was read (name, format, time zone,
+    /// daylight-saving shifts); `None` for MCAP.
+    pub time: Option<TimeInfo>,
+    /// What the reader assumed or adjusted that the user should know (one
+    /// line each, printed as warnings).
+    pub notes: Vec<String>,
+}
+
+/// How a table's time column was read.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct TimeInfo {
+    /// The column's name in the file.
+    pub column: String,
+    /// The format detected or given (`ISO 8601 with offset`, `Unix seconds`,
+    /// `dd-Mon-yy HH:MM:SS (PI)`, a strftime format, `timestamp` for an
+    /// Arrow timestamp column).
+    pub format: String,
+    /// The IANA time zone wall-clock times were read in (`--timezone`).
+    pub timezone: Option<String>,
+    /// Whether times were wall-clock times without an offset.
+    pub naive: bool,
+    /// Whether times carried their own UTC offset.
+    pub offsets: bool,
+    /// The daylight-saving shifts crossed by wall-clock times.
+    pub dst: Vec<DstShift>,
+}
+
+/// One change of a time zone's offset within a log of wall-clock times.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct DstShift {
+    /// The instant of the change (RFC 3339 UTC).
+    pub at: String,
+    /// Offset before (`+02:00`).
+    pub from_offset: String,
+    /// Offset after (`+01:00`).
+    pub to_offset: String,
+    /// Samples in the repeated hour (clocks back), placed by file order:
+    /// the first pass before the change, the second after.
+    pub repeated: usize,
+    /// Samples at wall times that do not exist (clocks forward), read with
+    /// the offset before the change.
+    pub nonexistent: usize,
 }
 
 /// One damaged stretch of an MCAP file that `--salvage` skipped: the
@@ -250,6 +333,16 @@ pub struct AlignOptions {
     /// Forward-fill a missing grid point from the last valid sample at most
     /// this long ago (ns). Default 0: never fill.
     pub hold_ns: i64,
+    /// Per tag, instead of `hold_ns` (store-on-change tags among tags
+    /// sampled regularly): one tag's rule never fills another's outage.
+    pub hold_tags: Vec<(String, i64)>,
+}
+
+impl AlignOptions {
+    /// The hold of `tag`, ns.
+    pub fn hold_for(&self, tag: &str) -> i64 {
+        self.hold_tags.iter().find(|(t, _)| t == tag).map_or(self.hold_ns, |&(_, h)| h)
+    }
 }
 
 /// Statistics of one tag's alignment.
@@ -334,8 +427,9 @@ impl TagFrame {
             col[k] = s.value[i];
             ok[k] = s.is_valid(i);
         }
-        if opts.hold_ns > 0 {
-            let max_steps = (opts.hold_ns / period_ns) as usize;
+        let hold_ns = opts.hold_for(&s.tag);
+        if hold_ns > 0 {
+            let max_steps = (hold_ns / period_ns) as usize;
             let mut last: Option<usize> = None;
             for k in 0..len {
                 if ok[k] {
@@ -675,7 +769,7 @@ mod tests {
     fn hold_fills_only_up_to_its_limit() {
         let s = series("a", &[0, 4_000], &[1.0, 2.0]);
         let log = RawLog { series: vec![s], ..Default::default() };
-        let opts = AlignOptions { period_ns: Some(1_000), hold_ns: 2_000 };
+        let opts = AlignOptions { period_ns: Some(1_000), hold_ns: 2_000, ..Default::default() };
         let f = TagFrame::align(&log, &opts).unwrap();
         assert_eq!(f.valid[0], vec![true, true, true, false, true]);
         assert_eq!(f.stats[0].held, 2);
@@ -747,7 +841,7 @@ mod tests {
         log.series.push(series("b", &t[100..300], &vec![2.0; 200]));
         log.series[1].quality[7] = Quality::Bad;
         log.source.format = "x".into();
-        let opts = AlignOptions { period_ns: None, hold_ns: 3_000 };
+        let opts = AlignOptions { period_ns: None, hold_ns: 3_000, ..Default::default() };
         let f = TagFrame::align(&log, &opts).unwrap();
         let (g, source) = TagFrame::align_owned(log.clone(), &opts).unwrap();
         // NaN != NaN: compare what they print.

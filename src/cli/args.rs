@@ -497,9 +497,12 @@ pub struct ReadArgs {
     #[arg(long)]
     pub period: Option<String>,
     /// Forward-fill a missing grid point from the last sample at most this
-    /// long ago (for historians that store on change). Default: never fill.
-    #[arg(long)]
-    pub hold: Option<String>,
+    /// long ago, for historians that store on change: `5min` for every tag,
+    /// `TAG=5min` for one (comma-separated or repeated). A tag's own rule,
+    /// here or as `tags."TAG".hold` in the plant file (this one first),
+    /// beats the rule for every tag. Default: never fill.
+    #[arg(long, value_delimiter = ',', value_name = "[TAG=]DURATION")]
+    pub hold: Vec<String>,
     /// Use every intact message of a damaged MCAP file and report what was lost.
     #[arg(long)]
     pub salvage: bool,
@@ -507,6 +510,45 @@ pub struct ReadArgs {
     /// exact duplicates) instead of refusing the file.
     #[arg(long)]
     pub sort: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub table: TableArgs,
+}
+
+/// How to read a historian's table export (CSV); docs/historian.md.
+#[derive(Debug, Args, Clone, Default)]
+pub struct TableArgs {
+    /// The time column of a table (case-insensitive). Default: the first of
+    /// timestamp, time, datetime, date time, ts, date, … present.
+    #[arg(long, value_name = "NAME")]
+    pub time_column: Option<String>,
+    /// Format of the time column: a strftime format ('%d/%m/%Y %H:%M:%S')
+    /// or unix-s, unix-ms, unix-us, unix-ns, excel. Default: detected (ISO
+    /// 8601, PI's 01-Mar-26 08:00:00, 3/1/2026 8:00:00 AM, 01.03.2026
+    /// 08:00:00, Unix time, Excel days).
+    #[arg(long, value_name = "FORMAT")]
+    pub time_format: Option<String>,
+    /// IANA time zone (Europe/Berlin) of times written without a UTC
+    /// offset, handling the daylight-saving repeat and gap; times are also
+    /// printed in it. Default: UTC.
+    #[arg(long, value_name = "ZONE")]
+    pub timezone: Option<String>,
+    /// CSV field delimiter: ',', ';', 'tab' or a vertical bar. Default: detected.
+    #[arg(long, value_name = "CHAR")]
+    pub delimiter: Option<String>,
+    /// CSV decimal separator. Default: detected (comma with a ';' delimiter
+    /// and numbers such as 12,5).
+    #[arg(long, value_enum)]
+    pub decimal: Option<DecimalArg>,
+}
+
+/// `--decimal`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DecimalArg {
+    /// `12.5`
+    Point,
+    /// `12,5`
+    Comma,
 }
 
 /// `info`.
@@ -550,6 +592,9 @@ pub struct ConvertArgs {
     /// exact duplicates) instead of refusing the file.
     #[arg(long)]
     pub sort: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub table: TableArgs,
     /// MCAP output: `sample` writes one forensics.TagSample JSON message per
     /// sample (readable by any MCAP tool); `block` writes forensics.TagBlock
     /// protobuf messages of up to --block samples each (several times

@@ -17,6 +17,8 @@ pub const FLAGS: &[(&str, &str)] = &[
     // Read and grid (every command that reads a log).
     ("tags", "--tags"),
     ("period_ns", "--period"),
+    ("time_format", "--time-format"),
+    ("timezone", "--timezone"),
     // oscillation, replay: `PlantwideOptions` and the windows.
     ("oscillation.categorise.alpha", "--alpha"),
     ("oscillation.envelope.form", "--form"),

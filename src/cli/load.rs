@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use super::args::{Global, LogArgs, ReadArgs};
+use super::args::{DecimalArg, Global, LogArgs, ReadArgs, TableArgs};
 use super::keys;
 use super::output::{note, spinner};
 use crate::diag::plantwide::{self, Selection};
@@ -14,6 +14,7 @@ use crate::error::Error;
 use crate::frame::{AlignOptions, RawLog, SourceInfo, TagFrame, parse_rfc3339};
 use crate::plant::Plant;
 use crate::segment::{Window, WindowSpec, parse_duration_ns, parse_samples, windows};
+use crate::source::historian::parse_timezone;
 use crate::source::{self, ReadOptions};
 
 /// Parse `--from`/`--to`.
@@ -36,12 +37,68 @@ pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
     o.to_ns = parse_time("--to", &a.to)?;
     o.salvage = a.salvage;
     o.sort = a.sort;
+    table_options(&mut o, &a.table)?;
     Ok(o)
+}
+
+/// The table options (time column, format, zone, delimiters).
+pub fn table_options(o: &mut ReadOptions, t: &TableArgs) -> Result<(), Error> {
+    o.time_column.clone_from(&t.time_column);
+    o.time_format.clone_from(&t.time_format);
+    o.timezone = t.timezone.as_deref().map(parse_timezone).transpose().map_err(|e| rename(e, "--timezone"))?;
+    o.delimiter = t
+        .delimiter
+        .as_deref()
+        .map(|d| match d {
+            "tab" | "\\t" | "\t" => Ok(b'\t'),
+            d if d.len() == 1 && d.is_ascii() => Ok(d.as_bytes()[0]),
+            d => Err(Error::BadOption { option: "--delimiter", detail: format!("'{d}' is not one character; write ',', ';', 'tab' or '|'") }),
+        })
+        .transpose()?;
+    o.decimal_comma = t.decimal.map(|d| d == DecimalArg::Comma);
+    Ok(())
+}
+
+/// The time zone of `--timezone`, for printing times (UTC without one).
+pub fn timezone(t: &TableArgs) -> Result<Option<chrono_tz::Tz>, Error> {
+    t.timezone.as_deref().map(parse_timezone).transpose().map_err(|e| rename(e, "--timezone"))
+}
+
+/// A library option error named by the flag that set it.
+fn rename(e: Error, flag: &'static str) -> Error {
+    match e {
+        Error::BadOption { detail, .. } => Error::BadOption { option: flag, detail },
+        e => e,
+    }
+}
+
+/// `--hold` (`5min` for every tag, `TAG=5min` for one) over the plant
+/// file's `tags."TAG".hold`.
+fn holds(a: &ReadArgs, plant: Option<&Path>, align: &mut AlignOptions) -> Result<()> {
+    if let Some(p) = plant {
+        let file = Plant::load(p)?.file;
+        for (tag, meta) in &file.tags {
+            if let Some(h) = &meta.hold {
+                align.hold_tags.push((tag.clone(), parse_duration_ns("hold", h).map_err(|e| e.at_path(p))?));
+            }
+        }
+    }
+    for h in &a.hold {
+        match h.rsplit_once('=') {
+            Some((tag, d)) => {
+                let ns = parse_duration_ns("--hold", d.trim())?;
+                align.hold_tags.retain(|(t, _)| t != tag.trim());
+                align.hold_tags.insert(0, (tag.trim().to_string(), ns));
+            }
+            None => align.hold_ns = parse_duration_ns("--hold", h)?,
+        }
+    }
+    Ok(())
 }
 
 /// Read the log and put it on a grid, showing a spinner meanwhile.
 pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
-    let (align, sp, log) = read_raw(&a.log, &a.read, g)?;
+    let (align, sp, log) = read_raw(&a.log, &a.read, None, g)?;
     let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
     sp.finish_and_clear();
     salvaged(&a.log, &log.source, g);
@@ -52,21 +109,25 @@ pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
 /// raw samples. Each tag's samples are freed as its column is made, so the
 /// peak is the log plus one column, not the log plus the frame (a week of
 /// 200 tags at 1 s: 2.1 instead of 3.2 GB).
-pub fn load_frame(path: &Path, a: &ReadArgs, g: &Global) -> Result<TagFrame> {
-    let (align, sp, log) = read_raw(path, a, g)?;
+/// `plant` is the plant file, for its per-tag holds.
+pub fn load_frame(path: &Path, a: &ReadArgs, plant: Option<&Path>, g: &Global) -> Result<TagFrame> {
+    let (align, sp, log) = read_raw(path, a, plant, g)?;
     let (frame, source) = TagFrame::align_owned(log, &align).map_err(|e| e.at_path(path))?;
     sp.finish_and_clear();
     salvaged(path, &source, g);
     Ok(frame)
 }
 
-fn read_raw(path: &Path, a: &ReadArgs, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
+fn read_raw(path: &Path, a: &ReadArgs, plant: Option<&Path>, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
     let opts = read_options(a)?;
     let mut align = AlignOptions::default();
     align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
-    align.hold_ns = a.hold.as_deref().map(|p| parse_duration_ns("--hold", p)).transpose()?.unwrap_or(0);
+    holds(a, plant, &mut align)?;
     let sp = spinner(g, format!("reading {}", path.display()));
     let log = source::read(path, &opts)?;
+    for n in &log.source.notes {
+        sp.suspend(|| note(g, &format!("warning: {}: {n}", path.display())));
+    }
     sp.set_message("aligning to the time grid");
     Ok((align, sp, log))
 }

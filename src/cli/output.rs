@@ -175,6 +175,51 @@ pub struct SegmentReport {
     pub periods: Vec<PeriodOut>,
     /// Service factor per MPC app.
     pub mpc: Vec<MpcOut>,
+    /// Tags with many gaps, summarised (their gaps are in `periods` too).
+    pub repeated_gaps: Vec<GapsOut>,
+}
+
+/// The repeated gaps of one tag.
+#[derive(Debug, Serialize)]
+pub struct GapsOut {
+    /// The tag.
+    pub tag: String,
+    /// Number of gaps.
+    pub count: usize,
+    /// Median gap length, seconds.
+    pub typical_s: f64,
+    /// Longest gap, seconds.
+    pub longest_s: f64,
+    /// Start of the first gap (RFC 3339).
+    pub first_start: String,
+    /// End of the last gap (RFC 3339).
+    pub last_end: String,
+    /// Whether the tag looks stored on change (many short gaps).
+    pub stored_on_change: bool,
+    /// The `--hold TAG=D` that would fill nine in ten of its gaps, when it
+    /// looks stored on change.
+    pub suggested_hold: Option<String>,
+}
+
+/// `--hold TAG=D` for a tag with gaps of up to `samples` grid points.
+pub fn hold_flag(tag: &str, samples: usize, period_ns: i64) -> String {
+    let secs = (samples as i64 * period_ns).div_euclid(1_000_000_000).max(1);
+    let d = if secs % 3600 == 0 {
+        format!("{}h", secs / 3600)
+    } else if secs % 60 == 0 {
+        format!("{}min", secs / 60)
+    } else {
+        format!("{secs}s")
+    };
+    format!("{tag}={d}")
+}
+
+/// An RFC 3339 UTC time of a report as printed: in `tz` when given.
+pub fn shown(t: &str, tz: Option<chrono_tz::Tz>) -> String {
+    match (tz, crate::frame::parse_rfc3339(t)) {
+        (Some(z), Some(ns)) => crate::source::historian::local_rfc3339(ns, Some(z)),
+        _ => t.to_string(),
+    }
 }
 
 /// One period.
@@ -253,6 +298,20 @@ pub fn segment_report(file: &str, frame: &TagFrame, seg: &Segmentation) -> Segme
                 longest_on_start: m.longest_on_start.map(|k| rfc3339(frame.time_ns(k))),
                 on_stretches: m.on_stretches,
                 unknown_s: m.unknown_samples as f64 * p,
+            })
+            .collect(),
+        repeated_gaps: seg
+            .repeated_gaps
+            .iter()
+            .map(|g| GapsOut {
+                tag: g.tag.clone(),
+                count: g.count,
+                typical_s: g.typical_samples as f64 * p,
+                longest_s: g.longest_samples as f64 * p,
+                first_start: rfc3339(frame.time_ns(g.first_start)),
+                last_end: rfc3339(frame.start_ns + g.last_end as i64 * frame.period_ns),
+                stored_on_change: g.hold_samples.is_some(),
+                suggested_hold: g.hold_samples.map(|h| hold_flag(&g.tag, h, frame.period_ns)),
             })
             .collect(),
     }

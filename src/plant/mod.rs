@@ -76,6 +76,11 @@ pub struct TagMeta {
     /// Free text.
     #[serde(default)]
     pub description: Option<String>,
+    /// Forward-fill this tag's missing grid points from its last sample at
+    /// most this long ago (`5min`): for a tag the historian stores on
+    /// change. Other tags keep their own rule (`--hold`).
+    #[serde(default)]
+    pub hold: Option<String>,
 }
 
 /// A control loop.

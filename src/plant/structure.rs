@@ -30,6 +30,15 @@ pub(super) fn check_tag_meta(file: &PlantFile) -> Result<()> {
                 return Err(err(key, format!("range [{lo}, {hi}] needs low < high; write range = [low, high] in engineering units")));
             }
         }
+        if let Some(h) = &meta.hold
+            && let Err(e) = crate::segment::parse_duration_ns("hold", h)
+        {
+            let detail = match e {
+                crate::error::Error::BadOption { detail, .. } => detail,
+                e => e.to_string(),
+            };
+            return Err(err(format!("{key}.hold"), format!("{detail}; write a duration such as hold = \"5min\"")));
+        }
     }
     Ok(())
 }

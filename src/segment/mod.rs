@@ -127,6 +127,66 @@ pub struct Segmentation {
     pub periods: Vec<Period>,
     /// One entry per MPC application of the plant.
     pub mpc: Vec<ServiceFactor>,
+    /// Tags with [`REPEATED_GAPS`] gaps or more, summarised.
+    pub repeated_gaps: Vec<GapSummary>,
+}
+
+/// A tag with at least this many gaps has them summarised.
+pub const REPEATED_GAPS: usize = 5;
+
+/// The repeated gaps of one tag (runs of grid points without a sample).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GapSummary {
+    /// The tag.
+    pub tag: String,
+    /// Number of gaps.
+    pub count: usize,
+    /// Median gap length, grid points.
+    pub typical_samples: usize,
+    /// Longest gap, grid points.
+    pub longest_samples: usize,
+    /// Grid index where the first gap starts.
+    pub first_start: usize,
+    /// One past the last grid index of the last gap.
+    pub last_end: usize,
+    /// Whether the gaps look like a historian storing the tag on change
+    /// (see [`stored_on_change`]), and the hold that would fill them.
+    pub hold_samples: Option<usize>,
+}
+
+/// The gaps of column `j` summarised, when it has [`REPEATED_GAPS`] or more.
+pub fn gap_summary(frame: &TagFrame, j: usize) -> Option<GapSummary> {
+    let missing: Vec<bool> = (0..frame.len).map(|k| !frame.valid[j][k] && !frame.columns[j][k].is_finite()).collect();
+    let gaps = runs(&missing, true);
+    if gaps.len() < REPEATED_GAPS {
+        return None;
+    }
+    let mut lens: Vec<usize> = gaps.iter().map(|r| r.len()).collect();
+    lens.sort_unstable();
+    Some(GapSummary {
+        tag: frame.tags[j].clone(),
+        count: gaps.len(),
+        typical_samples: lens[lens.len() / 2],
+        longest_samples: *lens.last().expect("at least REPEATED_GAPS gaps"),
+        first_start: gaps[0].start,
+        last_end: gaps[gaps.len() - 1].end,
+        hold_samples: stored_on_change(&lens),
+    })
+}
+
+/// Whether a tag's gap lengths (sorted, grid points) look like store on
+/// change: at least 10 gaps, nine in ten of them at most 30 points. A
+/// historian that stores on change writes a sample when the value moves
+/// more than its deadband, so a steady stretch leaves a short hole on the
+/// grid, again and again; an outage leaves a few long ones. Returns the
+/// hold (grid points) that fills nine in ten of them, the longest left as
+/// gaps.
+pub fn stored_on_change(sorted_lens: &[usize]) -> Option<usize> {
+    if sorted_lens.len() < 10 {
+        return None;
+    }
+    let p90 = sorted_lens[(sorted_lens.len() * 9).div_ceil(10) - 1];
+    (p90 <= 30).then_some(p90)
 }
 
 /// Cut `frame` into operating periods.
@@ -170,6 +230,7 @@ pub fn periods(frame: &TagFrame, plant: Option<&Plant>, opts: &SegmentOptions) -
         }
     }
     out.periods.sort_by(|a, b| (a.start, a.kind, &a.app, &a.tag).cmp(&(b.start, b.kind, &b.app, &b.tag)));
+    out.repeated_gaps = (0..frame.tags.len()).filter_map(|j| gap_summary(frame, j)).collect();
     Ok(out)
 }
 

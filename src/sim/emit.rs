@@ -140,7 +140,7 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
     let mut models = BTreeMap::new();
     let mut controllers = BTreeMap::new();
     let meta =
-        |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta { unit: unit.map(str::to_string), range, description: Some(d) };
+        |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta { unit: unit.map(str::to_string), range, description: Some(d), hold: None };
     let mut loops = Vec::new();
     for l in &s.loops {
         let n = &l.name;

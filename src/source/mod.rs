@@ -2,6 +2,7 @@
 //! format detection. Readers return a [`RawLog`]; writers take one, so
 //! `convert` is value-exact (no grid alignment in between).
 
+pub mod historian;
 pub mod mcap;
 pub mod table;
 
@@ -69,6 +70,19 @@ pub struct ReadOptions {
     /// Reorder samples that go backwards in time (and keep the last of
     /// exact duplicates) instead of refusing the file.
     pub sort: bool,
+    /// Tables: the time column's name (case-insensitive). Default: the
+    /// first of [`historian::TIME_COLUMNS`] present.
+    pub time_column: Option<String>,
+    /// Tables: the time column's format, a strftime format or `unix-s`,
+    /// `unix-ms`, `unix-us`, `unix-ns`, `excel`. Default: detected.
+    pub time_format: Option<String>,
+    /// The time zone of wall-clock times without an offset. Default: UTC.
+    pub timezone: Option<chrono_tz::Tz>,
+    /// CSV: the field delimiter. Default: detected among `,`, `;`, tab, `|`.
+    pub delimiter: Option<u8>,
+    /// CSV: whether numbers are written with a decimal comma. Default:
+    /// detected.
+    pub decimal_comma: Option<bool>,
 }
 
 /// Detect the kind of file from its first bytes (and, for text, its name).
@@ -84,8 +98,15 @@ pub fn detect(path: &Path) -> Result<FileKind> {
     if magic.starts_with(b"PAR1") {
         return Ok(FileKind::Parquet);
     }
-    let is_csv_name = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    if is_csv_name && magic.iter().all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace()) {
+    let ext = |e: &str| path.extension().and_then(|x| x.to_str()).is_some_and(|x| x.eq_ignore_ascii_case(e));
+    // UTF-8 text (Excel writes a byte-order mark and non-ASCII units such
+    // as `°C`); the first bytes may end inside a character.
+    let body = magic.strip_prefix(b"\xef\xbb\xbf").unwrap_or(magic);
+    let text = match std::str::from_utf8(body) {
+        Ok(t) => t.chars().all(|c| !c.is_control() || c.is_ascii_whitespace()),
+        Err(e) => e.error_len().is_none() && body[..e.valid_up_to()].iter().all(|b| !b.is_ascii_control() || b.is_ascii_whitespace()),
+    };
+    if (ext("csv") || ext("txt")) && text {
         return Ok(FileKind::Csv);
     }
     Err(Error::UnknownFormat { magic: magic.to_vec() }.at_path(path))

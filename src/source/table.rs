@@ -16,7 +16,8 @@ use std::path::Path;
 use polars::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::frame::{Quality, RawLog, SourceInfo, TagSeries, parse_rfc3339, rfc3339};
+use crate::frame::{Quality, RawLog, SourceInfo, TagSeries, TimeInfo, rfc3339};
+use crate::source::historian::{self, TimeReader};
 use crate::source::{ReadOptions, TagFilter};
 
 /// Table layout.
@@ -28,7 +29,6 @@ pub enum Layout {
     Long,
 }
 
-const TIME_COLUMNS: [&str; 2] = ["timestamp", "time"];
 const ROW: &str = "__forensics_row";
 
 /// Read a Parquet log; only the selected columns (wide) and the requested
@@ -38,7 +38,7 @@ pub fn read_parquet(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
         check_parquet_ranges(path)?;
         let p = PlRefPath::try_from_path(path)?;
         let lf = LazyFrame::scan_parquet(p, ScanArgsParquet::default())?;
-        read_lazy(lf, opts, "parquet")
+        read_lazy(lf, opts, "parquet", Rows::rows(0), false)
     })
 }
 
@@ -228,35 +228,96 @@ fn check_parquet_ranges(path: &Path) -> Result<()> {
 /// Read a CSV log. Under [`no_panic`] like Parquet: no CSV input has made
 /// polars panic in fuzzing so far, but its CSV reader shares the decoders
 /// that did for Parquet, and a panic must never reach the user.
+///
+/// The delimiter and decimal comma are detected from the first lines
+/// unless given ([`historian::sniff_csv`]). A value column polars cannot
+/// read as numbers (a status text after its inference window) is read
+/// again as text, where status texts become bad samples.
 pub fn read_csv(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
     no_panic("CSV", || read_csv_inner(path, opts))
 }
 
 fn read_csv_inner(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
-    let mut df = CsvReadOptions::default()
-        .with_has_header(true)
-        .with_infer_schema_length(Some(10_000))
-        .try_into_reader_with_file_path(Some(path.to_path_buf()))?
-        .finish()?;
+    let head = csv_head(path)?;
+    let (delim, comma) = historian::sniff_csv(&head);
+    let delim = opts.delimiter.unwrap_or(delim);
+    let comma = opts.decimal_comma.unwrap_or(comma && delim != b',');
+    if comma && delim == b',' {
+        return Err(Error::BadTable {
+            detail: "decimal commas in a file whose delimiter is ','".into(),
+            hint: "pass --delimiter ';' (or the file's delimiter) with --decimal comma".into(),
+        });
+    }
+    let read = |text: bool| {
+        CsvReadOptions::default()
+            .with_has_header(true)
+            .with_infer_schema_length(Some(if text { 0 } else { 10_000 }))
+            .map_parse_options(|p| p.with_separator(delim).with_decimal_comma(comma))
+            .try_into_reader_with_file_path(Some(path.to_path_buf()))?
+            .finish()
+    };
+    let mut df = match read(false) {
+        Ok(df) => df,
+        Err(first) => read(true).map_err(|_| csv_error(path, delim, comma, &first))?,
+    };
     // polars keeps a quoted header's doubled quotes (`"a""b"` → `a""b`):
     // take the names from our own RFC 4180 parse of the header line.
-    if let Some(names) = csv_header(path)
-        && names.len() == df.width()
-        && names.iter().zip(df.get_column_names()).any(|(a, b)| a.as_str() != b.as_str())
-    {
+    let names = csv_header(&head, delim);
+    if names.len() == df.width() && names.iter().zip(df.get_column_names()).any(|(a, b)| a.as_str() != b.as_str()) {
         df.set_column_names(&names.iter().map(String::as_str).collect::<Vec<_>>())?;
     }
-    read_lazy(df.lazy(), opts, "csv")
+    read_lazy(df.lazy(), opts, "csv", Rows::lines(2), comma)
+}
+
+/// The first MiB of a CSV file as text, without a byte-order mark.
+fn csv_head(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let mut buf = Vec::new();
+    std::fs::File::open(path)?.take(1 << 20).read_to_end(&mut buf)?;
+    let text = String::from_utf8_lossy(&buf);
+    Ok(text.strip_prefix('\u{feff}').unwrap_or(&text).to_string())
+}
+
+/// One line instead of polars' message: the first line whose field count
+/// differs from the header's (the usual cause: a wrong delimiter), else
+/// polars' own words.
+fn csv_error(path: &Path, delim: u8, comma: bool, e: &PolarsError) -> Error {
+    let shown = if delim == b'\t' { "\\t".to_string() } else { (delim as char).to_string() };
+    let mut r = csv::ReaderBuilder::new().delimiter(delim).has_headers(false).flexible(true).from_path(path).ok();
+    let mut width = None;
+    let mut found = None;
+    for rec in r.iter_mut().flat_map(|r| r.records()) {
+        let Ok(rec) = rec else { break };
+        let line = rec.position().map_or(0, |p| p.line());
+        match width {
+            None => width = Some(rec.len()),
+            Some(w) if rec.len() != w && !(rec.len() == 1 && rec.get(0) == Some("")) => {
+                found = Some((line, rec.len(), w));
+                break;
+            }
+            _ => {}
+        }
+    }
+    match found {
+        Some((line, n, w)) => Error::BadTable {
+            detail: format!("line {line} has {n} fields where the header has {w} (delimiter '{shown}')"),
+            hint: "pass --delimiter with the file's delimiter (',', ';', '\\t', '|'), or repair that line".into(),
+        },
+        None => Error::BadTable {
+            detail: format!(
+                "not readable as CSV with delimiter '{shown}' and decimal {} ({})",
+                if comma { "comma" } else { "point" },
+                e.to_string().split(['\n', ';']).next().unwrap_or("").trim()
+            ),
+            hint: "pass --delimiter and --decimal for the file's separators".into(),
+        },
+    }
 }
 
 /// The fields of a CSV file's first record (RFC 4180: quoted fields may
-/// hold commas, newlines and doubled quotes); `None` if it cannot be read.
-fn csv_header(path: &Path) -> Option<Vec<String>> {
-    use std::io::Read;
-    let mut buf = Vec::new();
-    std::fs::File::open(path).ok()?.take(1 << 20).read_to_end(&mut buf).ok()?;
-    let text = String::from_utf8_lossy(&buf);
-    let (mut fields, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, text.chars().peekable());
+/// hold the delimiter, newlines and doubled quotes).
+fn csv_header(head: &str, delim: u8) -> Vec<String> {
+    let (mut fields, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, head.chars().peekable());
     while let Some(c) = chars.next() {
         match (c, quoted) {
             ('"', true) if chars.peek() == Some(&'"') => {
@@ -265,63 +326,92 @@ fn csv_header(path: &Path) -> Option<Vec<String>> {
             }
             ('"', true) => quoted = false,
             ('"', false) if field.is_empty() => quoted = true,
-            (',', false) => fields.push(std::mem::take(&mut field)),
+            (c, false) if c == delim as char => fields.push(std::mem::take(&mut field)),
             ('\n' | '\r', false) => break,
             (c, _) => field.push(c),
         }
     }
     fields.push(field);
-    Some(fields)
+    fields
 }
 
-fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawLog> {
+/// The long layout's columns among the headers (case-insensitive): the
+/// tag, the value and, if present, the quality.
+fn long_columns(names: &[String]) -> Option<(usize, usize, Option<usize>)> {
+    let find = |keys: &[&str]| names.iter().position(|n| keys.iter().any(|k| n.trim().eq_ignore_ascii_case(k)));
+    let tag = find(&["tag", "tagname", "tag name", "name"])?;
+    let value = find(&["value"])?;
+    Some((tag, value, find(&["quality", "status"])))
+}
+
+/// Read a table (Parquet, CSV) whose rows `rows` counts for messages;
+/// `comma`: text numbers have decimal commas.
+fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, comma: bool) -> Result<RawLog> {
     let schema = lf.collect_schema()?;
     let names: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();
-    let tcol = TIME_COLUMNS.iter().find(|c| names.iter().any(|n| n == *c)).ok_or_else(|| Error::BadLayout {
-        detail: format!("no 'timestamp' column (columns: {})", preview(&names)),
-        hint: "a log table needs a 'timestamp' column (Arrow timestamp, int64 ns since the epoch, or RFC 3339 text)",
-    })?;
-    let tdtype = schema.get(tcol).cloned().unwrap();
-    let layout = if names.iter().any(|n| n == "tag") && names.iter().any(|n| n == "value") { Layout::Long } else { Layout::Wide };
+    let ti = historian::find_time_column(&names, opts.time_column.as_deref())?;
+    let tcol = names[ti].clone();
+    let tdtype = schema.get(&tcol).cloned().unwrap();
+    let long = long_columns(&names).filter(|&(t, v, _)| t != ti && v != ti);
+    let layout = if long.is_some() { Layout::Long } else { Layout::Wide };
     let filter = TagFilter::new(&opts.tags)?;
+    let mut reader = TimeReader::new(&tcol, opts.time_format.as_deref(), opts.timezone)?;
     // Time range pushed into the scan (row groups outside it are skipped),
     // in the column's own unit. Only then are file row numbers (for
     // messages) not the row indices: a row index column costs a u32 and a
     // usize per row of a long table.
-    let bound = time_bound_expr(tcol, &tdtype, opts)?;
+    let bound = time_bound_expr(&lf, &tcol, &tdtype, opts, &mut reader)?;
     let row = if bound.is_some() { vec![col(ROW)] } else { Vec::new() };
     if let Some(bound) = bound {
         lf = lf.with_row_index(ROW, None).filter(bound);
     }
     let all_tags: Vec<String>;
-    let series = match layout {
-        Layout::Wide => {
-            all_tags = names.iter().filter(|n| *n != tcol).cloned().collect();
-            let selected: Vec<&String> = all_tags.iter().filter(|n| filter.matches(n)).collect();
+    let series = match long {
+        None => {
+            // Headers `TAG [unit]` name the tag TAG.
+            let split: Vec<(String, Option<String>)> = names.iter().map(|n| historian::split_unit(n)).collect();
+            let mut columns: Vec<(&String, &String, &Option<String>)> = Vec::new();
+            for (i, (n, (tag, unit))) in names.iter().zip(&split).enumerate() {
+                if i == ti {
+                    continue;
+                }
+                if let Some((other, _, _)) = columns.iter().find(|(_, t, _)| *t == tag) {
+                    return Err(Error::BadTable {
+                        detail: format!("columns '{other}' and '{n}' both name the tag '{tag}'"),
+                        hint: "rename one of the columns in the export".into(),
+                    });
+                }
+                columns.push((n, tag, unit));
+            }
+            all_tags = columns.iter().map(|(_, t, _)| (*t).clone()).collect();
+            let selected: Vec<_> = columns.into_iter().filter(|(_, t, _)| filter.matches(t)).collect();
             let mut cols = row.clone();
-            cols.push(col(*tcol));
-            cols.extend(selected.iter().map(|n| col(n.as_str())));
+            cols.push(col(tcol.as_str()));
+            cols.extend(selected.iter().map(|(n, _, _)| col(n.as_str())));
             let mut df = lf.select(cols).collect()?;
-            let rows = row_numbers(&df)?;
-            let t = timestamps(df.column(tcol)?, &rows)?;
+            let rows = rows.kept(&df)?;
+            let t = timestamps(df.column(&tcol)?, &rows, &mut reader, None)?;
             let keep: Vec<bool> = t.iter().map(|&x| in_range(opts, x)).collect();
             let every = keep.iter().all(|&k| k);
             let t: Vec<i64> = t.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(x, _)| x).collect();
             let mut out = Vec::with_capacity(selected.len());
-            for name in selected {
+            for (name, tag, unit) in selected {
                 // Each column leaves the table as it is converted, so the
                 // table and the log are not both held whole.
                 let column = df.drop_in_place(name)?;
-                let mut values = numeric(&column, name, &rows)?;
+                let (mut values, mut status) = numeric(&column, tag, &rows, comma)?;
                 drop(column);
                 if !every {
                     let mut k = keep.iter();
                     values.retain(|_| *k.next().expect("one keep flag per row"));
+                    let mut k = keep.iter();
+                    status.retain(|_| *k.next().expect("one keep flag per row"));
                 }
                 // A null cell means "this tag has no sample at this row's
                 // time" (rows are the union of all tags' times), not a sample.
-                let mut s = TagSeries::new(name.as_str());
-                if values.iter().all(|v| !v.is_nan()) {
+                let mut s = TagSeries::new(tag.as_str());
+                s.unit.clone_from(unit);
+                if status.is_empty() && values.iter().all(|v| !v.is_nan()) {
                     s.t_ns = t.clone();
                     s.value = values;
                     s.quality = vec![Quality::Good; t.len()];
@@ -330,9 +420,11 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
                     s.t_ns.reserve_exact(n);
                     s.value.reserve_exact(n);
                     s.quality.reserve_exact(n);
-                    for (&ti, v) in t.iter().zip(values) {
-                        if !v.is_nan() {
-                            s.push(ti, v, Quality::Good);
+                    for (i, (&tv, v)) in t.iter().zip(values).enumerate() {
+                        match status.get(i).copied().flatten() {
+                            Some(st) => s.push_status(tv, st),
+                            None if !v.is_nan() => s.push(tv, v, Quality::Good),
+                            None => {}
                         }
                     }
                 }
@@ -340,19 +432,22 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             }
             out
         }
-        Layout::Long => {
+        Some((tag_i, value_i, quality_i)) => {
+            let (tag_c, value_c) = (names[tag_i].as_str(), names[value_i].as_str());
             let mut cols = row.clone();
-            cols.extend([col(*tcol), col("tag").cast(DataType::String), col("value")]);
-            let has_quality = names.iter().any(|n| n == "quality");
-            if has_quality {
-                cols.push(col("quality"));
+            cols.extend([col(tcol.as_str()), col(tag_c).cast(DataType::String), col(value_c)]);
+            if let Some(q) = quality_i {
+                cols.push(col(names[q].as_str()));
             }
             let df = lf.select(cols).collect()?;
-            let rows = row_numbers(&df)?;
-            let t = timestamps(df.column(tcol)?, &rows)?;
-            let tags = df.column("tag")?.str()?.clone();
-            let values = numeric(df.column("value")?, "value", &rows)?;
-            let quality = if has_quality { qualities(df.column("quality")?)? } else { vec![Quality::Good; t.len()] };
+            let rows = rows.kept(&df)?;
+            let tags = df.column(tag_c)?.str()?.clone();
+            let t = timestamps(df.column(&tcol)?, &rows, &mut reader, Some(&tags))?;
+            let (values, status) = numeric(df.column(value_c)?, "value", &rows, comma)?;
+            let quality = match quality_i {
+                Some(q) => qualities(df.column(names[q].as_str())?)?,
+                None => vec![Quality::Good; t.len()],
+            };
             // Rows come in runs of one tag (historian exports are sorted by
             // tag or by time); the tag's slot is looked up once per run, not
             // once per row with a String made for it.
@@ -360,9 +455,9 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             let mut by_tag: Vec<TagSeries> = Vec::new();
             let mut current: Option<(&str, Option<usize>)> = None;
             for (i, tag) in tags.iter().enumerate() {
-                let tag = tag.ok_or_else(|| Error::BadLayout {
-                    detail: format!("row {}: tag is null", rows.at(i)),
-                    hint: "every row of a long table needs a tag name",
+                let tag = tag.ok_or_else(|| Error::BadTable {
+                    detail: format!("{}: tag is null", rows.at(i)),
+                    hint: "every row of a long table needs a tag name".into(),
                 })?;
                 let slot = match current {
                     Some((name, slot)) if name == tag => slot,
@@ -380,7 +475,10 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
                 if let Some(j) = slot
                     && in_range(opts, t[i])
                 {
-                    by_tag[j].push(t[i], values[i], quality[i]);
+                    match status.get(i).copied().flatten() {
+                        Some(st) => by_tag[j].push_status(t[i], st),
+                        None => by_tag[j].push(t[i], values[i], quality[i]),
+                    }
                 }
             }
             all_tags = slots.keys().map(|k| k.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
@@ -390,11 +488,14 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
             by_tag
         }
     };
+    let time = reader.finish();
     let mut log = RawLog {
         series,
         source: SourceInfo {
             format: format.into(),
             layout: if layout == Layout::Wide { "wide" } else { "long" }.into(),
+            notes: time_notes(&time),
+            time: Some(time),
             ..Default::default()
         },
     };
@@ -406,17 +507,38 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str) -> Result<RawL
     Ok(log)
 }
 
+/// What the user should know about how the times were read.
+fn time_notes(t: &TimeInfo) -> Vec<String> {
+    let mut out = Vec::new();
+    if t.naive && t.timezone.is_none() {
+        out.push(format!(
+            "times in '{}' have no UTC offset and were read as UTC; pass --timezone ZONE (e.g. Europe/Berlin) if they are plant local time",
+            t.column
+        ));
+    }
+    for s in &t.dst {
+        let back = s.from_offset > s.to_offset;
+        let mut line = format!(
+            "clocks go {} at {} ({} → {})",
+            if back { "back" } else { "forward" },
+            s.at,
+            s.from_offset,
+            s.to_offset
+        );
+        if s.repeated > 0 {
+            line.push_str(&format!(": {} samples of the repeated hour placed by file order", s.repeated));
+        }
+        if s.nonexistent > 0 {
+            line.push_str(&format!(": {} samples at wall times that do not exist, read with offset {}", s.nonexistent, s.from_offset));
+        }
+        out.push(line);
+    }
+    out
+}
+
 /// The time range again, for timestamps the scan could not filter (text).
 fn in_range(opts: &ReadOptions, t: i64) -> bool {
     opts.from_ns.is_none_or(|f| t >= f) && opts.to_ns.is_none_or(|e| t < e)
-}
-
-fn preview(names: &[String]) -> String {
-    let mut s = names.iter().take(8).map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", ");
-    if names.len() > 8 {
-        s.push_str(&format!(", … ({} in all)", names.len()));
-    }
-    s
 }
 
 fn unit_ns(tu: TimeUnit) -> i64 {
@@ -427,72 +549,88 @@ fn unit_ns(tu: TimeUnit) -> i64 {
     }
 }
 
-fn time_bound_expr(tcol: &str, dtype: &DataType, opts: &ReadOptions) -> Result<Option<Expr>> {
-    let to_unit = |ns: i64, ceil: bool| -> Option<(Expr, DataType)> {
-        match dtype {
-            DataType::Datetime(tu, _) => {
-                let f = unit_ns(*tu);
-                let v = if ceil { ns.div_euclid(f) + i64::from(ns.rem_euclid(f) != 0) } else { ns.div_euclid(f) };
-                Some((lit(v), DataType::Int64))
+/// The time range as a filter on the column, in its own unit: Arrow
+/// timestamps, and integers once their unit is known from the first value.
+fn time_bound_expr(lf: &LazyFrame, tcol: &str, dtype: &DataType, opts: &ReadOptions, reader: &mut TimeReader) -> Result<Option<Expr>> {
+    if opts.from_ns.is_none() && opts.to_ns.is_none() {
+        return Ok(None);
+    }
+    let f = match dtype {
+        DataType::Datetime(tu, _) => unit_ns(*tu),
+        DataType::Int64 => {
+            let first = lf.clone().select([col(tcol)]).drop_nulls(None).first().collect()?;
+            let Some(v) = first.column(tcol)?.i64()?.get(0) else { return Ok(None) };
+            reader.detect_number(v as f64, true)?;
+            match reader.unix_unit() {
+                Some(f) => f,
+                None => return Ok(None),
             }
-            DataType::Int64 => Some((lit(ns), DataType::Int64)),
-            _ => None,
         }
+        _ => return Ok(None),
     };
+    let to_unit = |ns: i64| lit(ns.div_euclid(f) + i64::from(ns.rem_euclid(f) != 0));
     let c = || col(tcol).cast(DataType::Int64);
-    let mut e: Option<Expr> = None;
-    if let Some(f) = opts.from_ns
-        && let Some((v, _)) = to_unit(f, true)
-    {
-        e = Some(c().gt_eq(v));
-    }
-    if let Some(t) = opts.to_ns
-        && let Some((v, _)) = to_unit(t, true)
-    {
-        let x = c().lt(v);
-        e = Some(match e {
-            Some(e) => e.and(x),
-            None => x,
-        });
-    }
-    Ok(e)
+    let from = opts.from_ns.map(|v| c().gt_eq(to_unit(v)));
+    let to = opts.to_ns.map(|v| c().lt(to_unit(v)));
+    Ok(match (from, to) {
+        (Some(a), Some(b)) => Some(a.and(b)),
+        (a, b) => a.or(b),
+    })
 }
 
-/// File row numbers of the rows read, for messages.
-enum Rows {
-    /// Every row was read: row `i` is file row `i`.
-    All,
+/// File positions of the rows read, for messages: `line 302` of a CSV
+/// file (header on line 1), `row 14` of a Parquet file.
+struct Rows {
     /// A time range was pushed into the scan: the file rows of those kept.
-    Kept(Vec<usize>),
+    kept: Option<Vec<usize>>,
+    /// The position of row 0.
+    first: usize,
+    word: &'static str,
 }
 
 impl Rows {
-    fn at(&self, i: usize) -> usize {
-        match self {
-            Rows::All => i,
-            Rows::Kept(r) => r[i],
+    /// CSV: line numbers, row 0 on line `first`.
+    fn lines(first: usize) -> Rows {
+        Rows { kept: None, first, word: "line" }
+    }
+
+    /// Parquet: row numbers, row 0 being `first`.
+    fn rows(first: usize) -> Rows {
+        Rows { kept: None, first, word: "row" }
+    }
+
+    fn at(&self, i: usize) -> String {
+        let r = self.kept.as_ref().map_or(i, |k| k[i]);
+        format!("{} {}", self.word, r + self.first)
+    }
+
+    /// The rows kept by a pushed-down time range, from the row index column.
+    fn kept(self, df: &DataFrame) -> Result<Rows> {
+        if df.column(ROW).is_err() {
+            return Ok(self);
         }
+        let c = df.column(ROW)?.cast(&DataType::UInt64)?;
+        Ok(Rows { kept: Some(c.u64()?.into_no_null_iter().map(|r| r as usize).collect()), ..self })
     }
 }
 
-fn row_numbers(df: &DataFrame) -> Result<Rows> {
-    if df.column(ROW).is_err() {
-        return Ok(Rows::All);
-    }
-    let c = df.column(ROW)?.cast(&DataType::UInt64)?;
-    Ok(Rows::Kept(c.u64()?.into_no_null_iter().map(|r| r as usize).collect()))
-}
-
-/// Timestamps of a column as ns since the epoch; `rows` gives file rows for
-/// messages. Text timestamps (CSV) must be RFC 3339.
-fn timestamps(c: &Column, rows: &Rows) -> Result<Vec<i64>> {
-    let null = |i: usize| Error::BadLayout {
-        detail: format!("row {}: timestamp is null", rows.at(i)),
-        hint: "every sample needs a time; drop such rows from the export",
+/// Timestamps of a column as ns since the epoch, read by `r` (formats, time
+/// zone); `groups` (a long table's tags) restart the daylight-saving
+/// ordering per tag.
+fn timestamps(c: &Column, rows: &Rows, r: &mut TimeReader, groups: Option<&StringChunked>) -> Result<Vec<i64>> {
+    let null = |i: usize| Error::BadTable {
+        detail: format!("{}: timestamp is null", rows.at(i)),
+        hint: "every sample needs a time; drop such rows from the export".into(),
+    };
+    let group = |r: &mut TimeReader, i: usize| {
+        if let Some(g) = groups.and_then(|g| g.get(i)) {
+            r.group(g);
+        }
     };
     let s = c.as_materialized_series();
     match s.dtype() {
         DataType::Datetime(tu, _) => {
+            r.arrow();
             let f = unit_ns(*tu);
             s.datetime()?
                 .physical()
@@ -500,66 +638,99 @@ fn timestamps(c: &Column, rows: &Rows) -> Result<Vec<i64>> {
                 .enumerate()
                 .map(|(i, v)| {
                     let v = v.ok_or_else(|| null(i))?;
-                    v.checked_mul(f).ok_or_else(|| Error::BadLayout {
-                        detail: format!("row {}: timestamp {v} overflows 64-bit nanoseconds", rows.at(i)),
-                        hint: "times must lie between 1677 and 2262",
+                    v.checked_mul(f).ok_or_else(|| Error::BadTable {
+                        detail: format!("{}: timestamp {v} overflows 64-bit nanoseconds", rows.at(i)),
+                        hint: "times must lie between 1677 and 2262".into(),
                     })
                 })
                 .collect()
         }
         DataType::Int64 | DataType::Int32 | DataType::UInt32 | DataType::UInt64 => {
             let s = s.cast(&DataType::Int64)?;
-            s.i64()?.iter().enumerate().map(|(i, v)| v.ok_or_else(|| null(i))).collect()
-        }
-        DataType::String => s
-            .str()?
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                let v = v.ok_or_else(|| null(i))?;
-                parse_rfc3339(v).or_else(|| v.trim().parse::<i64>().ok()).ok_or_else(|| Error::BadLayout {
-                    detail: format!("row {}: timestamp '{v}' is neither RFC 3339 nor integer ns", rows.at(i)),
-                    hint: "write times as 2024-01-01T00:00:00Z or as int64 ns since the epoch",
+            let ca = s.i64()?;
+            if let Some(v) = ca.iter().flatten().next() {
+                r.detect_number(v as f64, true)?;
+            }
+            ca.iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    group(r, i);
+                    r.integer(v.ok_or_else(|| null(i))?, &|| rows.at(i))
                 })
-            })
-            .collect(),
-        other => Err(Error::BadLayout {
-            detail: format!("timestamp column has type {other}"),
-            hint: "use an Arrow timestamp (any unit) or int64 ns since the epoch",
+                .collect()
+        }
+        DataType::Float64 | DataType::Float32 => {
+            let s = s.cast(&DataType::Float64)?;
+            s.f64()?
+                .iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    group(r, i);
+                    r.number(v.ok_or_else(|| null(i))?, &|| rows.at(i))
+                })
+                .collect()
+        }
+        DataType::String => {
+            let ca = s.str()?;
+            r.detect_text(ca.iter().flatten())?;
+            ca.iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    group(r, i);
+                    r.text(v.ok_or_else(|| null(i))?, || rows.at(i))
+                })
+                .collect()
+        }
+        other => Err(Error::BadTable {
+            detail: format!("time column '{}' has type {other}", c.name()),
+            hint: "use an Arrow timestamp, numbers (Unix time, Excel days) or text times; see docs/historian.md".into(),
         }),
     }
 }
 
-/// A value column as f64 (null → NaN). Text is parsed; the first value that
-/// is not a number is an error naming the tag and row.
-fn numeric(c: &Column, tag: &str, rows: &Rows) -> Result<Vec<f64>> {
+/// A value column as f64 (null → NaN), and the status text of each cell
+/// that holds one (empty when none does). Text is parsed (with a decimal
+/// comma when `comma`); text that is neither a number nor a status is an
+/// error naming the tag and the row.
+fn numeric(c: &Column, tag: &str, rows: &Rows, comma: bool) -> Result<(Vec<f64>, Vec<Option<&'static str>>)> {
     let s = c.as_materialized_series();
     let dt = s.dtype().clone();
     if dt.is_primitive_numeric() || dt == DataType::Boolean {
         let s = s.cast(&DataType::Float64)?;
-        return Ok(s.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect());
+        return Ok((s.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect(), Vec::new()));
     }
     if dt == DataType::Null {
-        return Ok(vec![f64::NAN; s.len()]);
+        return Ok((vec![f64::NAN; s.len()], Vec::new()));
     }
     if dt == DataType::String {
-        return s
-            .str()?
-            .iter()
-            .enumerate()
-            .map(|(i, v)| match v.map(str::trim) {
-                None | Some("") => Ok(f64::NAN),
-                Some(t) => t.parse::<f64>().map_err(|_| Error::NotNumeric {
-                    tag: tag.to_string(),
-                    row: rows.at(i),
-                    value: t.chars().take(40).collect(),
-                }),
-            })
-            .collect();
+        let ca = s.str()?;
+        let mut values = Vec::with_capacity(ca.len());
+        let mut status: Vec<Option<&'static str>> = Vec::new();
+        for (i, v) in ca.iter().enumerate() {
+            match v.map(|v| historian::cell(v, comma)).unwrap_or(Ok(None)) {
+                Ok(v) => values.push(v.unwrap_or(f64::NAN)),
+                Err(Some(st)) => {
+                    status.resize(i, None);
+                    status.push(Some(st));
+                    values.push(f64::NAN);
+                }
+                Err(None) => {
+                    return Err(Error::BadCell {
+                        tag: tag.to_string(),
+                        at: rows.at(i),
+                        value: v.unwrap_or("").trim().chars().take(40).collect(),
+                    });
+                }
+            }
+        }
+        if !status.is_empty() {
+            status.resize(values.len(), None);
+        }
+        return Ok((values, status));
     }
-    Err(Error::BadLayout {
+    Err(Error::BadTable {
         detail: format!("column '{tag}' has type {dt}, not a number"),
-        hint: "tag columns must be numeric (int, float or bool)",
+        hint: "tag columns must be numeric (int, float or bool)".into(),
     })
 }
 

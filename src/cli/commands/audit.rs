@@ -62,7 +62,7 @@ struct Audited {
 }
 
 fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Result<Audited> {
-    let full = load_frame(log_path, &a.read, g)?;
+    let full = load_frame(log_path, &a.read, Some(plant_path), g)?;
     let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     if plant.file.mpc.is_empty() {
         return Err(Error::Plant {

@@ -66,10 +66,14 @@ pub fn run(a: &ConvertArgs, g: &Global) -> Result<u8> {
     }
     opts.salvage = a.salvage;
     opts.sort = a.sort;
+    crate::cli::load::table_options(&mut opts, &a.table)?;
     let sp = spinner(g, format!("reading {}", a.input.display()));
     let log = source::read(&a.input, &opts)?;
     if let Some(s) = &log.source.salvage {
         note(g, &format!("warning: {}: salvaged: {s}", a.input.display()));
+    }
+    for n in &log.source.notes {
+        note(g, &format!("warning: {}: {n}", a.input.display()));
     }
     let nulled = if matches!(format, Format::ParquetWide | Format::CsvWide) {
         log.series.iter().map(|s| (0..s.len()).filter(|&i| s.value[i].is_finite() && s.quality[i] != Quality::Good).count()).sum()

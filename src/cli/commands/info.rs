@@ -6,7 +6,11 @@ use serde::Serialize;
 use crate::cli::args::{Global, InfoArgs};
 use crate::cli::load::load;
 use crate::cli::output::{human_duration, print_json};
-use crate::frame::{ChannelInfo, LostSpan, rfc3339};
+use std::collections::BTreeMap;
+
+use crate::cli::load::timezone;
+use crate::cli::output::shown;
+use crate::frame::{ChannelInfo, LostSpan, TimeInfo, rfc3339};
 
 /// `info --json` (schema: `schemas/info.schema.json`). Field names are stable.
 #[derive(Debug, Serialize)]
@@ -39,6 +43,11 @@ pub struct InfoReport {
     pub salvage: Option<String>,
     /// With `--salvage`: the damaged stretches skipped (time span, channels).
     pub lost: Vec<LostSpan>,
+    /// Tables: how the time column was read (format, time zone,
+    /// daylight-saving shifts).
+    pub time: Option<TimeInfo>,
+    /// What the reader assumed or adjusted (also printed as warnings).
+    pub notes: Vec<String>,
 }
 
 /// One tag of [`InfoReport`].
@@ -62,10 +71,17 @@ pub struct TagInfo {
     pub collisions: usize,
     /// First and last valid value's range [min, max], when any.
     pub range: Option<[f64; 2]>,
+    /// Engineering unit from the file's header (`TAG [unit]`), if any.
+    pub unit: Option<String>,
+    /// Samples per historian status text (`I/O Timeout`) in value cells,
+    /// read as bad samples.
+    pub status: BTreeMap<String, usize>,
 }
 
 pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
     let (log, frame) = load(&a.log, g)?;
+    let tz = timezone(&a.log.read.table)?;
+    let series = |j: usize| log.series.iter().find(|s| s.tag == frame.tags[j]);
     let tags = (0..frame.tags.len())
         .map(|j| {
             let gaps = frame.gaps(j);
@@ -83,6 +99,8 @@ pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
                 gaps: gaps.len(),
                 collisions: frame.stats[j].collisions,
                 range,
+                unit: series(j).and_then(|s| s.unit.clone()),
+                status: series(j).map(|s| s.status_counts().into_iter().map(|(t, n)| (t.to_string(), n)).collect()).unwrap_or_default(),
             }
         })
         .collect();
@@ -101,20 +119,41 @@ pub fn run(a: &InfoArgs, g: &Global) -> Result<u8> {
         indexed: log.source.indexed,
         salvage: log.source.salvage.clone(),
         lost: log.source.lost.clone(),
+        time: log.source.time.clone(),
+        notes: log.source.notes.clone(),
     };
     if a.json {
         print_json(&report)?;
     } else {
-        print_text(&report)?;
+        print_text(&report, tz)?;
     }
     Ok(0)
 }
 
-fn print_text(r: &InfoReport) -> std::io::Result<()> {
+fn print_text(r: &InfoReport, tz: Option<chrono_tz::Tz>) -> std::io::Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{}  ({} {})", r.file, r.format, r.layout)?;
-    writeln!(out, "  span    {} .. {}  ({})", r.start, r.end, human_duration(r.span_s))?;
+    writeln!(out, "  span    {} .. {}  ({})", shown(&r.start, tz), shown(&r.end, tz), human_duration(r.span_s))?;
+    if let Some(t) = &r.time {
+        let zone = match (&t.timezone, t.naive) {
+            (Some(z), true) => format!(", wall-clock times in {z}"),
+            (None, true) => ", wall-clock times read as UTC".into(),
+            _ => String::new(),
+        };
+        writeln!(out, "  time    column '{}', {}{zone}", t.column, t.format)?;
+        for d in &t.dst {
+            writeln!(
+                out,
+                "  dst     {} {} → {}: {} repeated-hour samples placed by file order, {} at non-existent wall times",
+                shown(&d.at, tz),
+                d.from_offset,
+                d.to_offset,
+                d.repeated,
+                d.nonexistent
+            )?;
+        }
+    }
     writeln!(out, "  period  {} s, {} grid points, {} tags", r.period_s, r.grid_points, r.tags.len())?;
     if !r.compression.is_empty() {
         writeln!(
@@ -140,17 +179,23 @@ fn print_text(r: &InfoReport) -> std::io::Result<()> {
         )?;
     }
     let w = r.tags.iter().map(|t| t.tag.chars().count()).max().unwrap_or(3).max(3);
-    writeln!(out, "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", "samples", "valid", "bad", "gaps", "longest")?;
+    let units = r.tags.iter().any(|t| t.unit.is_some());
+    let uw = r.tags.iter().filter_map(|t| t.unit.as_ref()).map(|u| u.chars().count()).max().unwrap_or(0).max(4);
+    let unit = |u: &str| if units { format!(" {u:<uw$}") } else { String::new() };
+    writeln!(out, "  {:<w$}{}  {:>9} {:>9} {:>8} {:>6} {:>10}", "tag", unit("unit"), "samples", "valid", "bad", "gaps", "longest")?;
     for t in &r.tags {
+        let status = t.status.iter().map(|(s, n)| format!("{n} {s}")).collect::<Vec<_>>().join(", ");
         writeln!(
             out,
-            "  {:<w$}  {:>9} {:>9} {:>8} {:>6} {:>10}",
+            "  {:<w$}{}  {:>9} {:>9} {:>8} {:>6} {:>10}{}",
             t.tag,
+            unit(t.unit.as_deref().unwrap_or("-")),
             t.samples,
             t.valid,
             t.bad_quality,
             t.gaps,
-            if t.gaps == 0 { "-".to_string() } else { human_duration(t.longest_gap_s) }
+            if t.gaps == 0 { "-".to_string() } else { human_duration(t.longest_gap_s) },
+            if status.is_empty() { String::new() } else { format!("  status: {status}") }
         )?;
     }
     Ok(())

@@ -13,7 +13,7 @@ use crate::frame::{TagFrame, human_duration};
 use crate::segment::{parse_instant, parse_span};
 
 pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
-    let full = load_frame(&a.log.log, &a.log.read, g)?;
+    let full = load_frame(&a.log.log, &a.log.read, Some(&a.plant), g)?;
     let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
     let frame = match &a.span {
         Some(s) => full.slice(parse_span("--span", s, &full)?),

@@ -9,7 +9,8 @@ use anyhow::Result;
 use crate::cli::args::{FailOn, Global, OscillationArgs};
 use crate::cli::fleet;
 use crate::cli::load::{self, load_frame, load_plant, selection};
-use crate::cli::output::{analyse_plantwide, app_id, note, print_json, write_json};
+use crate::cli::output::{analyse_plantwide, app_id, hold_flag, human_duration, note, print_json, write_json};
+use crate::segment::gap_summary;
 use crate::diag::nonlinearity::Verdict;
 use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions};
 use crate::frame::{TagFrame, human_duration};
@@ -62,9 +63,27 @@ fn compute(
     opts: &PlantwideOptions,
     g: &Global,
 ) -> Result<(TagFrame, Option<Plant>, OscillationReport)> {
-    let frame = load_frame(log, &a.read, g)?;
+    let frame = load_frame(log, &a.read, plant_path, g)?;
     let plant = load_plant(plant_path, &frame, g)?;
     let sel = selection(&frame, plant.as_ref(), a.window.as_deref(), a.step.as_deref())?;
+    // A tag stored on change is better held than bridged: say which hold.
+    for &j in &sel.columns {
+        if let Some(s) = gap_summary(&frame, j)
+            && let Some(h) = s.hold_samples
+        {
+            note(
+                g,
+                &format!(
+                    "note: {}: tag '{}' looks stored on change ({} short gaps, typically {}): pass --hold {} rather than a larger --max-fill",
+                    log.display(),
+                    s.tag,
+                    s.count,
+                    human_duration(s.typical_samples as f64 * frame.period_secs()),
+                    hold_flag(&s.tag, h, frame.period_ns)
+                ),
+            );
+        }
+    }
     let report = analyse_plantwide(&frame, plant.as_ref(), &sel, opts, g).map_err(|e| e.at_path(log))?;
     Ok((frame, plant, report))
 }

@@ -44,7 +44,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     let Some(target) = a.rerun.target() else {
         bail!("replay needs a destination: --rrd FILE, --rerun (spawn a viewer) or --connect ADDR")
     };
-    let frame = load_frame(&a.log.log, &a.log.read, g)?;
+    let frame = load_frame(&a.log.log, &a.log.read, a.plant.as_deref(), g)?;
     let plant = load_plant(a.plant.as_deref(), &frame, g)?;
     let seg = periods(&frame, plant.as_ref(), &SegmentOptions::default()).map_err(|e| match &a.plant {
         Some(p) => e.at_path(p),

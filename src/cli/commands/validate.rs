@@ -38,7 +38,7 @@ pub fn run(a: &ValidateArgs, g: &Global) -> Result<u8> {
 }
 
 fn compute(log: &Path, plant_path: &Path, a: &ValidateArgs, g: &Global) -> Result<(TagFrame, Plant, ValidationReport)> {
-    let full = load_frame(log, &a.read, g)?;
+    let full = load_frame(log, &a.read, Some(plant_path), g)?;
     let plant = load_plant(Some(plant_path), &full, g)?.expect("a plant path was given");
     let frame = match &a.span {
         Some(s) => full.slice(parse_span("--span", s, &full)?),

@@ -70,7 +70,7 @@ fn non_numeric_value_in_mcap_and_csv() {
 
     let csv = d.path().join("wide.csv");
     std::fs::write(&csv, "timestamp,FC1.pv\n2024-01-01T00:00:00Z,1.5\n2024-01-01T00:00:01Z,oops\n").unwrap();
-    assert_bad_input(bin().arg("info").arg(&csv), &["wide.csv", "FC1.pv", "row 1", "oops", "not numeric"]);
+    assert_bad_input(bin().arg("info").arg(&csv), &["wide.csv", "FC1.pv", "line 3", "oops", "neither a number nor a historian status"]);
 }
 
 #[test]

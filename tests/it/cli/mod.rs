@@ -4,6 +4,7 @@ mod audit;
 mod bad_input;
 mod determinism;
 mod fleet;
+mod historian;
 mod limits;
 mod mismatch;
 mod oscillation;

@@ -2,6 +2,7 @@
 //! binary.
 
 mod fuzz_inputs;
+mod historian;
 mod interop;
 mod roundtrip;
 mod salvage;
