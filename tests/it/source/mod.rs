@@ -3,6 +3,7 @@
 
 mod foreign;
 mod fuzz_inputs;
+mod historian;
 mod interop;
 mod roundtrip;
 mod salvage;
