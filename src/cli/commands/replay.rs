@@ -143,7 +143,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             note(
                 g,
                 &format!(
-                    "{} oscillation(s) diagnosed over {}{}",
+                    "{} oscillation(s) diagnosed (windows: {}){}",
                     d.len(),
                     r.windowing.reason,
                     if d.is_empty() { String::new() } else { format!(": {}", d.join("; ")) }
