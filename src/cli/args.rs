@@ -203,7 +203,7 @@ pub enum Command {
         forensics audit --manifest fleet.toml --jobs 4 --memory-budget 8GiB -o fleet\n  \
         forensics audit --manifest fleet.toml --entry $SLURM_ARRAY_TASK_ID -o /shared/fleet\n\n\
         A fleet (--manifest, or several logs) writes DIR/<plant>/<log>/ per log and the findings as\n\
-        DIR/findings/plant=<p>/app=<a>/week=<YYYY-Www>/*.parquet for polars, DuckDB or Spark; a bad\n\
+        DIR/findings/plant=<p>/app=<a>/week=<YYYY-Www or all>/*.parquet for polars, DuckDB or Spark; a bad\n\
         log fails alone (exit 2 at the end). See docs/fleet.md.")]
     Audit(AuditArgs),
     /// Run a closed-loop simulation scenario and write the log, its plant
