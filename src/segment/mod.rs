@@ -464,35 +464,14 @@ pub fn auto_windows(frame: &TagFrame) -> (Vec<Window>, Windowing) {
     } else {
         "about a day each".to_string()
     };
-    let windowing = Windowing {
-        mode: WindowMode::Auto,
-        length,
-        step,
-        length_s: length as f64 * period_s,
-        step_s: step as f64 * period_s,
-        windows: ws.len(),
-        reason: format!(
-            "{} windows of {} every {} ({why}); --window whole analyses the log as one window",
-            ws.len(),
-            crate::frame::human_duration(length as f64 * period_s),
-            crate::frame::human_duration(step as f64 * period_s)
-        ),
-    };
+    let reason = format!("{} ({why}); --window whole analyses the log as one window", sliding_phrase(ws.len(), length, step, period_s));
+    let windowing = Windowing::new(WindowMode::Auto, length, step, ws.len(), period_s, reason);
     (ws, windowing)
 }
 
 /// The whole frame as one window.
 pub fn whole_window(frame: &TagFrame) -> (Vec<Window>, Windowing) {
-    let period_s = frame.period_secs();
-    let windowing = Windowing {
-        mode: WindowMode::Whole,
-        length: frame.len,
-        step: frame.len,
-        length_s: frame.len as f64 * period_s,
-        step_s: frame.len as f64 * period_s,
-        windows: 1,
-        reason: "the whole log as one window".to_string(),
-    };
+    let windowing = Windowing::new(WindowMode::Whole, frame.len, frame.len, 1, frame.period_secs(), "the whole log as one window".into());
     (vec![Window { start: 0, end: frame.len, label: "0".into() }], windowing)
 }
 
@@ -500,21 +479,22 @@ pub fn whole_window(frame: &TagFrame) -> (Vec<Window>, Windowing) {
 pub fn given_windows(frame: &TagFrame, length: usize, step: usize) -> (Vec<Window>, Windowing) {
     let period_s = frame.period_secs();
     let ws = windows(frame, &WindowSpec::Sliding { length, step }, None);
-    let windowing = Windowing {
-        mode: WindowMode::Given,
-        length,
-        step,
-        length_s: length as f64 * period_s,
-        step_s: step as f64 * period_s,
-        windows: ws.len(),
-        reason: format!(
-            "{} windows of {} every {} (--window, --step)",
-            ws.len(),
-            crate::frame::human_duration(length as f64 * period_s),
-            crate::frame::human_duration(step as f64 * period_s)
-        ),
-    };
+    let reason = format!("{} (--window, --step)", sliding_phrase(ws.len(), length, step, period_s));
+    let windowing = Windowing::new(WindowMode::Given, length, step, ws.len(), period_s, reason);
     (ws, windowing)
+}
+
+impl Windowing {
+    /// Lengths in samples, and in seconds at `period_s`.
+    pub fn new(mode: WindowMode, length: usize, step: usize, windows: usize, period_s: f64, reason: String) -> Self {
+        Windowing { mode, length, step, length_s: length as f64 * period_s, step_s: step as f64 * period_s, windows, reason }
+    }
+}
+
+/// `63 windows of 2 d 20 h every 1 d 10 h`.
+fn sliding_phrase(count: usize, length: usize, step: usize, period_s: f64) -> String {
+    let d = |n: usize| crate::frame::human_duration(n as f64 * period_s);
+    format!("{count} windows of {} every {}", d(length), d(step))
 }
 
 /// The label of the calendar window holding `t_ns` and the start of the next.

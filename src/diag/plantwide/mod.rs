@@ -426,16 +426,8 @@ fn described(frame: &TagFrame, windows: &[Window]) -> Windowing {
     let length = windows.iter().map(|w| w.end - w.start).max().unwrap_or(0);
     let step = windows.windows(2).map(|p| p[1].start - p[0].start).min().unwrap_or(length);
     let whole = windows.len() == 1 && windows[0].start == 0 && windows[0].end == frame.len;
-    let period_s = frame.period_secs();
-    Windowing {
-        mode: if whole { WindowMode::Whole } else { WindowMode::Given },
-        length,
-        step,
-        length_s: length as f64 * period_s,
-        step_s: step as f64 * period_s,
-        windows: windows.len(),
-        reason: if whole { "the whole log as one window".into() } else { format!("{} windows given by the caller", windows.len()) },
-    }
+    let reason = if whole { "the whole log as one window".into() } else { format!("{} windows given by the caller", windows.len()) };
+    Windowing::new(if whole { WindowMode::Whole } else { WindowMode::Given }, length, step, windows.len(), frame.period_secs(), reason)
 }
 
 /// Which loop a tag belongs to (as its pv, op or sp).
