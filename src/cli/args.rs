@@ -206,6 +206,19 @@ pub enum Command {
         DIR/findings/plant=<p>/app=<a>/week=<YYYY-Www or all>/*.parquet for polars, DuckDB or Spark; a bad\n\
         log fails alone (exit 2 at the end). See docs/fleet.md.")]
     Audit(AuditArgs),
+    /// Valve stiction of single loops, by several methods (bicoherence with
+    /// null critical values for the record, a Hammerstein fit with S and J,
+    /// stuck segments, Horch's cross-correlation and its integrating
+    /// variant, curve fitting) and one combined verdict: likely, possible,
+    /// unlikely or cannot tell, with the reasoning (docs/stiction.md).
+    ///
+    /// Only auto-mode, unsaturated stretches are used (the mode tag and the
+    /// op tag's range from the plant file); `kind` and `integrating` of a
+    /// loop come from the plant file, else from its name and the data.
+    #[command(after_help = "Examples:\n  \
+        forensics stiction sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
+        forensics stiction sample-logs/mpc-audit.parquet --plant sample-logs/mpc-audit.plant.toml --loop LC202 --json")]
+    Stiction(StictionArgs),
     /// Run a closed-loop simulation scenario and write the log, its plant
     /// file and its ground truth.
     Simulate(SimulateArgs),
@@ -430,6 +443,29 @@ pub struct MismatchArgs {
     pub json: bool,
 }
 
+/// `stiction`.
+#[derive(Debug, Args)]
+pub struct StictionArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub log: LogArgs,
+    /// Plant description (TOML) with the loops' tags.
+    #[arg(long)]
+    pub plant: PathBuf,
+    /// Loops to assess (comma-separated or repeated). Default: every loop
+    /// with an op tag.
+    #[arg(long = "loop", value_delimiter = ',')]
+    pub loops: Vec<String>,
+    /// Analyse only this stretch, FROM..TO (RFC 3339 times, durations from
+    /// the log start such as 2h, or sample indices). Sample indices in the
+    /// output count from its start.
+    #[arg(long)]
+    pub span: Option<String>,
+    /// Print one JSON document (schema: schemas/stiction.schema.json).
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// `--fail-on` of `mismatch`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum MismatchFailOn {
@@ -560,6 +596,10 @@ pub struct TableArgs {
     /// and numbers such as 12,5).
     #[arg(long, value_enum)]
     pub decimal: Option<DecimalArg>,
+    /// The sheet of a workbook (.xlsx, .xls, .ods) to read. Default: the
+    /// first.
+    #[arg(long, value_name = "NAME")]
+    pub sheet: Option<String>,
 }
 
 /// `--decimal`.

@@ -45,6 +45,7 @@ pub fn read_options(a: &ReadArgs) -> Result<ReadOptions, Error> {
 pub fn table_options(o: &mut ReadOptions, t: &TableArgs) -> Result<(), Error> {
     o.time_column.clone_from(&t.time_column);
     o.time_format.clone_from(&t.time_format);
+    o.sheet.clone_from(&t.sheet);
     o.timezone = t.timezone.as_deref().map(parse_timezone).transpose().map_err(|e| rename(e, "--timezone"))?;
     o.delimiter = t
         .delimiter

@@ -71,6 +71,7 @@ pub fn dispatch(cli: &Cli) -> anyhow::Result<u8> {
         Command::Validate(a) => commands::validate::run(a, &cli.global),
         Command::Mismatch(a) => commands::mismatch::run(a, &cli.global),
         Command::Audit(a) => commands::audit::run(a, &cli.global),
+        Command::Stiction(a) => commands::stiction::run(a, &cli.global),
     };
     r.map_err(|e| keys::name_flag_in(e, g))
 }

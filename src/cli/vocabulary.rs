@@ -17,6 +17,7 @@ const PER_COMMAND: &[&str] = &[
     "--fail-on",
     "--identify",
     "--json",
+    "--loop",
     "--max-fill",
     "--options",
     "--out",

@@ -27,5 +27,6 @@ pub mod mpc;
 pub mod nonlinearity;
 pub mod oscillation;
 pub mod plantwide;
+pub mod stiction;
 pub mod topology;
 pub mod validation;

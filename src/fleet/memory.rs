@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 /// recording), samples counted from metadata where the format has it:
 /// Parquet rows × value columns (wide) or rows (long), MCAP the summary's
 /// message count (per-sample channels) or a byte per sample for batched or
-/// unsummarised files, CSV a sample per 8 bytes. An unreadable file
+/// unsummarised files, CSV a sample per 8 bytes, a workbook a sample per byte. An unreadable file
 /// estimates as 64 MiB (its job fails on its own).
 pub fn estimate_bytes(path: &Path) -> u64 {
     const BASE: u64 = 64 << 20;
@@ -47,6 +47,8 @@ fn samples_estimate(path: &Path) -> Option<u64> {
             }
         }
         FileKind::Csv => Some(size / 8),
+        // Zip-compressed cells: about a sample per byte once unpacked.
+        FileKind::Workbook => Some(size),
     }
 }
 

@@ -276,14 +276,32 @@ impl Tf {
 
     /// y = G u from zero initial conditions (u before the first sample is 0).
     pub fn filter(&self, u: &[f64]) -> Vec<f64> {
+        self.filter_from(u, &[])
+    }
+
+    /// Samples of output history the recursion reaches back to before every
+    /// term of it lies inside the record: max(d + nb − 1, na − 1).
+    pub fn history_len(&self) -> usize {
+        (self.delay + self.num.len() - 1).max(self.den.len() - 1)
+    }
+
+    /// y = G u continuing from a known start: the first `start.len()` outputs
+    /// are `start` (a record's own values) and the recursion carries on from
+    /// them, with u before the first sample taken as 0. With
+    /// [`Tf::history_len`] samples of a record that G produced, the result
+    /// is that record: the filter's state, an integrator's included, is the
+    /// record's, not rest.
+    pub fn filter_from(&self, u: &[f64], start: &[f64]) -> Vec<f64> {
         let (b, a, d) = (&self.num, &self.den, self.delay);
         let mut y = vec![0.0; u.len()];
+        let given = start.len().min(u.len());
+        y[..given].copy_from_slice(&start[..given]);
         // Past the first d + len(b) and len(a) samples every term exists: a
         // loop without the bounds checks, summing in the same order (so the
         // result is bit-identical), is several times faster; this filter runs
         // over every sample of every loop and CV.
-        let warm = (d + b.len()).max(a.len()).min(u.len());
-        for k in 0..warm {
+        let warm = (d + b.len()).max(a.len()).min(u.len()).max(given);
+        for k in given..warm {
             let mut acc = 0.0;
             for (i, bi) in b.iter().enumerate() {
                 if let Some(j) = k.checked_sub(d + i) {
@@ -307,42 +325,6 @@ impl Tf {
             let ys = &y[k - a1.len()..k];
             for (aj, yl) in a1.iter().zip(ys.iter().rev()) {
                 acc -= aj * yl;
-            }
-            y[k] = acc;
-        }
-        y
-    }
-
-    /// Samples of output history the recursion reaches back to before every
-    /// term of it lies inside the record: max(d + nb − 1, na − 1).
-    pub fn history_len(&self) -> usize {
-        (self.delay + self.num.len() - 1).max(self.den.len() - 1)
-    }
-
-    /// y = G u continuing from a known start: the first `start.len()` outputs
-    /// are `start` (a record's own values) and the recursion carries on from
-    /// them, with u before the first sample taken as 0. With
-    /// [`Tf::history_len`] samples of a record that G produced, the result
-    /// is that record: the filter's state, an integrator's included, is the
-    /// record's, not rest.
-    pub fn filter_from(&self, u: &[f64], start: &[f64]) -> Vec<f64> {
-        let (b, a, d) = (&self.num, &self.den, self.delay);
-        let mut y = vec![0.0; u.len()];
-        for k in 0..u.len() {
-            if let Some(&s) = start.get(k) {
-                y[k] = s;
-                continue;
-            }
-            let mut acc = 0.0;
-            for (i, bi) in b.iter().enumerate() {
-                if let Some(j) = k.checked_sub(d + i) {
-                    acc += bi * u[j];
-                }
-            }
-            for (j, aj) in a.iter().enumerate().skip(1) {
-                if let Some(l) = k.checked_sub(j) {
-                    acc -= aj * y[l];
-                }
             }
             y[k] = acc;
         }

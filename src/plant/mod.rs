@@ -118,6 +118,32 @@ pub struct Loop {
     /// Loops that should behave alike (compared side by side, §7.4.2).
     #[serde(default)]
     pub alike: Vec<String>,
+    /// What the loop controls; inferred from its name's ISA letters when absent.
+    #[serde(default)]
+    pub kind: Option<LoopKind>,
+    /// Whether its process integrates (a level); inferred from the data when absent.
+    #[serde(default)]
+    pub integrating: Option<bool>,
+}
+
+/// What a loop controls (`kind` on `[[loops]]`): the stiction assessment
+/// chooses its methods by it (a flow loop follows its valve within seconds,
+/// a level integrates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopKind {
+    /// Flow: pv follows the valve within seconds.
+    Flow,
+    /// Level: usually integrating.
+    Level,
+    /// Pressure.
+    Pressure,
+    /// Temperature: slow.
+    Temperature,
+    /// Composition, analyser.
+    Composition,
+    /// Anything else.
+    Other,
 }
 
 /// Values of a loop's mode tag. Defaults: 0 manual, 1 auto, 2 cascade.

@@ -167,6 +167,8 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             noise_model: noise.map(|_| format!("N_{n}")),
             controller: Some(format!("C_{n}")),
             alike: l.alike.clone(),
+            kind: None,
+            integrating: None,
         });
     }
     for m in &s.measurements {

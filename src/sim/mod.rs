@@ -65,6 +65,7 @@ mod run;
 pub mod scenario;
 pub mod signal;
 pub mod stiction;
+pub mod stiction_bench;
 pub mod supervisor;
 pub mod system;
 pub mod truth;

@@ -48,6 +48,9 @@ pub struct Stiction {
     d_stick: f64,
     /// Direction of the current (or last) motion.
     d_move: f64,
+    /// The displacement the first break-away needs (S from rest; a fit
+    /// that starts mid-record does not know where the valve stuck).
+    first: Option<f64>,
 }
 
 impl Stiction {
@@ -59,7 +62,17 @@ impl Stiction {
     pub fn new(s: f64, j: f64, x0: f64) -> Stiction {
         assert!(s.is_finite() && s >= 0.0 && j.is_finite() && j >= 0.0, "S and J must be ≥ 0");
         let x0 = x0.clamp(0.0, 100.0);
-        Stiction { s, j, active: true, y: x0, x_prev: x0, stuck: true, x_ss: x0, d_stick: 0.0, d_move: 0.0 }
+        Stiction { s, j, active: true, y: x0, x_prev: x0, stuck: true, x_ss: x0, d_stick: 0.0, d_move: 0.0, first: None }
+    }
+
+    /// A valve stuck at `x0` whose first break-away needs a displacement of
+    /// `first` in either direction (then S or J as usual): for a record that
+    /// starts mid-operation, where the valve stuck somewhere between
+    /// x0 − S and x0 + S, `first` = S/2 is the middle of that ignorance.
+    pub fn mid_record(s: f64, j: f64, x0: f64, first: f64) -> Stiction {
+        let mut v = Stiction::new(s, j, x0);
+        v.first = Some(first.clamp(0.0, s));
+        v
     }
 
     /// A valve that passes its input through (clamped) until
@@ -121,8 +134,9 @@ impl Stiction {
         if self.stuck {
             let disp = x - self.x_ss;
             let sd = sign(disp);
-            let limit = if self.d_stick != 0.0 && sd == self.d_stick { self.j } else { self.s };
+            let limit = self.first.unwrap_or(if self.d_stick != 0.0 && sd == self.d_stick { self.j } else { self.s });
             if sd != 0.0 && disp.abs() > limit {
+                self.first = None;
                 self.stuck = false;
                 self.d_move = sd;
                 self.y = x - sd * (self.s - self.j) / 2.0;

@@ -244,6 +244,10 @@ fn audit_rows(rows: &mut Rows, frame: &TagFrame, report: &AuditReport) {
         rows.num(k, "manual_pct", l.manual_pct);
         rows.num(k, "auto_pct", l.auto_pct);
         rows.num(k, "cascade_pct", l.cascade_pct);
+        rows.num(k, "stiction_probability", l.stiction_probability);
+        rows.num(k, "stiction_s_pct", l.stiction_s_pct);
+        rows.num(k, "stiction_j_pct", l.stiction_j_pct);
+        rows.text(k, "stiction", l.stiction.map(|v| v.words()));
     }
     for al in &report.alike {
         let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &al.worse, tag: None };

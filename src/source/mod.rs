@@ -5,6 +5,7 @@
 pub mod historian;
 pub mod mcap;
 pub mod table;
+pub mod workbook;
 
 use std::path::Path;
 
@@ -53,6 +54,8 @@ pub enum FileKind {
     Parquet,
     /// CSV (text with a header line).
     Csv,
+    /// A spreadsheet workbook (`.xlsx`, `.xlsm`, `.xlsb`, `.xls`, `.ods`).
+    Workbook,
 }
 
 /// What to read from a log.
@@ -83,6 +86,8 @@ pub struct ReadOptions {
     /// CSV: whether numbers are written with a decimal comma. Default:
     /// detected.
     pub decimal_comma: Option<bool>,
+    /// Workbooks: the sheet to read. Default: the first.
+    pub sheet: Option<String>,
 }
 
 /// Detect the kind of file from its first bytes (and, for text, its name).
@@ -109,6 +114,11 @@ pub fn detect(path: &Path) -> Result<FileKind> {
     if (ext("csv") || ext("txt")) && text {
         return Ok(FileKind::Csv);
     }
+    // Zip (xlsx, xlsm, xlsb, ods) or OLE (xls) containers.
+    let container = magic.starts_with(b"PK\x03\x04") || magic.starts_with(b"\xd0\xcf\x11\xe0");
+    if container && ["xlsx", "xlsm", "xlsb", "xls", "ods"].iter().any(|e| ext(e)) {
+        return Ok(FileKind::Workbook);
+    }
     Err(Error::UnknownFormat { magic: magic.to_vec() }.at_path(path))
 }
 
@@ -121,6 +131,7 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
         FileKind::Mcap => mcap::read(path, opts),
         FileKind::Parquet => table::read_parquet(path, opts),
         FileKind::Csv => table::read_csv(path, opts),
+        FileKind::Workbook => workbook::read(path, opts),
     }
     .at_path(path)?;
     Ok(log)

@@ -346,6 +346,12 @@ fn long_columns(names: &[String]) -> Option<(usize, usize, Option<usize>)> {
 
 /// Read a table (Parquet, CSV) whose rows `rows` counts for messages;
 /// `comma`: text numbers have decimal commas.
+/// A table already in memory (a workbook's sheet): the CSV path's reader,
+/// with row numbers counted from `first_row`.
+pub(crate) fn read_frame(df: DataFrame, opts: &ReadOptions, format: &str, first_row: usize) -> Result<RawLog> {
+    no_panic(format, || read_lazy(df.lazy(), opts, format, Rows::rows(first_row), false))
+}
+
 fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, comma: bool) -> Result<RawLog> {
     let schema = lf.collect_schema()?;
     let names: Vec<String> = schema.iter_names().map(|n| n.to_string()).collect();

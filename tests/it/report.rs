@@ -18,6 +18,7 @@ use crate::common;
 use std::path::PathBuf;
 
 use forensics::diag::mpc::*;
+use forensics::diag::stiction::Likelihood;
 use forensics::frame::{AlignStats, TagFrame};
 use forensics::plant::{CostAction, Objective, Plant};
 use forensics::sink::findings::write_findings;
@@ -586,6 +587,11 @@ fn report() -> AuditReport {
         auto_pct: Some(if under.is_some() { 0.0 } else { 100.0 }),
         cascade_pct: Some(if under.is_some() { 100.0 } else { 0.0 }),
         quiet_error_std_pct: Some(quiet),
+        stiction: Some(if osc > 1.0 { Likelihood::Possible } else { Likelihood::Unlikely }),
+        stiction_probability: Some(if osc > 1.0 { 0.7 } else { 0.2 }),
+        stiction_s_pct: (osc > 1.0).then_some(2.0),
+        stiction_j_pct: (osc > 1.0).then_some(0.8),
+        stiction_reason: None,
     };
     let loops = vec![
         kpi("FIC101", "feed", Some("KHU/MV1"), 0.45, 0.3, 0.4),

@@ -10,4 +10,5 @@ pub mod oscillation;
 pub mod replay;
 pub mod segment;
 pub mod simulate;
+pub mod stiction;
 pub mod validate;

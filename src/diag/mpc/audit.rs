@@ -607,7 +607,19 @@ fn regulatory_layer(frame: &TagFrame, plant: &Plant, o: &AuditOptions, report: &
             pv_range: tag_range(plant, &l.pv).map(|[a, b]| b - a).filter(|r| *r > 0.0),
             op_range: l.op.as_deref().and_then(|t| tag_range(plant, t)).map_or(100.0, |[a, b]| b - a).max(f64::MIN_POSITIVE),
         };
-        report.loops.push(regulatory::kpis(&l.name, l.unit.as_deref(), under, &signals, 0..frame.len, period_s, &o.regulatory));
+        let mut k = regulatory::kpis(&l.name, l.unit.as_deref(), under, &signals, 0..frame.len, period_s, &o.regulatory);
+        // The valve: the same assessment as `stiction` and `oscillation` give.
+        if l.op.is_some()
+            && let Ok(series) = crate::diag::stiction::LoopSeries::from_frame(frame, plant, l, 0..frame.len)
+        {
+            let a = crate::diag::stiction::assess(&series.input(), &crate::diag::stiction::StictionOptions::default());
+            k.stiction = Some(a.verdict);
+            k.stiction_probability = Some(a.probability);
+            k.stiction_s_pct = a.s_pct.as_ref().map(|e| e.value).filter(|_| a.percent_of_travel);
+            k.stiction_j_pct = a.j_pct.as_ref().map(|e| e.value).filter(|_| a.percent_of_travel);
+            k.stiction_reason = a.reasoning.last().cloned();
+        }
+        report.loops.push(k);
     }
     let mut seen: Vec<(String, String)> = Vec::new();
     for l in &plant.file.loops {
@@ -666,8 +678,11 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
             );
         }
         for (i, cv) in a.cvs.iter().enumerate() {
-            let (Some(out_pct), Some(avg)) = (cv.out_of_limits_pct, cv.average_violation_pct) else { continue };
-            if out_pct > o.out_of_limits_pct {
+            // A CV without violation statistics (no limits, no MPC-on time)
+            // still gets its variance and model findings.
+            if let (Some(out_pct), Some(avg)) = (cv.out_of_limits_pct, cv.average_violation_pct)
+                && out_pct > o.out_of_limits_pct
+            {
                 let sev = if avg > o.violation_alarm_pct { Severity::Alarm } else { Severity::Warning };
                 push(
                     sev,
@@ -864,6 +879,19 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
             && m > o.regulatory.manual_pct
         {
             push(Severity::Warning, "regulatory", None, &l.loop_name, format!("{} was in manual {} % of the time", l.loop_name, f1(m)));
+        }
+        if let (Some(crate::diag::stiction::Likelihood::Likely), Some(prob)) = (l.stiction, l.stiction_probability) {
+            let sj = match (l.stiction_s_pct, l.stiction_j_pct) {
+                (Some(s), Some(j)) => format!(", S ≈ {} % and J ≈ {} % of travel", f1(s), f1(j)),
+                _ => String::new(),
+            };
+            push(
+                Severity::Warning,
+                "regulatory",
+                None,
+                &l.loop_name,
+                format!("{}'s valve probably sticks (P = {prob:.2}{sj})", l.loop_name),
+            );
         }
         if let (Some(ix), Some(p)) = (l.oscillation_index, l.oscillation_period_s)
             && ix > o.regulatory.oscillation_index

@@ -101,6 +101,11 @@ pub fn kpis(
         auto_pct: None,
         cascade_pct: None,
         quiet_error_std_pct: None,
+        stiction: None,
+        stiction_probability: None,
+        stiction_s_pct: None,
+        stiction_j_pct: None,
+        stiction_reason: None,
     };
     let days = span.len() as f64 * period_s / 86_400.0;
     if let Some(sp) = s.sp {

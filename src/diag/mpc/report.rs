@@ -425,6 +425,17 @@ pub struct LoopKpis {
     /// Error std over stretches with no set-point move (the loop alone,
     /// the argument of §7.4.2), % of the pv range.
     pub quiet_error_std_pct: Option<f64>,
+    /// The valve-stiction assessment of the loop (docs/stiction.md):
+    /// likely, possible, unlikely or cannot tell; `None` without an op tag.
+    pub stiction: Option<crate::diag::stiction::Likelihood>,
+    /// Its probability of stiction.
+    pub stiction_probability: Option<f64>,
+    /// Estimated S and J, % of valve travel, when stiction is flagged.
+    pub stiction_s_pct: Option<f64>,
+    /// See `stiction_s_pct`.
+    pub stiction_j_pct: Option<f64>,
+    /// The assessment's verdict in words (which methods agree, which could not run).
+    pub stiction_reason: Option<String>,
 }
 
 /// Two loops the plant marks as alike, side by side.

@@ -39,7 +39,7 @@
 //! assert!(r.ngi.unwrap() < 0.001);
 //! ```
 
-mod bandpass;
+pub(crate) mod bandpass;
 mod bicoherence;
 mod ellipse;
 

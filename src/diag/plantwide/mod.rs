@@ -25,6 +25,7 @@ pub use prepare::{Excluded, Filled};
 use serde::{Deserialize, Serialize};
 
 use crate::diag::nonlinearity::{self, LoopInput, LoopNonlinearity, NonlinearityOptions, Verdict};
+use crate::diag::stiction::{self, Likelihood, LoopSeries, StictionAssessment, StictionOptions};
 use crate::diag::oscillation::{self, OciOptions, OscillationOptions, SpcaOptions, SpectralPca};
 use crate::diag::topology::{Adjacency, Digraph, Reachability};
 use crate::error::{Error, Result};
@@ -319,9 +320,13 @@ pub struct LoopReport {
     pub samples: usize,
     /// Invalid points bridged in that stretch.
     pub filled: usize,
-    /// The findings (`ngi`, `nli`, `apparent_stiction_pct`, `verdict`, ...).
+    /// The findings (`ngi`, `nli`, `apparent_stiction_pct`, `verdict`, ...);
+    /// `verdict` is the stiction assessment's when it ran.
     #[serde(flatten)]
     pub result: LoopNonlinearity,
+    /// The multi-method stiction assessment over the same span (absent
+    /// without an op tag in the log).
+    pub stiction: Option<StictionAssessment>,
 }
 
 /// What the caller analyses: which frame columns, which windows.
@@ -598,6 +603,7 @@ fn analyse_loops(
                 samples: end - start,
                 filled: 0,
                 result: LoopNonlinearity::not_computable(String::new()),
+                stiction: None,
             };
             let mut get = |tag: &str| -> std::result::Result<Vec<f64>, String> {
                 let j = frame.column(tag).ok_or_else(|| format!("tag {tag} is not in the log"))?;
@@ -630,9 +636,32 @@ fn analyse_loops(
                 }
                 (Err(e), _, _) => LoopNonlinearity::not_computable(e),
             };
+            rep.stiction = LoopSeries::from_frame(frame, plant, l, start..end).ok().map(|s| stiction::assess(&s.input(), &StictionOptions::default()));
+            if let Some(a) = &rep.stiction {
+                verdict_from_assessment(&mut rep.result, a);
+            }
             rep
         })
         .collect()
+}
+
+/// The loop's verdict with the stiction assessment beside it. The thesis's
+/// test (§3.2.1) keeps its verdict where it could judge: the multi-method
+/// assessment's balanced accuracy on the simulated benchmark is still well
+/// below the thesis test's on limit cycles (docs/stiction.md), so it decides
+/// only a record the bicoherence could not judge (too short, no peak), and
+/// a disagreement is said in the reason.
+fn verdict_from_assessment(r: &mut LoopNonlinearity, a: &StictionAssessment) {
+    let v = match (r.verdict, a.verdict) {
+        (Verdict::NotComputable, Likelihood::Likely | Likelihood::Possible) => Verdict::Stiction,
+        (Verdict::NotComputable, Likelihood::Unlikely) => Verdict::Linear,
+        (v, _) => v,
+    };
+    let disagree = (v == Verdict::Stiction) != a.verdict.flags_stiction() && a.verdict != Likelihood::CannotTell;
+    if v != r.verdict || disagree {
+        r.reason = format!("{}; the stiction assessment: {} (P = {:.2})", r.reason, a.verdict.words(), a.probability);
+    }
+    r.verdict = v;
 }
 
 /// The digraph alone, for `--no-data`: the loops that can reach every loop

@@ -771,7 +771,7 @@ fn app_summary(frame: &TagFrame, a: &AppAudit) -> String {
 fn audit_summary(frame: &TagFrame, r: &AuditReport) -> String {
     let mut md = String::new();
     if !r.loops.is_empty() {
-        md.push_str("## Regulatory layer (§7.4.2)\n\n| loop | under MPC | error std, % of range | same, quiet stretches | IAE/h | oscillation index (period) | valve travel, %/day | manual | auto | cascade |\n|---|---|---|---|---|---|---|---|---|---|\n");
+        md.push_str("## Regulatory layer (§7.4.2)\n\n| loop | under MPC | error std, % of range | same, quiet stretches | IAE/h | oscillation index (period) | valve travel, %/day | manual | auto | cascade | valve stiction |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
         for l in &r.loops {
             let name = match &l.unit {
                 Some(u) => format!("{} ({})", l.loop_name, u),
@@ -784,7 +784,7 @@ fn audit_summary(frame: &TagFrame, r: &AuditReport) -> String {
             };
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {osc} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {osc} | {} | {} | {} | {} | {} |",
                 cell(&name),
                 l.under_mpc.as_deref().map_or_else(|| "–".into(), cell),
                 pct(l.error_std_pct),
@@ -793,7 +793,11 @@ fn audit_summary(frame: &TagFrame, r: &AuditReport) -> String {
                 pct(l.valve_travel_pct_per_day),
                 pct(l.manual_pct),
                 pct(l.auto_pct),
-                pct(l.cascade_pct)
+                pct(l.cascade_pct),
+                l.stiction.map_or_else(|| "–".to_string(), |v| match l.stiction_probability {
+                    Some(p) => format!("{} (P {p:.2})", v.words()),
+                    None => v.words().to_string(),
+                })
             );
         }
         md.push('\n');

@@ -11,6 +11,8 @@
 //! | `diag/oscillation/diagnosis` | one entry per oscillation at its first window | `TextLog` |
 //! | `diag/oscillation/loops/<loop>/bicoherence` | bic²(f1, f2) map (Eq. 3.2) | `Image` (static) |
 //! | `diag/oscillation/loops/<loop>/pv_op` | band-passed (op, pv) points and the fitted `ellipse` | `Points2D`, `LineStrips2D` (static) |
+//! | `diag/oscillation/loops/<loop>/stiction` | the stiction assessment: verdict, S and J, reasoning, the methods table | `TextDocument` (static) |
+//! | `diag/oscillation/loops/<loop>/stiction_pv_op` | raw (op, pv) over the stretches the Hammerstein fit used, and its `model` (op, pv) path | `Points2D`, `LineStrips2D` (static) |
 //! | `diag/oscillation/digraph/{adjacency,reachability}` | the matrices, oscillating loops tinted | `Image` (static) |
 //! | `diag/oscillation/digraph/table` | the same with names | `TextDocument` (static) |
 //!
@@ -29,7 +31,8 @@ use super::paths::{self, oscillation as osc};
 use super::stream::rerun_err;
 use super::{EntityKind, RerunSink};
 use crate::diag::nonlinearity::Verdict;
-use crate::diag::plantwide::OscillationReport;
+use crate::diag::plantwide::{LoopReport, OscillationReport};
+use crate::diag::stiction::StictionAssessment;
 use crate::error::Result;
 use crate::frame::TagFrame;
 
@@ -38,6 +41,8 @@ use crate::frame::TagFrame;
 pub(super) struct OscillationLayout {
     pub ranks: usize,
     pub loops: Vec<String>,
+    /// Loops with a stiction assessment.
+    pub stiction: Vec<String>,
     pub digraph: bool,
 }
 
@@ -78,6 +83,25 @@ fn matrix_image(nodes: &[String], matrix: &[Vec<u8>], marked: &[String]) -> Imag
         }
     }
     Image::from_elements(&rgb, [side as u32, side as u32], ColorModel::RGB)
+}
+
+/// The assessment as markdown: verdict, S and J, reasoning, one row per
+/// method (values as the report gives them).
+fn stiction_markdown(name: &str, a: &StictionAssessment) -> String {
+    let mut md = format!("## {name}: {} (P = {:.2})\n\n", a.verdict.words(), a.probability);
+    if let (Some(s), Some(j)) = (&a.s_pct, &a.j_pct) {
+        let unit = if a.percent_of_travel { " %" } else { "" };
+        let _ = writeln!(md, "S = {:.2}{unit} ({:.2}–{:.2}), J = {:.2}{unit} ({:.2}–{:.2})\n", s.value, s.low, s.high, j.value, j.low, j.high);
+    }
+    for r in &a.reasoning {
+        let _ = writeln!(md, "- {r}");
+    }
+    md.push_str("\n| method | verdict | statistic | weight | why |\n| --- | --- | --- | --- | --- |\n");
+    for m in &a.methods {
+        let stat = m.statistic.map_or("—".to_string(), |v| format!("{} {v:.3}", m.statistic_name));
+        let _ = writeln!(md, "| {} | {} | {stat} | {:+.2} | {} |", m.method.label(), m.verdict.words(), m.weight, m.reason.replace('|', "/"));
+    }
+    md
 }
 
 fn matrix_markdown(title: &str, nodes: &[String], matrix: &[Vec<u8>], marked: &[String]) -> String {
@@ -257,6 +281,11 @@ impl RerunSink {
                 }
             }
         }
+        for l in &report.loops {
+            if let Some(a) = &l.stiction {
+                self.log_stiction(frame, l, a)?;
+            }
+        }
         let marked: Vec<String> = report.diagnosis.first().map(|d| d.oscillating_loops.clone()).unwrap_or_default();
         let mut md = String::new();
         let adjacency = report.adjacency.as_ref().map(|m| (osc::adjacency(), "Adjacency X (§3.5)", &m.nodes, &m.matrix));
@@ -279,7 +308,42 @@ impl RerunSink {
         layout.ranks = ranks;
         layout.loops =
             report.loops.iter().filter(|l| l.result.bicoherence.is_some() || l.result.filtered.is_some()).map(|l| l.name.clone()).collect();
+        layout.stiction = report.loops.iter().filter(|l| l.stiction.is_some()).map(|l| l.name.clone()).collect();
         layout.digraph = report.reachability.is_some();
+        Ok(())
+    }
+
+    /// One loop's stiction assessment: its table, and the data with the
+    /// fitted model's (op, pv) path over it.
+    fn log_stiction(&mut self, frame: &TagFrame, l: &LoopReport, a: &StictionAssessment) -> Result<()> {
+        let rec = self.rec.clone();
+        let path = osc::stiction(&l.name);
+        rec.log_static(path.clone(), &TextDocument::from_markdown(stiction_markdown(&l.name, a))).map_err(rerun_err)?;
+        self.count(&path, EntityKind::TextDocument, 1);
+        let (Some(series), Some(op_tag)) = (&a.series, &l.op) else { return Ok(()) };
+        let (Some(jp), Some(jo)) = (frame.column(&l.pv), frame.column(op_tag)) else { return Ok(()) };
+        let (pv, op) = (&frame.columns[jp], &frame.columns[jo]);
+        let mut data = Vec::new();
+        let mut model = Vec::new();
+        for (k, &m) in series.pv_stiction.iter().enumerate() {
+            let i = l.first_sample + k;
+            if m.is_finite() && i < pv.len() && pv[i].is_finite() && op[i].is_finite() {
+                data.push((op[i] as f32, pv[i] as f32));
+                model.push((op[i] as f32, m as f32));
+            }
+        }
+        if data.is_empty() {
+            return Ok(());
+        }
+        let colour = if a.verdict.flags_stiction() { [214, 39, 40] } else { [31, 119, 180] };
+        let path = osc::stiction_pv_op(&l.name);
+        rec.log_static(path.clone(), &Points2D::new(data.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]))
+            .map_err(rerun_err)?;
+        self.count(&path, EntityKind::Points, data.len());
+        let path = osc::stiction_model(&l.name);
+        let strip = LineStrips2D::new([model]).with_colors([[255, 200, 0]]).with_radii([rerun::components::Radius::new_ui_points(1.0)]);
+        rec.log_static(path.clone(), &strip).map_err(rerun_err)?;
+        self.count(&path, EntityKind::Lines, 1);
         Ok(())
     }
 
@@ -312,6 +376,11 @@ impl RerunSink {
             let bic = Spatial2DView::new(format!("{name}: bicoherence")).with_origin(osc::bicoherence(name));
             let pvop = Spatial2DView::new(format!("{name}: pv vs op")).with_origin(osc::pv_op(name));
             loops.push(Vertical::new([bic.into(), pvop.into()]).into());
+        }
+        for name in &l.stiction {
+            let table = TextDocumentView::new(format!("{name}: stiction")).with_origin(osc::stiction(name));
+            let fit = Spatial2DView::new(format!("{name}: pv vs op, stiction model")).with_origin(osc::stiction_pv_op(name));
+            loops.push(Vertical::new([fit.into(), table.into()]).into());
         }
         if !loops.is_empty() {
             let cols = loops.len().clamp(1, 6) as u32;

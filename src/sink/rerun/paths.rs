@@ -219,6 +219,24 @@ pub mod oscillation {
         child(&pv_op(name), "ellipse")
     }
 
+    /// `diag/oscillation/loops/<loop>/stiction`: the stiction assessment's
+    /// verdict, reasoning and methods table.
+    pub fn stiction(name: &str) -> EntityPath {
+        of_loop(name, "stiction")
+    }
+
+    /// `diag/oscillation/loops/<loop>/stiction_pv_op`: raw (op, pv) over the
+    /// fitted stretches.
+    pub fn stiction_pv_op(name: &str) -> EntityPath {
+        of_loop(name, "stiction_pv_op")
+    }
+
+    /// `diag/oscillation/loops/<loop>/stiction_pv_op/model`: (op, pv) of the
+    /// fitted stiction model, drawn over the data.
+    pub fn stiction_model(name: &str) -> EntityPath {
+        child(&stiction_pv_op(name), "model")
+    }
+
     fn digraph(what: &str) -> EntityPath {
         path(&["diag", "oscillation", "digraph", what])
     }

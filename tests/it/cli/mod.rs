@@ -9,4 +9,5 @@ mod limits;
 mod mismatch;
 mod options;
 mod oscillation;
+mod stiction;
 mod validate;

@@ -274,6 +274,14 @@ fn recording_holds_the_findings() {
         assert!(has(&format!("/diag/oscillation/loops/{l}/pv_op")).1 >= 1, "{l} pv–op scatter");
     }
     assert!(has("/diag/oscillation/loops/FC1/pv_op/ellipse").1 >= 1);
+    // The stiction assessment: its table for every loop with an op, and
+    // the fitted model drawn over the data where the Hammerstein fit ran.
+    for l in ["FC1", "LC1", "LC2", "TC1", "PC1"] {
+        let table = has(&format!("/diag/oscillation/loops/{l}/stiction"));
+        assert!(table.1 >= 1, "{l} stiction table");
+    }
+    assert!(has("/diag/oscillation/loops/FC1/stiction_pv_op").1 >= 1, "FC1 pv–op data under the model");
+    assert!(has("/diag/oscillation/loops/FC1/stiction_pv_op/model").1 >= 1, "FC1 fitted stiction model");
     for m in ["adjacency", "reachability", "table"] {
         assert!(has(&format!("/diag/oscillation/digraph/{m}")).1 >= 1, "{m}");
     }
@@ -349,7 +357,11 @@ fn awkward_logs_give_answers_or_reasons_never_nan() {
     assert!(filled.contains(&"unit 2/température °C"), "the NaN is bridged and said so: {w}");
     assert!(!r["tags"].as_array().unwrap().iter().any(|t| t == "APP.on"), "the MPC status flag is not a process signal");
     assert_eq!(r["loops"][0]["loop"], "LC1");
-    assert!(r["loops"][0]["verdict"] == "not_computable" || r["loops"][0]["ngi"].is_number(), "{}", r["loops"][0]);
+    // The bicoherence's numbers, or its reason and the stiction assessment
+    // deciding in its stead, or a plain "cannot judge".
+    let l0 = &r["loops"][0];
+    let by_assessment = l0["reason"].as_str().unwrap().contains("the stiction assessment") && l0["stiction"].is_object();
+    assert!(l0["verdict"] == "not_computable" || l0["ngi"].is_number() || by_assessment, "{l0}");
     assert!(!r["loops"][0]["reason"].as_str().unwrap().is_empty());
     // Two samples: too few for any spectrum, said per window, exit 0.
     let mut two = common::small_log(2);

@@ -6,4 +6,5 @@ mod multi_unit;
 mod plantwide;
 mod reident;
 mod robustness;
+mod stiction;
 mod topology;

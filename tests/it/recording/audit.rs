@@ -16,6 +16,7 @@ use std::io::BufReader;
 use std::path::Path;
 
 use forensics::diag::mpc::*;
+use forensics::diag::stiction::Likelihood;
 use forensics::frame::TagFrame;
 use forensics::plant::{CostAction, Objective, Plant};
 use forensics::segment::{Period, PeriodKind};
@@ -514,6 +515,11 @@ fn report() -> AuditReport {
         auto_pct: Some(100.0),
         cascade_pct: Some(0.0),
         quiet_error_std_pct: Some(std * 0.9),
+        stiction: Some(if osc.is_some() { Likelihood::Likely } else { Likelihood::Unlikely }),
+        stiction_probability: Some(if osc.is_some() { 0.9 } else { 0.2 }),
+        stiction_s_pct: osc.map(|_| 2.5),
+        stiction_j_pct: osc.map(|_| 1.0),
+        stiction_reason: Some("Verdict: stiction likely.".into()),
     };
     let finding = |severity, topic: &str, app: Option<&str>, subject: &str, text: &str| Finding {
         severity,

@@ -157,3 +157,60 @@ fn clocks_going_forward_leave_no_hole_and_impossible_times_are_said() {
     let t = &tag(&log, "A").t_ns;
     assert_eq!((t[1] - t[0]) / S, 1800, "02:15 read with the winter offset");
 }
+
+/// openpyxl writes an .xlsx as Excel does: real date cells in plant local
+/// time, numbers, a status text and an error value in value cells, units in
+/// headers, two sheets. `--sheet` picks one; an unknown sheet is refused
+/// naming the sheets; rows in messages are the sheet's rows.
+const PY_WRITE_XLSX: &str = r##"
+import sys, datetime, openpyxl
+wb = openpyxl.Workbook()
+ws = wb.active
+ws.title = "Notes"
+ws.append(["exported by DataLink"])
+data = wb.create_sheet("Data")
+data.append(["Timestamp", "FIC101.PV [m3/h]", "TI102.PV (degC)"])
+t0 = datetime.datetime(2026, 3, 1, 8, 0, 0)
+rows = [(12.5, 80.1), ("I/O Timeout", 80.2), (12.7, "#N/A"), (12.8, 80.4)]
+for i, (a, b) in enumerate(rows):
+    data.append([t0 + datetime.timedelta(seconds=10 * i), a, b])
+bad = wb.create_sheet("Bad")
+bad.append(["Timestamp", "X"])
+bad.append([t0, 1.0])
+bad.append([t0 + datetime.timedelta(seconds=10), "Melted"])
+wb.save(sys.argv[1])
+"##;
+
+#[test]
+fn xlsx_workbook_sheet_with_date_cells_statuses_and_units() {
+    let d = tmp();
+    let p = d.path().join("export.xlsx");
+    if crate::common::python(&["openpyxl"], PY_WRITE_XLSX, &[p.to_str().unwrap()]).is_none() {
+        return;
+    }
+    let mut o = berlin();
+    o.sheet = Some("data".into()); // case-insensitive
+    let log = source::read(&p, &o).unwrap_or_else(|e| panic!("{e}"));
+    let f = tag(&log, "FIC101.PV");
+    assert_eq!(f.unit.as_deref(), Some("m3/h"));
+    assert_eq!(f.t_ns, [T0, T0 + 10 * S, T0 + 20 * S, T0 + 30 * S]);
+    assert_eq!(f.quality, [Quality::Good, Quality::Bad, Quality::Good, Quality::Good]);
+    assert_eq!(f.label(1), "I/O Timeout");
+    assert_eq!(f.value[0], 12.5);
+    let t = tag(&log, "TI102.PV");
+    assert_eq!(t.unit.as_deref(), Some("degC"));
+    assert_eq!(t.quality[2], Quality::Bad, "{:?}", t.status_counts());
+    assert_eq!(t.label(2), "#N/A", "openpyxl writes it as an error cell");
+    assert_eq!(t.value[3], 80.4);
+    // The first sheet has no time column: the message names the columns.
+    let first = source::read(&p, &berlin()).unwrap_err().to_string();
+    assert!(first.contains("exported by DataLink"), "{first}");
+    // An unknown sheet names those there are.
+    o.sheet = Some("Dta".into());
+    let e = source::read(&p, &o).unwrap_err().to_string();
+    assert!(e.contains("no sheet 'Dta'") && e.contains("Notes, Data, Bad"), "{e}");
+    // An unknown status names its sheet row (row 3: header in row 1).
+    o.sheet = Some("Bad".into());
+    let e = source::read(&p, &o).unwrap_err().to_string();
+    assert!(e.contains("Melted") && e.contains("row 3"), "{e}");
+}

@@ -68,6 +68,7 @@ impl Builder<'_> {
                 "Manual#",
                 "Auto#",
                 "Cascade#",
+                "Valve stiction",
             ],
         );
         for l in &r.loops {
@@ -85,6 +86,7 @@ impl Builder<'_> {
                 vec![t(fmt::pct(l.manual_pct))],
                 vec![t(fmt::pct(l.auto_pct))],
                 vec![t(fmt::pct(l.cascade_pct))],
+                vec![t(stiction_cell(l))],
             ]);
         }
         blocks.push(Block::Table(tab));
@@ -106,4 +108,15 @@ impl Builder<'_> {
         }
         Section { id: "regulatory".into(), title: "Regulatory layer".into(), blocks }
     }
+}
+
+/// "stiction likely (P 0.91; S 2.1 %, J 1.0 %)", or the null mark.
+fn stiction_cell(l: &crate::diag::mpc::LoopKpis) -> String {
+    let Some(v) = l.stiction else { return NULL.into() };
+    let mut s = format!("{} (P {}", v.words(), l.stiction_probability.map_or_else(|| NULL.into(), |p| format!("{p:.2}")));
+    if let (Some(a), Some(b)) = (l.stiction_s_pct, l.stiction_j_pct) {
+        s.push_str(&format!("; S {} %, J {} %", fmt::num_plain(a), fmt::num_plain(b)));
+    }
+    s.push(')');
+    s
 }

@@ -1,0 +1,381 @@
+//! Hammerstein fit: the two-parameter stiction model of Choudhury, Thornhill
+//! & Shah (2005) ([`crate::sim::stiction::Stiction`]) in series with a
+//! low-order linear model with delay ([`super::linear`]), fitted to op → pv
+//! by separable least squares over a coarse-to-fine (S, J) grid (Jelali
+//! 2008), against the best purely linear model of the same family.
+//!
+//! For each candidate (S, J) the valve position v = stiction(op; S, J) is
+//! simulated at the record's own rate (block-averaged like op and pv when
+//! the record is fitted on block means), and the criterion is the one-step
+//! prediction of pv's increments from pv's own past and v's ([`super::arx`];
+//! its module docs say why not the output error of op → pv in closed loop),
+//! each model at its best delay:
+//!
+//!   LR = N ln(RSS_linear / RSS_stiction),  N the rows fitted.
+//!
+//! The grid steps S geometrically by `S_RATIO`, J/S over `J_RATIOS`,
+//! then a fine stage around the best cell that also fits where the valve
+//! stuck before the record began (the first break-away, `FIRST_FINE`).
+//! S = 0 lies on the boundary and the grid maximum inflates LR, so its
+//! thresholds are not χ² quantiles but calibrated on the simulated benchmark
+//! (`docs/stiction.md`). The marginal 95 % interval of S (and of J) is the
+//! profile-likelihood set { S : N ln(min_J RSS(S, J) / RSS_min) ≤ χ²₁(0.95) }
+//! read off the grid (research notes §3.7). The output-error fits of
+//! [`super::linear`] still give τ, delay and gain of both models and the
+//! drawn series.
+//!
+//! # References
+//! M. A. A. S. Choudhury, N. F. Thornhill, S. L. Shah, "Modelling valve
+//! stiction", Control Eng. Practice 13 (2005) 641–658. M. Jelali,
+//! "Estimation of valve stiction in control loops using separable
+//! least-squares and global search algorithms", J. Process Control 18
+//! (2008) 632–642. M. A. A. S. Choudhury, M. Jain, S. L. Shah, "Stiction –
+//! definition, modelling, detection and quantification", J. Process Control
+//! 18 (2008) 232–243.
+
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+use super::arx;
+use super::linear::{self, Design, Dynamics, Eval, Family};
+use crate::sim::stiction::Stiction;
+
+/// J/S values of the coarse grid.
+const J_RATIOS: [f64; 4] = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0];
+/// Ratio between neighbouring S values of the coarse (geometric) grid. A
+/// limit cycle's slips happen only where op's swing just exceeds S, so the
+/// fit is sharp in S: a grid of 1.8× steps missed most sticky valves.
+const S_RATIO: f64 = 1.08;
+/// First break-away (× S) of the coarse grid, and those the fine stage tries.
+const FIRST: f64 = 0.5;
+const FIRST_FINE: [f64; 3] = [0.25, 0.5, 1.0];
+/// Longest delay of the criterion, samples (after decimation).
+const MAX_DELAY: usize = 10;
+
+/// What the fit found.
+#[derive(Debug, Clone)]
+pub(crate) struct Fit {
+    /// The linear comparator.
+    pub linear: (Dynamics, Eval),
+    /// The best stiction model: S, J (% of travel), its linear part and RSS.
+    pub s: f64,
+    pub j: f64,
+    pub dynamics: Dynamics,
+    /// 95 % profile intervals of S and J (grid bounds).
+    pub s_interval: [f64; 2],
+    pub j_interval: [f64; 2],
+    /// The smallest S of the grid (an Ŝ there is no evidence).
+    pub s_floor: f64,
+    /// Rows of the one-step fit (N of the LR) and the likelihood ratio.
+    pub n_eff: f64,
+    pub lr: f64,
+    /// RSS_linear / RSS_stiction.
+    pub ratio: f64,
+    /// Share of pv's variance beyond the slow basis that the linear model
+    /// explains, 1 − RSS_linear / RSS_slow.
+    pub r2_linear: f64,
+    /// Same for the stiction model.
+    pub r2_stiction: f64,
+    /// Decimation applied before fitting (1: none).
+    pub decimation: usize,
+    /// The fitted first break-away, × S.
+    pub first: f64,
+}
+
+/// The fitted series at the record's sampling (for drawing): valve position
+/// and model output per sample of the stretches (NaN elsewhere).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FittedSeries {
+    /// Valve position v of the fitted stiction model, % of travel (as op).
+    pub valve: Vec<f64>,
+    /// The stiction model's pv.
+    pub pv_stiction: Vec<f64>,
+    /// The linear model's pv.
+    pub pv_linear: Vec<f64>,
+}
+
+/// Simulate the valve over each stretch into `v`, each starting stuck at its
+/// first op value with a first break-away of `first` × S (the record starts
+/// mid-operation: where the valve stuck is not known, and the model's
+/// behaviour depends on it until the first slip).
+fn valve(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, first: f64, v: &mut [f64]) {
+    for r in stretches {
+        let mut m = Stiction::mid_record(s, j, u[r.start], first * s);
+        for k in r.clone() {
+            v[k] = m.step(u[k]);
+        }
+    }
+}
+
+/// Block means of `x` over `q` samples, per stretch; the stretches' new
+/// ranges.
+fn decimate(x: &[f64], stretches: &[std::ops::Range<usize>], q: usize) -> (Vec<f64>, Vec<std::ops::Range<usize>>) {
+    let mut out = Vec::new();
+    let mut ranges = Vec::new();
+    for r in stretches {
+        let start = out.len();
+        for c in x[r.clone()].chunks_exact(q) {
+            out.push(c.iter().sum::<f64>() / q as f64);
+        }
+        ranges.push(start..out.len());
+    }
+    (out, ranges)
+}
+
+/// The stretches, cut to at most `cap` samples in all: the contiguous
+/// window (over the concatenated stretches) with the largest op travel.
+fn busiest(u: &[f64], stretches: &[std::ops::Range<usize>], cap: usize) -> Vec<std::ops::Range<usize>> {
+    let total: usize = stretches.iter().map(|r| r.len()).sum();
+    if total <= cap {
+        return stretches.to_vec();
+    }
+    let idx: Vec<usize> = stretches.iter().flat_map(|r| r.clone()).collect();
+    let step = (cap / 8).max(1);
+    let mut best = (f64::NEG_INFINITY, 0usize);
+    let mut a = 0;
+    while a + cap <= idx.len() {
+        let w = &idx[a..a + cap];
+        let (lo, hi) = w.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &k| (l.min(u[k]), h.max(u[k])));
+        if hi - lo > best.0 {
+            best = (hi - lo, a);
+        }
+        a += step;
+    }
+    let (lo, hi) = (idx[best.1], idx[best.1 + cap - 1] + 1);
+    stretches.iter().filter_map(|r| {
+        let (s, e) = (r.start.max(lo), r.end.min(hi));
+        (e > s).then_some(s..e)
+    }).collect()
+}
+
+/// Inputs of [`fit`].
+pub(crate) struct Problem<'a> {
+    /// op in % of travel (full record; NaN outside the stretches).
+    pub u: &'a [f64],
+    /// pv (same length).
+    pub y: &'a [f64],
+    pub stretches: &'a [std::ops::Range<usize>],
+    pub family: Family,
+    /// Largest S of the grid, % of travel.
+    pub s_max: f64,
+    /// Smallest S of the grid.
+    pub s_min: f64,
+    /// Largest record length fitted without decimation.
+    pub max_samples: usize,
+    /// The oscillation period, samples, if one was found: block means must
+    /// keep 16 samples per cycle.
+    pub period: Option<f64>,
+}
+
+/// Fit both models. `None` when the stretches are too short to fit.
+pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
+    let total: usize = p.stretches.iter().map(|r| r.len()).sum();
+    let q_cap = p.period.map_or(usize::MAX, |per| ((per / 16.0).floor() as usize).max(1));
+    let q = total.div_ceil(p.max_samples).clamp(1, q_cap);
+    // Still too long after the block means (a fast cycle): the window of
+    // the record where op travels most.
+    let window = busiest(p.u, p.stretches, p.max_samples * q);
+    let (u, y, stretches) = if q > 1 {
+        let (u, r) = decimate(p.u, &window, q);
+        let (y, _) = decimate(p.y, &window, q);
+        (u, y, r)
+    } else {
+        (p.u.to_vec(), p.y.to_vec(), window.clone())
+    };
+    let stretches: Vec<_> = stretches.into_iter().filter(|r| r.len() >= 16).collect();
+    let n: usize = stretches.iter().map(|r| r.len()).sum();
+    if n < 40 || !(p.s_max > p.s_min && p.s_min > 0.0) {
+        return None;
+    }
+    let design = Design::new(&y, &stretches);
+    let shortest = stretches.iter().map(|r| r.len()).min().unwrap_or(0) as f64;
+    let max_tau = shortest / 4.0;
+    let max_delay = (shortest / 8.0) as usize;
+    // The output-error fits give the dynamics (τ, delay, gain) and the
+    // drawn series; the criterion is the one-step prediction ([`arx`]).
+    let lin = linear::best(&design, &u, p.family, max_tau, max_delay);
+    let rss_slow = design.rss_slow();
+    if !(rss_slow > 1e-12 * design.stretches.iter().map(|s| s.y_energy()).sum::<f64>()) {
+        return None;
+    }
+    let d_max = max_delay.clamp(1, MAX_DELAY);
+    let (d_lin, rss_lin, rows) = arx::best_delay(&y, &u, &stretches, 1..=d_max)?;
+    let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
+    let mut v = vec![f64::NAN; u.len()];
+    let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
+    let ratio = (p.s_max / p.s_min).powf(1.0 / (steps - 1) as f64);
+    let s_grid: Vec<f64> = (0..steps).map(|i| p.s_min * ratio.powi(i as i32)).collect();
+    let mut table: Vec<(f64, f64, f64)> = Vec::new(); // (S, J, RSS)
+    // (S, J, first, delay, RSS)
+    let mut best: Option<(f64, f64, f64, usize, f64)> = None;
+    // The valve runs at the record's own rate and its position is then
+    // block-averaged like op and pv: the nonlinearity of block-mean op is
+    // not the block mean of the nonlinearity (a slip inside a block would
+    // be lost).
+    let mut full = vec![f64::NAN; if q > 1 { p.u.len() } else { 0 }];
+    let mut simulate = |s: f64, j: f64, first: f64, v: &mut Vec<f64>| {
+        if q == 1 {
+            valve(&u, &stretches, s, j, first, v);
+        } else {
+            valve(p.u, &window, s, j, first, &mut full);
+            *v = decimate(&full, &window, q).0;
+        }
+    };
+    let mut consider = |s: f64, j: f64, first: f64, delays: &[usize], v: &mut Vec<f64>, table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
+        simulate(s, j, first, v);
+        if let Some((d, r, _)) = arx::best_delay(&y, v, &stretches, delays.iter().copied()) {
+            table.push((s, j, r));
+            if best.is_none_or(|b| r < b.4) {
+                *best = Some((s, j, first, d, r));
+            }
+        }
+    };
+    let around_lin = near(d_lin);
+    for &s in &s_grid {
+        for &jr in &J_RATIOS {
+            consider(s, jr * s, FIRST, &around_lin, &mut v, &mut table, &mut best);
+        }
+    }
+    // Fine stage around the best cell, with the first break-away and every
+    // delay free too.
+    let (s0, j0, _, _, _) = best?;
+    let all: Vec<usize> = (1..=d_max).collect();
+    let jr0 = if s0 > 0.0 { j0 / s0 } else { 0.0 };
+    for sf in [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.18, 1.25] {
+        for dj in [-0.2, -0.1, 0.0, 0.1, 0.2] {
+            for first in FIRST_FINE {
+                let s = s0 * sf;
+                let jr = (jr0 + dj).clamp(0.0, 1.0);
+                if s >= p.s_min * 0.8 && s <= p.s_max * 1.25 {
+                    consider(s, jr * s, first, &all, &mut v, &mut table, &mut best);
+                }
+            }
+        }
+    }
+    let (s, j, first, _, rss_st) = best?;
+    drop(consider);
+    simulate(s, j, first, &mut v);
+    let (dynamics, eval) = linear::best(&design, &v, p.family, max_tau, max_delay);
+    let n_eff = rows as f64;
+    let rss_st = rss_st.min(rss_lin);
+    let lr = n_eff * (rss_lin / rss_st).ln();
+    // Profile intervals from the table.
+    let chi2 = ChiSquared::new(1.0).expect("one degree of freedom is valid").inverse_cdf(0.95);
+    let limit = rss_st * (chi2 / n_eff).exp();
+    let inside: Vec<&(f64, f64, f64)> = table.iter().filter(|t| t.2 <= limit).collect();
+    let bound = |f: fn(&(f64, f64, f64)) -> f64| {
+        let lo = inside.iter().map(|t| f(t)).fold(f64::INFINITY, f64::min);
+        let hi = inside.iter().map(|t| f(t)).fold(f64::NEG_INFINITY, f64::max);
+        [lo, hi]
+    };
+    let s_interval = bound(|t| t.0);
+    let j_interval = bound(|t| t.1);
+    let r2 = |rss: f64| if rss_slow > 0.0 { (1.0 - rss / rss_slow).clamp(0.0, 1.0) } else { 0.0 };
+    let fit = Fit {
+        linear: lin,
+        s,
+        j,
+        dynamics,
+        s_interval,
+        j_interval,
+        s_floor: s_grid[0],
+        n_eff,
+        lr,
+        ratio: rss_lin / rss_st,
+        r2_linear: r2(lin.1.rss),
+        r2_stiction: r2(eval.rss),
+        decimation: q,
+        first,
+    };
+    // The drawn series at the record's own sampling.
+    let series = full_series(p, &fit);
+    Some((fit, series))
+}
+
+/// The fitted models evaluated at the record's sampling over its stretches
+/// (the decimated fit's parameters, gains re-solved at full rate).
+fn full_series(p: &Problem, f: &Fit) -> FittedSeries {
+    let n = p.u.len();
+    let stretches: Vec<_> = busiest(p.u, p.stretches, p.max_samples * f.decimation).into_iter().filter(|r| r.len() >= 16).collect();
+    let mut out = FittedSeries { valve: vec![f64::NAN; n], pv_stiction: vec![f64::NAN; n], pv_linear: vec![f64::NAN; n] };
+    if stretches.is_empty() {
+        return out;
+    }
+    let q = f.decimation as f64;
+    let scale = |d: Dynamics| Dynamics { tau: d.tau * q, delay: d.delay * f.decimation, family: d.family };
+    let design = Design::new(p.y, &stretches);
+    valve(p.u, &stretches, f.s, f.j, f.first, &mut out.valve);
+    linear::fitted(&design, &out.valve, scale(f.dynamics), &mut out.pv_stiction);
+    linear::fitted(&design, p.u, scale(f.linear.0), &mut out.pv_linear);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Open loop: a staircase op through a sticky valve into a first-order
+    /// process. The fit recovers S and J and beats the linear model.
+    #[test]
+    fn recovers_s_and_j_in_open_loop() {
+        let n = 2000;
+        let mut rng = crate::sim::signal::rng(11);
+        // A slow random ramp, reversing at random: the valve sticks at reversals.
+        let mut u = Vec::with_capacity(n);
+        let mut x: f64 = 50.0;
+        let mut dir: f64 = 1.0;
+        use rand::Rng;
+        for _ in 0..n {
+            if rng.random_bool(0.02) {
+                dir = -dir;
+            }
+            x = (x + dir * 0.15).clamp(30.0, 70.0);
+            u.push(x);
+        }
+        let (s_true, j_true) = (3.0, 1.5);
+        let mut valve_m = Stiction::new(s_true, j_true, u[0]);
+        let mut valve_prev = u[0];
+        let noise = crate::testing::noise(n, 12);
+        let a = (-1.0f64 / 3.0).exp();
+        let mut y = vec![0.0; n];
+        let mut st = 0.5 * u[0];
+        for k in 0..n {
+            let vk = valve_m.step(u[k]);
+            st = a * st + (1.0 - a) * 0.5 * if k >= 1 { valve_prev } else { vk };
+            valve_prev = vk;
+            y[k] = st + 0.02 * noise[k];
+        }
+        let r = vec![0..n];
+        let p = Problem { u: &u, y: &y, stretches: &r, family: Family::SelfRegulating, s_max: 10.0, s_min: 0.1, max_samples: 4000, period: None };
+        let (f, series) = fit(&p).unwrap();
+        assert!((f.s - s_true).abs() < 0.4, "S {} J {}", f.s, f.j);
+        assert!((f.j - j_true).abs() < 0.5, "S {} J {}", f.s, f.j);
+        // One-step prediction of Δpv: the valve explains the jumps, the
+        // noise of the increments stays in both models.
+        assert!(f.lr > 100.0 && f.ratio > 1.5, "{f:?}");
+        assert!(f.s_interval[0] <= f.s && f.s <= f.s_interval[1]);
+        assert!(f.s_interval[0] > 1.0, "{:?}", f.s_interval);
+        assert_eq!(series.valve.len(), n);
+        assert!(series.pv_stiction.iter().all(|v| v.is_finite()));
+    }
+
+    /// The same process without stiction: the linear model is as good.
+    #[test]
+    fn linear_process_gives_no_evidence() {
+        let n = 2000;
+        let mut rng = crate::sim::signal::rng(13);
+        let u: Vec<f64> = crate::sim::signal::held_binary(&mut rng, n, 25, 3.0).into_iter().map(|v| 50.0 + v).collect();
+        let noise = crate::testing::noise(n, 14);
+        let a = (-1.0f64 / 6.0).exp();
+        let mut y = vec![0.0; n];
+        let mut st = 0.5 * u[0];
+        for k in 0..n {
+            st = a * st + (1.0 - a) * 0.5 * if k >= 2 { u[k - 2] } else { u[0] };
+            y[k] = st + 0.02 * noise[k];
+        }
+        let r = vec![0..n];
+        let p = Problem { u: &u, y: &y, stretches: &r, family: Family::SelfRegulating, s_max: 5.0, s_min: 0.1, max_samples: 4000, period: None };
+        let (f, _) = fit(&p).unwrap();
+        assert!(f.lr < 10.0, "{f:?}");
+        assert!(f.r2_linear > 0.9, "{f:?}");
+    }
+}

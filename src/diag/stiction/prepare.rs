@@ -1,0 +1,211 @@
+//! What of a record the methods may use: auto-mode, valid, unsaturated
+//! stretches with a pv that is not held, op on its travel scale, the set
+//! point's moves, pv's resolution.
+
+use std::ops::Range;
+
+use serde::Serialize;
+
+/// Why samples were left out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Exclusion {
+    /// pv or op missing or not finite.
+    Invalid,
+    /// The mode tag says manual (or any mode other than auto and cascade).
+    Manual,
+    /// op at the end of its travel (within 0.5 %).
+    Saturated,
+    /// pv repeats the same value longer than its own repeat rate allows: a
+    /// frozen transmitter or historian compression.
+    PvHeld,
+    /// A usable run too short to analyse.
+    Short,
+}
+
+/// A left-out stretch, sample indices [start, end).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Excluded {
+    /// First sample.
+    pub start: usize,
+    /// One past the last sample.
+    pub end: usize,
+    /// Why.
+    pub reason: Exclusion,
+}
+
+/// pv's resolution and repeats.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PvQuality {
+    /// Share of consecutive valid samples with exactly the same pv.
+    pub repeat_share: f64,
+    /// Smallest typical non-zero step of pv (its 10th percentile), when pv
+    /// repeats in 10 % of samples or more; 0 otherwise.
+    pub resolution: f64,
+    /// Repeats in 30 % of samples or more: pv is quantised, compressed or
+    /// stored on change, and flat stretches or straight segments may be the
+    /// historian's, not the process's.
+    pub coarse: bool,
+}
+
+/// The prepared record.
+pub(crate) struct Prepared {
+    /// op on the travel scale: % of the op range, or op's own units.
+    pub u: Vec<f64>,
+    /// Whether `u` is in % of travel.
+    pub percent: bool,
+    pub y: Vec<f64>,
+    /// sp − pv where both are valid (NaN elsewhere); −pv without a set point.
+    pub e: Vec<f64>,
+    /// sp changed at k (by more than rounding).
+    pub sp_moves: Vec<bool>,
+    /// Share of samples with a set-point move.
+    pub sp_move_share: f64,
+    pub stretches: Vec<Range<usize>>,
+    pub excluded: Vec<Excluded>,
+    pub pv: PvQuality,
+}
+
+/// Shortest usable stretch, samples.
+pub(crate) const MIN_STRETCH: usize = 50;
+
+/// Prepare a record (`auto[k]`: the controller was in auto or cascade).
+pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&[bool]>, op_range: Option<[f64; 2]>) -> Prepared {
+    let n = pv.len();
+    let (percent, u) = travel_scale(op, op_range);
+    let mut reason: Vec<Option<Exclusion>> = (0..n)
+        .map(|k| {
+            if !(pv[k].is_finite() && op[k].is_finite()) {
+                Some(Exclusion::Invalid)
+            } else if auto.is_some_and(|a| !a[k]) {
+                Some(Exclusion::Manual)
+            } else if percent && !(0.5..=99.5).contains(&u[k]) {
+                Some(Exclusion::Saturated)
+            } else {
+                None
+            }
+        })
+        .collect();
+    let pvq = pv_quality(pv, &reason);
+    // Runs of exactly repeated pv longer than the record's own repeat rate
+    // makes plausible (a geometric run length, P(run ≥ L) · n < 1 %).
+    let p = pvq.repeat_share.clamp(0.005, 0.9);
+    let crit = (1.0 + (0.01 / n.max(1) as f64).ln() / p.ln()).ceil().max(4.0) as usize;
+    let mut k = 0;
+    while k < n {
+        let mut j = k + 1;
+        while j < n && reason[j].is_none() && reason[k].is_none() && pv[j] == pv[k] {
+            j += 1;
+        }
+        if j - k >= crit {
+            for r in &mut reason[k..j] {
+                *r = Some(Exclusion::PvHeld);
+            }
+        }
+        k = j;
+    }
+    let mut stretches = Vec::new();
+    let mut excluded: Vec<Excluded> = Vec::new();
+    let push_ex = |start: usize, end: usize, why: Exclusion, ex: &mut Vec<Excluded>| match ex.last_mut() {
+        Some(last) if last.end == start && last.reason == why => last.end = end,
+        _ => ex.push(Excluded { start, end, reason: why }),
+    };
+    let mut k = 0;
+    while k < n {
+        let mut j = k + 1;
+        while j < n && reason[j] == reason[k] {
+            j += 1;
+        }
+        match reason[k] {
+            None if j - k >= MIN_STRETCH => stretches.push(k..j),
+            None => push_ex(k, j, Exclusion::Short, &mut excluded),
+            Some(why) => push_ex(k, j, why, &mut excluded),
+        }
+        k = j;
+    }
+    let e: Vec<f64> = match sp {
+        Some(sp) => sp.iter().zip(pv).map(|(s, p)| if s.is_finite() && p.is_finite() { s - p } else { f64::NAN }).collect(),
+        None => pv.iter().map(|p| -p).collect(),
+    };
+    let scale = pv.iter().filter(|v| v.is_finite()).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    let sp_moves: Vec<bool> = match sp {
+        Some(sp) => (0..n).map(|k| k > 0 && sp[k].is_finite() && sp[k - 1].is_finite() && (sp[k] - sp[k - 1]).abs() > 1e-9 * scale).collect(),
+        None => vec![false; n],
+    };
+    let sp_move_share = sp_moves.iter().filter(|&&m| m).count() as f64 / n.max(1) as f64;
+    Prepared { u, percent, y: pv.to_vec(), e, sp_moves, sp_move_share, stretches, excluded, pv: pvq }
+}
+
+/// op in % of its range when it lies in the range (98 % of samples within
+/// 2 % of it), else op as it is.
+fn travel_scale(op: &[f64], range: Option<[f64; 2]>) -> (bool, Vec<f64>) {
+    let [lo, hi] = range.unwrap_or([0.0, 100.0]);
+    let span = hi - lo;
+    let finite: Vec<f64> = op.iter().copied().filter(|v| v.is_finite()).collect();
+    if span > 0.0 && span.is_finite() && !finite.is_empty() {
+        let inside = finite.iter().filter(|&&v| v >= lo - 0.02 * span && v <= hi + 0.02 * span).count();
+        if inside as f64 >= 0.98 * finite.len() as f64 {
+            return (true, op.iter().map(|v| 100.0 * (v - lo) / span).collect());
+        }
+    }
+    (false, op.to_vec())
+}
+
+fn pv_quality(pv: &[f64], reason: &[Option<Exclusion>]) -> PvQuality {
+    let mut steps = Vec::new();
+    let (mut repeats, mut pairs) = (0usize, 0usize);
+    for k in 1..pv.len() {
+        if reason[k].is_none() && reason[k - 1].is_none() {
+            pairs += 1;
+            let d = (pv[k] - pv[k - 1]).abs();
+            if d == 0.0 {
+                repeats += 1;
+            } else {
+                steps.push(d);
+            }
+        }
+    }
+    let repeat_share = if pairs > 0 { repeats as f64 / pairs as f64 } else { 0.0 };
+    let resolution = if repeat_share >= 0.1 && !steps.is_empty() {
+        let i = (steps.len() - 1) / 10;
+        steps.select_nth_unstable_by(i, f64::total_cmp);
+        steps[i]
+    } else {
+        0.0
+    };
+    PvQuality { repeat_share, resolution, coarse: repeat_share >= 0.3 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stretches_leave_out_manual_saturated_and_held() {
+        let n = 600;
+        let noise = crate::testing::noise(n, 1);
+        let mut pv: Vec<f64> = noise.iter().map(|v| 10.0 + 0.1 * v).collect();
+        let mut op = vec![50.0; n];
+        for (k, o) in op.iter_mut().enumerate() {
+            *o = 50.0 + 0.01 * k as f64;
+        }
+        for o in &mut op[400..460] {
+            *o = 100.0;
+        }
+        for p in &mut pv[200..230] {
+            *p = 10.0;
+        }
+        let auto: Vec<bool> = (0..n).map(|k| !(100..180).contains(&k)).collect();
+        let p = prepare(&pv, &op, None, Some(&auto), Some([0.0, 100.0]));
+        assert!(p.percent);
+        let reasons: Vec<(usize, usize, Exclusion)> = p.excluded.iter().map(|e| (e.start, e.end, e.reason)).collect();
+        assert!(reasons.contains(&(100, 180, Exclusion::Manual)), "{reasons:?}");
+        assert!(reasons.contains(&(200, 230, Exclusion::PvHeld)), "{reasons:?}");
+        assert!(reasons.contains(&(400, 460, Exclusion::Saturated)), "{reasons:?}");
+        assert_eq!(p.stretches, vec![0..100, 230..400, 460..600]);
+        assert!(!p.pv.coarse);
+        // op outside its range is used as it is.
+        let big: Vec<f64> = op.iter().map(|v| v * 4.0).collect();
+        assert!(!prepare(&pv, &big, None, None, None).percent);
+    }
+}

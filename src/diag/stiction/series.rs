@@ -1,0 +1,79 @@
+//! One plant loop's record taken from the time grid: the input of
+//! [`super::assess`] for `oscillation`, `stiction` and the audit alike.
+
+use std::ops::Range;
+
+use super::StictionInput;
+use crate::frame::TagFrame;
+use crate::plant::{Loop, Plant};
+
+/// A loop's pv, op, sp and auto flags over a range of the grid (invalid
+/// samples NaN), owned.
+#[derive(Debug, Clone)]
+pub struct LoopSeries {
+    /// Loop name.
+    pub name: String,
+    /// Process value.
+    pub pv: Vec<f64>,
+    /// Controller output.
+    pub op: Vec<f64>,
+    /// Set point, when the plant names a tag the log holds.
+    pub sp: Option<Vec<f64>>,
+    /// Auto or cascade per sample, from the mode tag (with the loop's
+    /// mode codes); `None` without a mode tag.
+    pub auto: Option<Vec<bool>>,
+    /// op's range from the plant file's tag entry.
+    pub op_range: Option<[f64; 2]>,
+    /// Grid period, seconds.
+    pub period_s: f64,
+    /// The plant file's `kind` and `integrating`.
+    pub kind: Option<super::LoopKind>,
+    /// See `kind`.
+    pub integrating: Option<bool>,
+}
+
+impl LoopSeries {
+    /// The loop `l` of `plant` over `range` of `frame`.
+    ///
+    /// # Errors
+    /// Why the loop cannot be assessed (no op, a tag missing from the log),
+    /// in words.
+    pub fn from_frame(frame: &TagFrame, plant: &Plant, l: &Loop, range: Range<usize>) -> std::result::Result<LoopSeries, String> {
+        let col = |tag: &str| -> Option<Vec<f64>> {
+            let j = frame.column(tag)?;
+            Some(frame.columns[j][range.clone()].iter().zip(&frame.valid[j][range.clone()]).map(|(&v, &ok)| if ok && v.is_finite() { v } else { f64::NAN }).collect())
+        };
+        let op_tag = l.op.as_deref().ok_or("the plant file names no op tag for the loop")?;
+        let pv = col(&l.pv).ok_or_else(|| format!("tag {} is not in the log", l.pv))?;
+        let op = col(op_tag).ok_or_else(|| format!("tag {op_tag} is not in the log"))?;
+        let sp = l.sp.as_deref().and_then(col);
+        let codes = &l.mode_codes;
+        let auto = l.mode.as_deref().and_then(col).map(|m| m.iter().map(|&v| v == codes.auto || v == codes.cascade).collect());
+        Ok(LoopSeries {
+            name: l.name.clone(),
+            pv,
+            op,
+            sp,
+            auto,
+            op_range: plant.file.tags.get(op_tag).and_then(|m| m.range),
+            period_s: frame.period_ns as f64 * 1e-9,
+            kind: l.kind,
+            integrating: l.integrating,
+        })
+    }
+
+    /// The input of [`super::assess`].
+    pub fn input(&self) -> StictionInput<'_> {
+        StictionInput {
+            name: &self.name,
+            pv: &self.pv,
+            op: &self.op,
+            sp: self.sp.as_deref(),
+            auto: self.auto.as_deref(),
+            op_range: self.op_range,
+            period_s: self.period_s,
+            kind: self.kind,
+            integrating: self.integrating,
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! `forensics stiction` on the committed sample logs: the real binary, its
+//! JSON checked against `schemas/stiction.schema.json`, the verdicts
+//! against the simulator's ground truth (`sample-logs/*.truth.json`).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use crate::common::{bin, json, validate_schema as validate};
+use serde_json::Value;
+
+fn sample(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sample-logs").join(name).display().to_string()
+}
+
+fn verdicts(log: &str, plant: &str, extra: &[&str]) -> BTreeMap<String, Value> {
+    let out = bin().args(["stiction", &sample(log), "--plant", &sample(plant), "--json"]).args(extra).output().expect("runs");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    validate("stiction.schema.json", &r);
+    r["loops"].as_array().unwrap().iter().map(|l| (l["loop"].as_str().unwrap().to_string(), l["assessment"].clone())).collect()
+}
+
+fn flagged(a: &Value) -> bool {
+    matches!(a["verdict"].as_str(), Some("likely" | "possible"))
+}
+
+#[test]
+fn plant_oscillation_fc1_is_sticky_and_lc2_pc1_are_not() {
+    let v = verdicts("plant-oscillation.mcap", "plant-oscillation.plant.toml", &[]);
+    let fc1 = &v["FC1"];
+    assert!(flagged(fc1), "FC1 (S = 3 %, J = 1 %): {}", fc1["reasoning"]);
+    let s = &fc1["s_pct"];
+    assert!(s["low"].as_f64().unwrap() <= s["high"].as_f64().unwrap(), "{s}");
+    for l in ["LC2", "PC1"] {
+        assert!(!flagged(&v[l]), "{l} has a free valve: {}", v[l]["reasoning"]);
+    }
+    for (l, a) in &v {
+        assert!(a["methods"].as_array().unwrap().iter().any(|m| m["verdict"] != "not_applicable"), "{l}: no method ran");
+    }
+}
+
+#[test]
+fn mpc_audit_lc202_is_sticky() {
+    let v = verdicts("mpc-audit.parquet", "mpc-audit.plant.toml", &["--loop", "LC202"]);
+    assert_eq!(v.len(), 1);
+    assert!(flagged(&v["LC202"]), "LC202 (S = 4 %, J = 1.5 %): {}", v["LC202"]["reasoning"]);
+}
+
+#[test]
+fn unknown_loop_is_refused_naming_the_option() {
+    let out = bin()
+        .args(["stiction", &sample("plant-oscillation.mcap"), "--plant", &sample("plant-oscillation.plant.toml"), "--loop", "XX9"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--loop") && err.contains("XX9"), "{err}");
+}
+
+/// One answer everywhere: the audit's regulatory layer reads each loop's
+/// valve with the same assessment as `stiction` (LC202 sticks in the
+/// truth), says it in its JSON (schema-checked), and raises a finding when
+/// stiction is likely.
+#[test]
+fn audit_reads_the_valves_as_stiction_does() {
+    let v = verdicts("mpc-audit.parquet", "mpc-audit.plant.toml", &[]);
+    let out = bin()
+        .args(["audit", &sample("mpc-audit.parquet"), "--plant", &sample("mpc-audit.plant.toml"), "--no-reident", "--json", "-q"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    validate("audit.schema.json", &r);
+    let loops = r["loops"].as_array().unwrap();
+    for (name, a) in &v {
+        let l = loops.iter().find(|l| l["loop_name"] == name.as_str()).unwrap_or_else(|| panic!("{name} not in the audit"));
+        assert_eq!(l["stiction"], a["verdict"], "{name}: audit and stiction disagree");
+    }
+    let lc202 = loops.iter().find(|l| l["loop_name"] == "LC202").unwrap();
+    assert!(matches!(lc202["stiction"].as_str(), Some("likely" | "possible")), "{lc202}");
+    if lc202["stiction"] == "likely" {
+        let findings = r["findings"].as_array().unwrap();
+        assert!(findings.iter().any(|f| f["text"].as_str().is_some_and(|t| t.contains("LC202's valve probably sticks"))), "{findings:?}");
+    }
+}

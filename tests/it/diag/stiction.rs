@@ -1,0 +1,118 @@
+//! The valve-stiction assessment: the simulated benchmark's floor, every
+//! real labelled loop judged, and the sample logs' sticky valves.
+//!
+//! `cargo test --locked --test it diag::stiction -- --nocapture` prints
+//! the figures of docs/stiction.md (the real loops' balanced accuracy is a
+//! development figure: nothing is tuned to it).
+
+use std::path::PathBuf;
+
+use forensics::diag::stiction::{Likelihood, LoopSeries, Method, MethodVerdict, StictionAssessment, StictionOptions, assess};
+use forensics::frame::{AlignOptions, TagFrame};
+use forensics::plant::Plant;
+use forensics::sim::stiction_bench::{Case, SIZE, simulate};
+use forensics::source::{self, ReadOptions};
+use rayon::prelude::*;
+
+/// Every third case of the benchmark (200 of 600, both classes, every
+/// confounder and record length): the full set is the example
+/// `stiction_bench` (docs/stiction.md).
+fn subset() -> Vec<usize> {
+    (0..SIZE).step_by(3).collect()
+}
+
+fn balanced_accuracy(truth_says: &[(bool, bool)]) -> f64 {
+    let rate = |class: bool| {
+        let g: Vec<_> = truth_says.iter().filter(|t| t.0 == class).collect();
+        g.iter().filter(|t| t.1 == class).count() as f64 / g.len().max(1) as f64
+    };
+    (rate(true) + rate(false)) / 2.0
+}
+
+#[test]
+fn simulated_benchmark_combined_balanced_accuracy_floor() {
+    let o = StictionOptions::default();
+    let rows: Vec<(Case, StictionAssessment)> = subset()
+        .into_par_iter()
+        .map(|id| {
+            let c = Case::generate(id);
+            let r = simulate(&c);
+            let a = assess(&r.input(), &o);
+            (c, a)
+        })
+        .collect();
+    let combined: Vec<(bool, bool)> = rows.iter().map(|(c, a)| (c.sticky, a.verdict.flags_stiction())).collect();
+    let ba = balanced_accuracy(&combined);
+    for m in Method::ALL {
+        let votes: Vec<(bool, bool)> = rows
+            .iter()
+            .filter_map(|(c, a)| a.method(m).filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction)).map(|r| (c.sticky, r.verdict == MethodVerdict::Stiction)))
+            .collect();
+        println!("{:<20} decided {:>3} of {}: balanced accuracy {:.3}", m.label(), votes.len(), rows.len(), balanced_accuracy(&votes));
+    }
+    let wrong: Vec<String> = rows
+        .iter()
+        .filter(|(c, a)| c.sticky != a.verdict.flags_stiction())
+        .map(|(c, a)| format!("case {} ({:?}, sticky {}): {:?} P {:.2}", c.id, c.confounder, c.sticky, a.verdict, a.probability))
+        .collect();
+    println!("combined balanced accuracy {ba:.3} on {} cases; wrong:\n  {}", rows.len(), wrong.join("\n  "));
+    // The target is 0.95; this floor guards the figure measured today (docs/stiction.md).
+    assert!(ba >= 0.68, "combined balanced accuracy {ba:.3} < 0.68");
+    for (_, a) in &rows {
+        assert!(a.probability.is_finite() && (0.0..=1.0).contains(&a.probability));
+        assert!(!a.reasoning.is_empty());
+    }
+}
+
+fn real_loops_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("FORENSICS_REAL_LOOPS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real-loops"));
+    dir.join("labels.json").exists().then_some(dir)
+}
+
+const REAL_PLANT: &str = "[[loops]]\nname = \"L\"\npv = \"L.pv\"\nop = \"L.op\"\nsp = \"L.sp\"\nmode = \"L.mode\"\n";
+
+#[test]
+fn every_real_loop_is_judged() {
+    let Some(dir) = real_loops_dir() else {
+        println!("note: the real loops are not here (set FORENSICS_REAL_LOOPS); skipped");
+        return;
+    };
+    let labels: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let plant = Plant::parse(REAL_PLANT).unwrap();
+    let lp = plant.find_loop("L").unwrap();
+    let labels: Vec<(&String, &serde_json::Value)> = labels.iter().collect();
+    let rows: Vec<(String, bool, StictionAssessment)> = labels
+        .par_iter()
+        .map(|&(name, label)| {
+            let path = dir.join(format!("{name}.parquet"));
+            let mut ro = ReadOptions::default();
+            ro.sort = true; // two records repeat timestamps
+            let log = source::read(&path, &ro).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let frame = TagFrame::align(&log, &AlignOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let s = LoopSeries::from_frame(&frame, &plant, lp, 0..frame.len).unwrap();
+            let a = assess(&s.input(), &StictionOptions::default());
+            (name.clone(), label == "stiction", a)
+        })
+        .collect();
+    let mut unjudged = Vec::new();
+    for (name, _, a) in &rows {
+        let graded = a.methods.iter().filter(|m| m.verdict != MethodVerdict::NotApplicable).count();
+        if graded == 0 {
+            unjudged.push(format!("{name}: {:?}", a.reasoning));
+        }
+        assert!(a.probability.is_finite() && a.confidence.is_finite(), "{name}");
+    }
+    assert!(unjudged.is_empty(), "records no method could judge:\n{}", unjudged.join("\n"));
+    let pairs: Vec<(bool, bool)> = rows.iter().map(|r| (r.1, r.2.verdict.flags_stiction())).collect();
+    let cannot = rows.iter().filter(|r| r.2.verdict == Likelihood::CannotTell).count();
+    println!("real loops (development figure, not tuned to): balanced accuracy {:.3} over {} records, cannot tell {cannot}", balanced_accuracy(&pairs), rows.len());
+    for m in Method::ALL {
+        let votes: Vec<(bool, bool)> = rows
+            .iter()
+            .filter_map(|(_, t, a)| a.method(m).filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction)).map(|r| (*t, r.verdict == MethodVerdict::Stiction)))
+            .collect();
+        println!("  {:<20} decided {:>2}: balanced accuracy {:.3}", m.label(), votes.len(), balanced_accuracy(&votes));
+    }
+}
