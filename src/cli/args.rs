@@ -188,8 +188,9 @@ pub enum Command {
     /// The MPC health audit (thesis ch. 7): service factor, limit activation
     /// of MVs and CVs, CV violations, variance with MPC on vs off, model
     /// quality (simulation and k-step prediction fits, model index) per
-    /// calendar window, cause and effect of violations, the PID layer, and
-    /// re-identification from routine data.
+    /// calendar window, cause and effect of violations, the PID layer and
+    /// its valves, re-identification from routine data, and the plant-wide
+    /// oscillations with their root causes (as `oscillation` finds them).
     ///
     /// With -o DIR it writes DIR/report.html (self-contained, with plots),
     /// DIR/report.md, DIR/findings.parquet (one row per metric per
@@ -342,6 +343,20 @@ pub struct AuditArgs {
     /// Skip re-identification (the slowest part).
     #[arg(long)]
     pub no_reident: bool,
+    /// Plant-wide oscillation analysis window (as in `oscillation`, not the
+    /// calendar windows of the trends): `auto` (default: about a day, 4 096
+    /// to 16 384 samples, every half window; the whole log when it is at
+    /// most 1.5 such windows), `whole` (the log as one window), or a length
+    /// in samples or a duration such as 4h.
+    #[arg(long)]
+    pub window: Option<String>,
+    /// Step between window starts (samples or duration) of a --window
+    /// LENGTH. Default: half a window.
+    #[arg(long, requires = "window")]
+    pub step: Option<String>,
+    /// Skip the plant-wide oscillation analysis (ch. 2–3).
+    #[arg(long)]
+    pub no_oscillation: bool,
     /// Every option from a TOML file (sections [limits], [cause],
     /// [regulatory], [verdict], [identification]; see docs/audit.md).
     #[arg(long)]

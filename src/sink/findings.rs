@@ -255,6 +255,10 @@ fn audit_rows(rows: &mut Rows, frame: &TagFrame, report: &AuditReport) {
         rows.push(k, "alike_valve_travel_ratio", None, al.valve_travel_ratio, Some(al.better.clone()));
         rows.push(k, "alike_flagged", None, Some(f64::from(u8::from(al.flagged))), Some(al.better.clone()));
     }
+    // The plant-wide oscillations, as the oscillation analysis writes them.
+    if let Some(o) = &report.oscillation {
+        diagnosis_rows(rows, frame, &o.diagnosis);
+    }
 }
 
 fn to_frame(rows: Rows) -> Result<DataFrame> {
@@ -374,7 +378,23 @@ fn oscillation_rows(rows: &mut Rows, frame: &TagFrame, r: &OscillationReport) {
             }
         }
     }
-    for d in &r.diagnosis {
+    diagnosis_rows(rows, frame, &r.diagnosis);
+    for l in &r.loops {
+        let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &l.name, tag: Some(&l.pv) };
+        rows.count(k, "samples", l.samples);
+        rows.num(k, "ngi", l.result.ngi);
+        rows.num(k, "nli", l.result.nli);
+        rows.num(k, "apparent_stiction_pct", l.result.apparent_stiction_pct);
+        rows.text(k, "verdict", label(&l.verdict()).as_deref());
+    }
+}
+
+/// One group of rows per oscillation over the whole log (`window = "all"`,
+/// `kind = "oscillation"`, `name` its rank): the oscillation analysis's and
+/// the audit's alike.
+fn diagnosis_rows(rows: &mut Rows, frame: &TagFrame, diagnosis: &[crate::diag::plantwide::Diagnosis]) {
+    let (all_start, all_end) = (frame.start_ns, frame.time_ns(frame.len));
+    for d in diagnosis {
         let rank = d.rank.to_string();
         let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "oscillation", name: &rank, tag: None };
         rows.num(k, "period_s", Some(d.period_s));
@@ -384,14 +404,6 @@ fn oscillation_rows(rows: &mut Rows, frame: &TagFrame, r: &OscillationReport) {
         rows.push(k, "oscillating_tags", None, Some(d.oscillating_tags.len() as f64), Some(d.oscillating_tags.join(",")));
         rows.push(k, "oscillating_loops", None, Some(d.oscillating_loops.len() as f64), Some(d.oscillating_loops.join(",")));
         rows.text(k, "root_cause", d.root_cause.as_deref());
-    }
-    for l in &r.loops {
-        let k = Key { app: None, window: "all", start_ns: all_start, end_ns: all_end, kind: "loop", name: &l.name, tag: Some(&l.pv) };
-        rows.count(k, "samples", l.samples);
-        rows.num(k, "ngi", l.result.ngi);
-        rows.num(k, "nli", l.result.nli);
-        rows.num(k, "apparent_stiction_pct", l.result.apparent_stiction_pct);
-        rows.text(k, "verdict", label(&l.verdict()).as_deref());
     }
 }
 

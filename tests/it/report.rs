@@ -665,6 +665,63 @@ fn report() -> AuditReport {
                 "no valid CV1 samples with the MPC off (<tag> TI201.PV bad while off) & so nothing to compare; check the historian export"
                     .into(),
         }],
+        oscillation: Some(oscillation()),
+    }
+}
+
+/// The plant-wide analysis over 20 two-day windows every day: LIC19's
+/// 22-minute limit cycle from day 6 on, and its second harmonic.
+fn oscillation() -> PlantOscillations {
+    use forensics::diag::plantwide::{Confidence, Diagnosis, HarmonicRef, LoopRank, OciRank};
+    use forensics::segment::{WindowMode, Windowing};
+    let windows: Vec<WindowInfo> =
+        (0..20).map(|i| WindowInfo { label: format!("w{}", i + 1), start_sample: i * DAY, end_sample: (i + 2) * DAY }).collect();
+    let seen: Vec<usize> = (5..20).collect();
+    let d = |rank: usize, period_s: f64, harmonic: Option<usize>| Diagnosis {
+        rank,
+        cycles_per_sample: 15.0 / period_s,
+        period_s,
+        period_samples: period_s / 15.0,
+        envelope: 0.8,
+        strongest_window: "w12".into(),
+        windows: seen.len(),
+        windows_analysed: windows.len(),
+        seen_in: seen.clone(),
+        harmonic_of: harmonic.map(|_| 1),
+        harmonic,
+        harmonics: if harmonic.is_none() { vec![HarmonicRef { rank: 2, n: 2, period_s: period_s / 2.0 }] } else { Vec::new() },
+        same_frequency_as: Vec::new(),
+        first_seen: "2024-05-18T00:00:00Z".into(),
+        last_seen: "2024-06-03T00:00:00Z".into(),
+        oscillating_tags: vec!["LIC19.PV".into(), "LIC19.OP".into()],
+        oscillating_loops: vec!["LIC19".into()],
+        oci_ranking: vec![OciRank { tag: "LIC19.PV".into(), oci: 9.7, candidate: true }],
+        digraph_candidates: Vec::new(),
+        upstream_not_oscillating: Vec::new(),
+        partial_candidates: Vec::new(),
+        unexplained_loops: Vec::new(),
+        ranking: vec![LoopRank {
+            name: "LIC19".into(),
+            oscillating: true,
+            digraph_candidate: false,
+            oci_candidate: true,
+            verdict: forensics::diag::nonlinearity::Verdict::Stiction,
+            apparent_stiction_pct: Some(3.1),
+            max_oci: Some(9.7),
+        }],
+        root_cause: Some("LIC19".into()),
+        confidence: Confidence::High,
+        root_cause_confidence: Some(Confidence::Medium),
+        caveats: vec!["Only one loop oscillates: the digraph has nothing to narrow.".into()],
+        disagreeing_windows: Vec::new(),
+        reasoning: vec!["LIC19 alone oscillates at 22 min.".into()],
+        headline: format!("{} s oscillation in 2 tags, 15 of 20 windows (confidence high): root cause LIC19 (confidence medium)", period_s),
+    };
+    let diagnosis = vec![d(1, 1320.0, None), d(2, 660.0, Some(2))];
+    PlantOscillations {
+        windowing: Windowing::new(WindowMode::Given, 2 * DAY, DAY, windows.len(), 15.0, "20 windows of 2 d every 1 d (--window, --step)".into()),
+        windows,
+        diagnosis,
     }
 }
 
@@ -679,9 +736,10 @@ fn meta() -> ReportMeta {
 
 /// Plots the HTML must hold for [`report`]: service timeline, SF per window,
 /// MV activation, 3 MV trajectories, CV violations, worst-CV trajectory,
-/// 4 model trends, k-step curves, variance, episodes, regulatory, and the
-/// 4 grade A/B re-identified channels.
-const EXPECTED_PLOTS: usize = 1 + 1 + 1 + 3 + 1 + 1 + 4 + 1 + 1 + 1 + 1 + 4;
+/// 4 model trends, k-step curves, variance, episodes, regulatory, the
+/// plant-wide oscillations' strips, and the 4 grade A/B re-identified
+/// channels.
+const EXPECTED_PLOTS: usize = 1 + 1 + 1 + 3 + 1 + 1 + 4 + 1 + 1 + 1 + 1 + 1 + 4;
 
 struct Out {
     _tmp: tempfile::TempDir,
@@ -832,7 +890,7 @@ fn report_files_are_self_contained_and_complete() {
     }
     assert!(html.find("id=\"summary\"").unwrap() < html.find("id=\"service\"").unwrap());
     // Every section is there.
-    for id in ["summary", "findings", "service", "mv-limits", "cv-limits", "model", "variance", "cause", "regulatory", "reident", "notes"] {
+    for id in ["summary", "findings", "service", "mv-limits", "cv-limits", "model", "variance", "cause", "regulatory", "oscillation", "reident", "notes"] {
         assert!(html.contains(&format!("<section id=\"{id}\"")), "section {id}");
     }
     // Null as "–"; text escaped; C/D channels listed without a plot.
@@ -842,6 +900,16 @@ fn report_files_are_self_contained_and_complete() {
     assert!(html.contains("not drawn."), "C/D channels listed");
     assert!(html.contains("sign change") && html.contains("gain mismatch"));
     assert!(html.contains("step test"), "step-test values in the model trend");
+    // The plant-wide oscillations: a strip per fundamental (not its
+    // harmonic), the table row with its root cause, the summary's card.
+    let osc = &html[html.find("<section id=\"oscillation\"").unwrap()..];
+    let osc = &osc[..osc.find("</section>").unwrap()];
+    assert!(osc.contains("Where each oscillation is found"), "oscillation strips");
+    assert!(osc.contains("22 min · LIC19"), "the strip names period and root cause");
+    assert!(!osc.contains("11 min · LIC19"), "a harmonic has no strip of its own");
+    assert!(osc.contains("15 of 20"), "windows found in");
+    assert!(osc.contains("2×"), "harmonics listed");
+    assert!(html.contains("root cause LIC19"), "summary card");
     eprintln!("report.html: {} bytes, largest SVG {largest} bytes", html.len());
     assert!(html.len() < 600_000, "report.html is {} bytes", html.len());
 

@@ -10,9 +10,10 @@ use clap::ValueEnum;
 
 use crate::cli::args::{AuditArgs, AuditFailOn, CalendarArg, Global};
 use crate::cli::fleet;
-use crate::cli::load::{self, load_frame, load_plant};
-use crate::cli::output::{clock, note, print_json, report_document, spinner, write_json};
+use crate::cli::load::{self, load_frame, load_plant, selection};
+use crate::cli::output::{analyse_plantwide, clock, note, print_json, report_document, spinner, write_json};
 use crate::diag::mpc::{self, AuditOptions, AuditReport, ModelVerdict, Severity};
+use crate::diag::plantwide::{OscillationReport, PlantwideOptions};
 use crate::error::Error;
 use crate::frame::{TagFrame, human_duration};
 use crate::segment::{SegmentOptions, parse_span, periods};
@@ -52,12 +53,14 @@ pub fn run(a: &AuditArgs, g: &Global) -> Result<u8> {
     Ok(fail_code(a.fail_on, &x.report))
 }
 
-/// One log audited: its frame, plant, report and JSON document.
+/// One log audited: its frame, plant, report and JSON document, and the
+/// plant-wide oscillation analysis in full (for the recording).
 struct Audited {
     log: String,
     frame: TagFrame,
     plant: crate::plant::Plant,
     report: AuditReport,
+    oscillation: Option<OscillationReport>,
     doc: serde_json::Value,
 }
 
@@ -77,12 +80,30 @@ fn compute(log_path: &Path, plant_path: &Path, a: &AuditArgs, g: &Global) -> Res
         None => full,
     };
     let o = options(a, &frame, g)?;
+    // Bad windows are a bad option before the long work starts.
+    let sel = (!a.no_oscillation).then(|| selection(&frame, Some(&plant), a.window.as_deref(), a.step.as_deref())).transpose()?;
     let sp = spinner(g, format!("auditing {} MPC application(s) over {} samples", plant.file.mpc.len(), frame.len));
-    let report = mpc::analyse(&frame, &plant, &o).map_err(|e| e.at_path(plant_path))?;
+    let mut report = mpc::analyse(&frame, &plant, &o).map_err(|e| e.at_path(plant_path))?;
     sp.finish_and_clear();
+    // The plant-wide oscillations over the windows `oscillation` and
+    // `replay` choose: one log, one answer in the three commands.
+    let oscillation = match sel {
+        Some(sel) => match analyse_plantwide(&frame, Some(&plant), &sel, &PlantwideOptions::default(), g) {
+            Ok(r) => {
+                mpc::attach_oscillation(&mut report, Ok(&r));
+                Some(r)
+            }
+            Err(e) => {
+                note(g, &format!("warning: oscillation analysis skipped: {e}"));
+                mpc::attach_oscillation(&mut report, Err(e.to_string()));
+                None
+            }
+        },
+        None => None,
+    };
     let log = log_path.display().to_string();
     let doc = report_document("audit", &log, &frame, &report)?;
-    Ok(Audited { log, frame, plant, report, doc })
+    Ok(Audited { log, frame, plant, report, oscillation, doc })
 }
 
 /// `-o DIR`: audit.json, report.html, report.md, findings.parquet.
@@ -127,7 +148,7 @@ fn command_line() -> String {
 
 fn record_to(target: &RerunTarget, opts: &RerunOptions, x: &Audited, g: &Global) -> Result<()> {
     let sp = spinner(g, "writing the recording".into());
-    let r = record(target, opts, &x.plant, &x.frame, &x.report);
+    let r = record(target, opts, &x.plant, &x.frame, &x.report, x.oscillation.as_ref());
     sp.finish_and_clear();
     note(g, &r?);
     Ok(())
@@ -166,6 +187,7 @@ fn record(
     plant: &crate::plant::Plant,
     frame: &TagFrame,
     report: &AuditReport,
+    oscillation: Option<&OscillationReport>,
 ) -> Result<String> {
     let app_id = plant.file.name.clone().unwrap_or_else(|| "forensics".into());
     let seg = periods(frame, Some(plant), &SegmentOptions::default())?;
@@ -174,6 +196,9 @@ fn record(
     sink.write_periods(frame, &seg.periods)?;
     sink.focus_diagnostics();
     sink.write_audit(frame, report)?;
+    if let Some(o) = oscillation {
+        sink.write_oscillation(frame, o)?;
+    }
     let summary = sink.finish()?;
     Ok(format!("recording: {} entities written to {}", summary.entities.len(), summary.target))
 }
@@ -257,6 +282,16 @@ fn print_summary(out: &mut impl Write, file: &str, frame: &TagFrame, r: &AuditRe
         }
         let incidents = a.episodes.iter().filter(|e| e.initiating).count();
         writeln!(out, "  {} violation episode(s) in {incidents} incident(s)", a.episodes.len())?;
+    }
+    if let Some(o) = &r.oscillation {
+        let fundamentals: Vec<_> = o.diagnosis.iter().filter(|d| !d.is_harmonic()).collect();
+        writeln!(out, "\nPlant-wide oscillations ({}):", o.windowing.reason)?;
+        if fundamentals.is_empty() {
+            writeln!(out, "  none found")?;
+        }
+        for d in fundamentals {
+            writeln!(out, "  {}", d.headline)?;
+        }
     }
     if !r.findings.is_empty() {
         writeln!(out, "\nFindings:")?;

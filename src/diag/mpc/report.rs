@@ -27,6 +27,25 @@ pub struct AuditReport {
     pub findings: Vec<Finding>,
     /// Things that were not computed, with the reason and what to do.
     pub skipped: Vec<Skipped>,
+    /// The plant-wide oscillations over the audited span (ch. 2–3), as
+    /// `oscillation` finds them over the same windows ([`attach_oscillation`]);
+    /// absent when the analysis was not run (see `skipped`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub oscillation: Option<PlantOscillations>,
+}
+
+/// The plant-wide oscillation analysis in the audit: the diagnoses of
+/// `oscillation --json` over the same windows, so that one log gives one
+/// oscillation, one root cause and one set of sticky valves in both commands.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlantOscillations {
+    /// How the analysis windows were chosen (not the calendar windows).
+    pub windowing: crate::segment::Windowing,
+    /// The analysis windows, in time order (`Diagnosis::seen_in` indexes them).
+    pub windows: Vec<WindowInfo>,
+    /// One per oscillation, strongest first; harmonics are marked
+    /// (`harmonic_of`) and take their fundamental's root cause.
+    pub diagnosis: Vec<crate::diag::plantwide::Diagnosis>,
 }
 
 /// One calendar window.
@@ -473,7 +492,7 @@ pub struct Finding {
     /// Severity.
     pub severity: Severity,
     /// `service`, `limits`, `violation`, `cause`, `model`, `variance`,
-    /// `regulatory`, `reident`.
+    /// `regulatory`, `reident`, `oscillation`.
     pub topic: String,
     /// Application.
     pub app: Option<String>,

@@ -301,7 +301,7 @@ impl Confidence {
 }
 
 /// One oscillation, diagnosed.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Diagnosis {
     /// 1 = strongest.
     pub rank: usize,
@@ -319,6 +319,9 @@ pub struct Diagnosis {
     pub windows: usize,
     /// All windows analysed.
     pub windows_analysed: usize,
+    /// The windows it is found in, in time order (indices into the
+    /// report's `windows`): where it comes and goes.
+    pub seen_in: Vec<usize>,
     /// When its frequency is n times that of a stronger oscillation
     /// (n = 2 … 20, f/f₀ within 0.2 of n) whose loops include all of its
     /// own: that oscillation's rank. A harmonic says the wave is not
@@ -379,7 +382,7 @@ pub struct Diagnosis {
 }
 
 /// A harmonic of an oscillation.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HarmonicRef {
     /// Its rank.
     pub rank: usize,
@@ -390,7 +393,7 @@ pub struct HarmonicRef {
 }
 
 /// The loop that leads an oscillation in one window.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WindowLead {
     /// Window label.
     pub window: String,
@@ -403,7 +406,7 @@ pub struct WindowLead {
 }
 
 /// A tag's OCI.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OciRank {
     /// The tag.
     pub tag: String,
@@ -414,7 +417,7 @@ pub struct OciRank {
 }
 
 /// A loop's standing in an oscillation's diagnosis.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LoopRank {
     /// Loop name.
     #[serde(rename = "loop")]
@@ -569,6 +572,7 @@ pub(crate) fn diagnose(
                 strongest_window: w0.label.clone(),
                 windows: seen_in.len(),
                 windows_analysed: windows.len(),
+                seen_in: seen_in.clone(),
                 harmonic_of: None,
                 harmonic: None,
                 harmonics: Vec::new(),

@@ -33,9 +33,44 @@ pub(crate) struct StatusLane {
     pub longest: Option<(f64, f64)>,
 }
 
-/// On/off strips, one lane per application, over `[t0, t1]` (ns), with
-/// window boundaries and the longest on stretch marked.
-pub(crate) fn timeline(id: &str, title: &str, desc: &str, t0: f64, t1: f64, lanes: &[StatusLane], windows: &[(f64, String)]) -> Plot {
+/// What the states of a status strip mean, in the legend and the tips.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StripWords {
+    /// [`State::On`].
+    pub on: &'static str,
+    /// [`State::Off`].
+    pub off: &'static str,
+    /// [`State::Unknown`].
+    pub unknown: &'static str,
+    /// The bracket under a lane.
+    pub longest: &'static str,
+    /// A lane without runs.
+    pub missing: &'static str,
+}
+
+/// The MPC status strips of the service section.
+pub(crate) const MPC_STATUS: StripWords = StripWords {
+    on: "MPC on",
+    off: "MPC off",
+    unknown: "status not valid",
+    longest: "longest on stretch",
+    missing: "status tag not in the log",
+};
+
+/// On/off strips, one lane per application (or per oscillation: found / not
+/// found per window), over `[t0, t1]` (ns), with window boundaries and the
+/// longest on stretch marked.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn timeline(
+    id: &str,
+    title: &str,
+    desc: &str,
+    t0: f64,
+    t1: f64,
+    lanes: &[StatusLane],
+    windows: &[(f64, String)],
+    words: &StripWords,
+) -> Plot {
     let left = label_width(lanes.iter().map(|l| &l.label), 40.0);
     let lane_h = 24.0;
     let top = 44.0;
@@ -47,10 +82,10 @@ pub(crate) fn timeline(id: &str, title: &str, desc: &str, t0: f64, t1: f64, lane
         left,
         14.0,
         &[
-            LegendItem { label: "MPC on", color: ON, key: Key::Box },
-            LegendItem { label: "MPC off", color: OFF, key: Key::Box },
-            LegendItem { label: "status not valid", color: UNKNOWN, key: Key::Box },
-            LegendItem { label: "longest on stretch", color: INK, key: Key::Line(Dash::Solid) },
+            LegendItem { label: words.on, color: ON, key: Key::Box },
+            LegendItem { label: words.off, color: OFF, key: Key::Box },
+            LegendItem { label: words.unknown, color: UNKNOWN, key: Key::Box },
+            LegendItem { label: words.longest, color: INK, key: Key::Line(Dash::Solid) },
         ],
     );
     for (i, (ws, label)) in windows.iter().enumerate() {
@@ -66,16 +101,16 @@ pub(crate) fn timeline(id: &str, title: &str, desc: &str, t0: f64, t1: f64, lane
         match &lane.runs {
             None => {
                 c.rect(area.x, y, area.w, lane_h, UNKNOWN, None);
-                c.text(area.x + 8.0, y + lane_h / 2.0 + 4.0, "status tag not in the log", Text::tick().fill(INK));
+                c.text(area.x + 8.0, y + lane_h / 2.0 + 4.0, words.missing, Text::tick().fill(INK));
             }
             Some(runs) => {
                 for &(a, b, st) in runs {
                     let (fill, what) = match st {
-                        State::On => (ON, "on"),
-                        State::Off => (OFF, "off"),
-                        State::Unknown => (UNKNOWN, "status not valid"),
+                        State::On => (ON, words.on),
+                        State::Off => (OFF, words.off),
+                        State::Unknown => (UNKNOWN, words.unknown),
                     };
-                    let tip = format!("{} {what}: {} – {}", lane.label, super::fmt::time(a as i64), super::fmt::time(b as i64));
+                    let tip = format!("{}: {what}: {} – {}", lane.label, super::fmt::time(a as i64), super::fmt::time(b as i64));
                     c.rect(x.at(a), y, (x.at(b) - x.at(a)).max(0.6), lane_h, fill, Some(&tip));
                 }
             }

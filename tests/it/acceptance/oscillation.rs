@@ -1,6 +1,7 @@
-//! Oscillation verdicts: `oscillation` (default windows) and `replay` on the
-//! sample logs, against their truth, and against each other: one log, one
-//! answer (the same windows, oscillations, root causes and loop verdicts).
+//! Oscillation verdicts: `oscillation` (default windows), `replay` and
+//! `audit` on the sample logs, against their truth, and against each other:
+//! one log, one answer (the same windows, oscillations, root causes and loop
+//! verdicts, and the same sticky valves).
 
 use std::path::PathBuf;
 
@@ -30,6 +31,49 @@ fn replay(log: &str, plant: &str) -> Value {
     let out = bin().arg("replay").arg(sample(log)).arg("--plant").arg(sample(plant)).arg("--rrd").arg(&rrd).args(["--json", "-q"]).output().unwrap();
     assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
     json(&out)
+}
+
+fn audit(log: &str, plant: &str) -> Value {
+    let out = bin().arg("audit").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--no-reident", "--json", "-q"]).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
+    let doc = json(&out);
+    validate_schema("audit.schema.json", &doc);
+    doc
+}
+
+/// `audit` says what `oscillation` says: the same windows and oscillations
+/// (one finding per fundamental, naming its root cause), and the same valve
+/// verdicts in its regulatory layer as the oscillation's loop table.
+fn audit_agrees(osc: &Value, audit: &Value, log: &str) {
+    let a = &audit["oscillation"];
+    assert_eq!(osc["windowing"], a["windowing"], "{log}: audit windows differ");
+    assert_eq!(headlines(osc), headlines(a), "{log}: audit oscillations differ");
+    let found: Vec<&Value> = audit["findings"].as_array().unwrap().iter().filter(|f| f["topic"] == "oscillation").collect();
+    let f = fundamentals(osc);
+    assert_eq!(found.len(), f.len(), "{log}: one finding per oscillation: {found:#?}");
+    for d in f {
+        let rc = d["root_cause"].as_str();
+        assert!(
+            found.iter().any(|x| x["text"].as_str().unwrap().contains(d["headline"].as_str().unwrap()) && rc.is_none_or(|rc| x["subject"] == rc)),
+            "{log}: no finding for {}",
+            d["headline"]
+        );
+    }
+    let valves = |loops: &Value, name: &str, key: &dyn Fn(&Value) -> Value| -> Vec<(String, Value)> {
+        let mut v: Vec<(String, Value)> = loops
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|l| (l[name].as_str().unwrap().to_string(), key(l)))
+            .filter(|(_, v)| !v.is_null())
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    };
+    let from_osc = valves(&osc["loops"], "loop", &|l| l["stiction"]["verdict"].clone());
+    let from_audit = valves(&audit["loops"], "loop_name", &|l| l["stiction"].clone());
+    assert!(!from_osc.is_empty(), "{log}: no valve assessed");
+    assert_eq!(from_osc, from_audit, "{log}: the valves read differently");
 }
 
 fn fundamentals(doc: &Value) -> Vec<&Value> {
@@ -86,6 +130,7 @@ fn plant_oscillation_one_oscillation_rooted_at_fc1() {
     assert!(d["headline"].as_str().unwrap().contains("harmonics 2×"), "{}", d["headline"]);
     let r = replay("plant-oscillation.mcap", "plant-oscillation.plant.toml");
     same_answer(&doc, &r["oscillation"], "plant-oscillation");
+    audit_agrees(&doc, &audit("plant-oscillation.mcap", "plant-oscillation.plant.toml"), "plant-oscillation");
 }
 
 /// mpc-audit: LC202's valve sticks from day 7 (period 22 min), on its own
@@ -116,6 +161,7 @@ fn mpc_audit_the_lc202_limit_cycle_and_no_other_loop_blamed() {
     }
     let r = replay("mpc-audit.parquet", "mpc-audit.plant.toml");
     same_answer(&doc, &r["oscillation"], "mpc-audit");
+    audit_agrees(&doc, &audit("mpc-audit.parquet", "mpc-audit.plant.toml"), "mpc-audit");
 }
 
 /// Seconds since the epoch of an RFC 3339 time.

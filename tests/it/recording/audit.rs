@@ -607,6 +607,9 @@ fn report() -> AuditReport {
             what: "KHU/CV2 model fits, 2024-W21".into(),
             reason: "MV3 missing over 14 % of the window (at most 10 %)".into(),
         }],
+        // The plant-wide oscillations go to the recording as `oscillation`
+        // writes them (the command does that), not through the audit sink.
+        oscillation: None,
     }
 }
 

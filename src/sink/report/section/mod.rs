@@ -14,6 +14,7 @@ mod findings;
 mod model;
 mod mv_limits;
 mod notes;
+mod oscillation;
 mod regulatory;
 mod reident;
 mod service;
@@ -46,6 +47,7 @@ pub(crate) fn build(frame: &TagFrame, plant: &Plant, report: &AuditReport, meta:
         b.variance(),
         b.cause(),
         b.regulatory(),
+        b.oscillation(),
         b.reident(),
         b.notes(meta),
     ];

@@ -64,6 +64,7 @@ impl Builder<'_> {
             f.time_ns(f.len) as f64,
             &lanes,
             &windows,
+            &charts::MPC_STATUS,
         );
         blocks.push(Block::Figure(Figure {
             plot,

@@ -91,6 +91,24 @@ impl Builder<'_> {
                 },
             });
         }
+        if let Some(o) = &r.oscillation {
+            let f: Vec<_> = o.diagnosis.iter().filter(|d| !d.is_harmonic()).collect();
+            let causes: Vec<&str> = f.iter().filter_map(|d| d.root_cause.as_deref()).collect();
+            cards.push(Card {
+                label: "Plant-wide oscillations".into(),
+                value: f.len().to_string(),
+                sub: vec![t(match (f.len(), causes.is_empty()) {
+                    (0, _) => format!("none in {} analysis window{}", o.windows.len(), if o.windows.len() == 1 { "" } else { "s" }),
+                    (_, true) => "root cause not determined".into(),
+                    _ => format!("root cause{} {}", if causes.len() == 1 { "" } else { "s" }, causes.join(", ")),
+                })],
+                tone: match worst_finding(&["oscillation"], None) {
+                    Some(Severity::Alarm | Severity::Warning) => Tone::Warning,
+                    _ if f.is_empty() => Tone::Good,
+                    _ => Tone::Neutral,
+                },
+            });
+        }
         blocks.push(Block::Cards(cards));
 
         // Key findings.
