@@ -179,8 +179,9 @@ pub enum Command {
     /// Inputs are the application's MV set points then its FF tags, outputs
     /// its CVs. The model is the application's `state_space` model in the
     /// plant file, or with --identify one identified by N4SID on the
-    /// reference period (default: the first quarter of the log), which is
-    /// also where the residual covariance is estimated.
+    /// reference period (default: the application's `reference` in the plant
+    /// file, else the first quarter of the log), which is also where the
+    /// residual covariance is estimated.
     #[command(after_help = "Examples:\n  \
         forensics mismatch run.mcap --plant plant.toml --app UNIT\n  \
         forensics mismatch sample-logs/mpc-unit.parquet --plant sample-logs/mpc-unit.plant.toml --identify --reference 0..12h --json")]
@@ -406,7 +407,8 @@ pub struct MismatchArgs {
     pub span: Option<String>,
     /// Fault-free reference period, FROM..TO as --span (relative to it):
     /// residual covariance, centring and, with --identify, the model.
-    /// Default: the first quarter.
+    /// Default: the application's `reference` in the plant file, else the
+    /// first quarter.
     #[arg(long)]
     pub reference: Option<String>,
     /// Identify the nominal model by N4SID on the reference period when the
@@ -734,7 +736,8 @@ pub struct ReplayArgs {
     /// Reference period for model validation and the mismatch test,
     /// FROM..TO (RFC 3339 times, durations from the log start, or sample
     /// indices): the stretch the models are trusted on. Default: the first
-    /// quarter of the log.
+    /// quarter of the log (for the mismatch test, an application's
+    /// `reference` in the plant file first).
     #[arg(long)]
     pub reference: Option<String>,
     /// Print a JSON summary of the recording (schema: schemas/replay.schema.json).

@@ -214,3 +214,28 @@ pub fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, 
     };
     Ok(Selection { columns: plantwide::default_columns(frame, plant), windows, windowing: Some(windowing) })
 }
+
+/// The reference period of an MPC application: `--reference` when given,
+/// else the plant file's `[[mpc]] reference` (an error in it names the plant
+/// file and the key), else `None` (the analysis's default).
+pub fn app_reference(
+    flag: Option<&str>,
+    app: &crate::plant::MpcApp,
+    frame: &TagFrame,
+    plant_path: &Path,
+) -> Result<Option<std::ops::Range<usize>>, Error> {
+    if let Some(s) = flag {
+        return crate::segment::parse_span("--reference", s, frame).map(Some);
+    }
+    let Some(s) = &app.reference else { return Ok(None) };
+    crate::segment::parse_span("reference", s, frame).map(Some).map_err(|e| {
+        Error::Plant {
+            key: format!("mpc.{}.reference", app.name),
+            detail: match e {
+                Error::BadOption { detail, .. } => detail,
+                e => e.to_string(),
+            },
+        }
+        .at_path(plant_path)
+    })
+}

@@ -268,6 +268,13 @@ pub struct MpcApp {
     /// then the FF tags, in the order given; outputs the CV tags, in order.
     #[serde(default)]
     pub state_space: Option<String>,
+    /// The stretch the application's model is trusted on (its
+    /// commissioning or training period, §4.2), FROM..TO as `--reference`
+    /// (RFC 3339 times, durations from the log start, or sample indices):
+    /// the default reference period of `mismatch` and `replay`
+    /// (`--reference` overrides it). Without it: the first quarter of the log.
+    #[serde(default)]
+    pub reference: Option<String>,
 }
 
 /// MV cost action: the direction the LP pushes it.

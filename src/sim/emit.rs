@@ -269,6 +269,7 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             ff,
             models: entries,
             state_space: None,
+            reference: None,
         });
     }
     for y in &s.systems {
@@ -304,6 +305,10 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
             ff: Vec::new(),
             models: Vec::new(),
             state_space: Some(model),
+            reference: y.reference_s.map(|[a, b]| {
+                let at = |t: f64| crate::frame::rfc3339(s.start_ns() + (t * 1e9).round() as i64);
+                format!("{}..{}", at(a), at(b))
+            }),
         });
     }
     let edges = edges(s).into_iter().map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() }).collect();

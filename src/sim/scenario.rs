@@ -678,6 +678,11 @@ impl Scenario {
             // becomes an MPC application of the plant file and owns `<name>.*`.
             check_name(&y.name, &format!("{key}.name"), &mut names)?;
             y.check(&key).map_err(|(k, d)| bad(k, d))?;
+            if let Some([a, b]) = y.reference_s
+                && !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b && b <= horizon)
+            {
+                return Err(bad(format!("{key}.reference_s"), format!("must be [from, to) with 0 ≤ from < to ≤ {horizon} s, got [{a}, {b}]")));
+            }
         }
         for (i, d) in self.decalibrations.iter().enumerate() {
             let key = format!("decalibrations[{i}]");

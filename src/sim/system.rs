@@ -65,6 +65,11 @@ pub struct SystemSpec {
     /// Changes of the plant's matrices.
     #[serde(default)]
     pub changes: Vec<SystemChange>,
+    /// The stretch the plant file's model is trusted on, [from, to) in
+    /// seconds from the start (its training or commissioning data, §4.2),
+    /// written to the plant file as the application's `reference`.
+    #[serde(default)]
+    pub reference_s: Option<[f64; 2]>,
 }
 
 /// A random binary input ±`amplitude`; at every `clock_s` (from t = 0) the

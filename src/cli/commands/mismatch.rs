@@ -25,7 +25,7 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
         "docs/mismatch.md",
         g,
         |o: &mut AppOptions| {
-            o.reference = a.reference.as_deref().map(|s| parse_span("--reference", s, &frame)).transpose()?;
+            o.reference = load::app_reference(a.reference.as_deref(), application, &frame, &a.plant)?;
             o.identify = a.identify;
             if a.order.is_some() {
                 o.n4sid.order = a.order;

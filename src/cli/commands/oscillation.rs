@@ -278,12 +278,13 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
         }
     }
     if !r.loops.is_empty() {
-        writeln!(out, "\nLoops (bicoherence on sp − pv, pv–op ellipse; §3.2.1)")?;
-        writeln!(out, "  {:<8} {:<14} {:>8} {:>8} {:>10}", "loop", "verdict", "NGI", "NLI", "stiction %")?;
+        writeln!(out, "\nLoops (bicoherence on sp − pv, pv–op ellipse, §3.2.1; valve: the stiction assessment, docs/stiction.md)")?;
+        writeln!(out, "  {:<8} {:<14} {:>8} {:>8} {:>10}  valve", "loop", "verdict", "NGI", "NLI", "stiction %")?;
         for l in &r.loops {
+            let valve = l.stiction.as_ref().map_or_else(|| "-".to_string(), |a| format!("{} (P {:.2})", a.verdict.words(), a.probability));
             writeln!(
                 out,
-                "  {:<8} {:<14} {:>8} {:>8} {:>10}",
+                "  {:<8} {:<14} {:>8} {:>8} {:>10}  {valve}",
                 l.name,
                 verdict_name(l.verdict()),
                 opt(l.result.ngi, 4),

@@ -113,8 +113,14 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         }
         for app in p.file.mpc.iter().filter(|a| a.state_space.is_some()) {
             let mut mo = crate::diag::mismatch::app::AppOptions::default();
-            mo.reference = reference.clone();
-            match crate::diag::mismatch::app::analyse(&frame, p, app, &mo) {
+            let plant_path = a.plant.as_deref().expect("a plant was loaded from --plant");
+            // The application's own reference period unless --reference
+            // gives one; a bad one skips this test, as its other errors do.
+            let analysed = crate::cli::load::app_reference(a.reference.as_deref(), app, &frame, plant_path).and_then(|r| {
+                mo.reference = r;
+                crate::diag::mismatch::app::analyse(&frame, p, app, &mo)
+            });
+            match analysed {
                 Ok(r) => {
                     sink.write_mismatch(&frame, &r)?;
                     mismatch.push(r);

@@ -646,15 +646,26 @@ fn analyse_loops(
 }
 
 /// The loop's verdict with the stiction assessment beside it. The thesis's
-/// test (§3.2.1) keeps its verdict where it could judge: the multi-method
-/// assessment's balanced accuracy on the simulated benchmark is still well
-/// below the thesis test's on limit cycles (docs/stiction.md), so it decides
-/// only a record the bicoherence could not judge (too short, no peak), and
-/// a disagreement is said in the reason.
+/// test (§3.2.1) keeps its verdict where it could judge, with one
+/// exception: the multi-method assessment's balanced accuracy on the
+/// simulated benchmark is still below the thesis test's on limit cycles
+/// (docs/stiction.md), so it decides a record the bicoherence could not
+/// judge (too short, no peak), and otherwise only when it reads stiction
+/// *likely*: 60 of the benchmark's 62 likely verdicts are sticky valves
+/// (precision 0.97), where the bicoherence misses most stick-slip without a
+/// clean limit cycle (a sticky valve of the quarter scale scenario, FC171,
+/// read linear). Conversely a thesis *stiction* that the assessment reads
+/// *unlikely* stays a nonlinearity but not a sticky valve: on the benchmark
+/// 1 of 38 oscillating sticky valves with a nonlinear bicoherence reads
+/// unlikely, while a loop that a sticky valve elsewhere drives shows the
+/// same bicoherence and pattern (plant-oscillation's LC2, downstream of
+/// FC1). A disagreement is said in the reason.
 fn verdict_from_assessment(r: &mut LoopNonlinearity, a: &StictionAssessment) {
     let v = match (r.verdict, a.verdict) {
         (Verdict::NotComputable, Likelihood::Likely | Likelihood::Possible) => Verdict::Stiction,
         (Verdict::NotComputable, Likelihood::Unlikely) => Verdict::Linear,
+        (Verdict::Linear | Verdict::Nonlinear, Likelihood::Likely) => Verdict::Stiction,
+        (Verdict::Stiction, Likelihood::Unlikely) => Verdict::Nonlinear,
         (v, _) => v,
     };
     let disagree = (v == Verdict::Stiction) != a.verdict.flags_stiction() && a.verdict != Likelihood::CannotTell;

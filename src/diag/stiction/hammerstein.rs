@@ -251,8 +251,15 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
             }
         }
     }
-    let (s, j, first, _, rss_st) = best?;
+    let (mut s, mut j, first, _, rss_st) = best?;
     drop(consider);
+    // No valve of the grid predicts better than op itself: the best model
+    // is the linear one, S = 0 (the grid's cells all lie outside the
+    // profile set, so the intervals are [0, the grid's floor]).
+    let no_gain = rss_st >= rss_lin;
+    if no_gain {
+        (s, j) = (0.0, 0.0);
+    }
     simulate(s, j, first, &mut v);
     let (dynamics, eval) = linear::best(&design, &v, p.family, max_tau, max_delay);
     let n_eff = rows as f64;
@@ -267,8 +274,11 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         let hi = inside.iter().map(|t| f(t)).fold(f64::NEG_INFINITY, f64::max);
         [lo, hi]
     };
-    let s_interval = bound(|t| t.0);
-    let j_interval = bound(|t| t.1);
+    let (s_interval, j_interval) = if no_gain || inside.is_empty() {
+        ([0.0, s_grid[0]], [0.0, s_grid[0]])
+    } else {
+        (bound(|t| t.0), bound(|t| t.1))
+    };
     let r2 = |rss: f64| if rss_slow > 0.0 { (1.0 - rss / rss_slow).clamp(0.0, 1.0) } else { 0.0 };
     let fit = Fit {
         linear: lin,

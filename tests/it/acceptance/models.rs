@@ -110,8 +110,10 @@ fn reading(matrices: &[&str]) -> &'static str {
     }
 }
 
-/// parity-demo: A = 1.1 A₀ from sample 500. With the thesis's settings
-/// (reference 0..500, k_f 600) the verdict is A.
+/// parity-demo: A = 1.1 A₀ from sample 500. The plant file states the
+/// thesis's training data (`reference`, the first 500 samples), so the
+/// defaults read A, as the thesis's own settings (k_f 600) do; a
+/// `--reference` that reaches past the change is the user's to give.
 #[test]
 fn mismatch_on_parity_demo() {
     let t = truth("parity-demo");
@@ -119,9 +121,28 @@ fn mismatch_on_parity_demo() {
     let change = &sys["changes"][0];
     let at = change["at_sample"].as_u64().unwrap();
     let expect = reading(&strings(&change["matrices"]));
-    let doc = run(&["mismatch"], "parity-demo.mcap", "parity-demo.plant.toml", &["--reference", "0..500", "--kf", "600"], "mismatch.schema.json");
-    assert_eq!(doc["verdict"], expect, "{}", doc["verdict_reason"]);
-    assert!(doc["alarms"][0]["start_sample"].as_u64().unwrap() >= at);
+    for extra in [&[][..], &["--reference", "0..500", "--kf", "600"][..]] {
+        let doc = run(&["mismatch"], "parity-demo.mcap", "parity-demo.plant.toml", extra, "mismatch.schema.json");
+        assert_eq!(doc["reference_end"].as_u64(), Some(at), "{extra:?}");
+        assert_eq!(doc["verdict"], expect, "{extra:?}: {}", doc["verdict_reason"]);
+        assert!(doc["alarms"][0]["start_sample"].as_u64().unwrap() >= at);
+    }
+}
+
+/// A plant file's `reference` that is not a stretch of the log is refused
+/// naming the key and the file, exit 2.
+#[test]
+fn a_bad_plant_reference_names_its_key() {
+    let dir = crate::common::tmp();
+    let text = std::fs::read_to_string(sample("parity-demo.plant.toml")).unwrap();
+    let bad = text.replace("reference = \"2024-07-01T00:00:00Z..2024-07-01T00:08:20Z\"", "reference = \"2025-01-01T00:00:00Z..2025-01-02T00:00:00Z\"");
+    assert_ne!(bad, text, "the sample plant file states its reference");
+    let p = dir.path().join("p.toml");
+    std::fs::write(&p, bad).unwrap();
+    let out = bin().arg("mismatch").arg(sample("parity-demo.mcap")).arg("--plant").arg(&p).arg("-q").output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("mpc.SYS.reference") && err.contains("p.toml"), "{err}");
 }
 
 /// The README's command on mpc-unit (N4SID of order 4, four CVs): no alarm
