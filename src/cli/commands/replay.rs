@@ -87,7 +87,8 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
         if !names.is_empty() {
             let mut vo = ValidationOptions::default();
             vo.reference = reference.clone();
-            let batch = 2 * rayon::current_num_threads();
+            // One loop per thread: a loop's series over a quarter are tens of MB.
+            let batch = rayon::current_num_threads();
             let mut all: Option<vloops::ValidationReport> = None;
             for (b, chunk) in names.chunks(batch).enumerate() {
                 let sp = spinner(g, format!("validating loop models ({} of {})", (b * batch + chunk.len()), names.len()));

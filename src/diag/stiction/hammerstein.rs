@@ -82,9 +82,14 @@ pub(crate) struct Fit {
 }
 
 /// The fitted series at the record's sampling (for drawing): valve position
-/// and model output per sample of the stretches (NaN elsewhere).
+/// and model output per sample of the stretches fitted (NaN elsewhere),
+/// from sample `start` of the record on (only the span the fit used is
+/// kept: a quarter at 1 min is 131 040 samples per loop, the fit a few
+/// thousand).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FittedSeries {
+    /// Record index of the first value of each series.
+    pub start: usize,
     /// Valve position v of the fitted stiction model, % of travel (as op).
     pub valve: Vec<f64>,
     /// The stiction model's pv.
@@ -306,17 +311,19 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
 fn full_series(p: &Problem, f: &Fit) -> FittedSeries {
     let n = p.u.len();
     let stretches: Vec<_> = busiest(p.u, p.stretches, p.max_samples * f.decimation).into_iter().filter(|r| r.len() >= 16).collect();
-    let mut out = FittedSeries { valve: vec![f64::NAN; n], pv_stiction: vec![f64::NAN; n], pv_linear: vec![f64::NAN; n] };
-    if stretches.is_empty() {
-        return out;
-    }
+    let mut out = FittedSeries { start: 0, valve: vec![f64::NAN; n], pv_stiction: vec![f64::NAN; n], pv_linear: vec![f64::NAN; n] };
+    let (Some(first), Some(last)) = (stretches.first(), stretches.last()) else {
+        return FittedSeries::default();
+    };
+    let span = first.start..last.end;
     let q = f.decimation as f64;
     let scale = |d: Dynamics| Dynamics { tau: d.tau * q, delay: d.delay * f.decimation, family: d.family };
     let design = Design::new(p.y, &stretches);
     valve(p.u, &stretches, f.s, f.j, f.first, &mut out.valve);
     linear::fitted(&design, &out.valve, scale(f.dynamics), &mut out.pv_stiction);
     linear::fitted(&design, p.u, scale(f.linear.0), &mut out.pv_linear);
-    out
+    let cut = |v: &[f64]| v[span.clone()].to_vec();
+    FittedSeries { start: span.start, valve: cut(&out.valve), pv_stiction: cut(&out.pv_stiction), pv_linear: cut(&out.pv_linear) }
 }
 
 #[cfg(test)]
@@ -364,7 +371,7 @@ mod tests {
         assert!(f.lr > 100.0 && f.ratio > 1.5, "{f:?}");
         assert!(f.s_interval[0] <= f.s && f.s <= f.s_interval[1]);
         assert!(f.s_interval[0] > 1.0, "{:?}", f.s_interval);
-        assert_eq!(series.valve.len(), n);
+        assert_eq!((series.start, series.valve.len()), (0, n));
         assert!(series.pv_stiction.iter().all(|v| v.is_finite()));
     }
 

@@ -326,7 +326,7 @@ impl RerunSink {
         let mut data = Vec::new();
         let mut model = Vec::new();
         for (k, &m) in series.pv_stiction.iter().enumerate() {
-            let i = l.first_sample + k;
+            let i = l.first_sample + series.start + k;
             if m.is_finite() && i < pv.len() && pv[i].is_finite() && op[i].is_finite() {
                 data.push((op[i] as f32, pv[i] as f32));
                 model.push((op[i] as f32, m as f32));
