@@ -43,11 +43,9 @@ def run(cmd):
 
 
 def loop_verdict(loop):
-    # The per-loop verdict: a `stiction` assessment object when present
-    # (its combined verdict), else the bicoherence verdict.
-    s = loop.get("stiction")
-    if isinstance(s, dict) and "verdict" in s:
-        return s["verdict"]
+    # The loop table's verdict: the thesis test's, with the stiction
+    # assessment deciding where it could not judge, a "likely" making it
+    # stiction and an "unlikely" demoting a thesis stiction (docs/stiction.md).
     return loop.get("verdict")
 
 
@@ -73,7 +71,7 @@ def check(case, args):
     sticky = {s["loop"] for s in truth["stiction"]}
     fundamentals = [d for d in r["diagnosis"] if d.get("harmonic_of") is None]
     roots = {d["root_cause"] for d in fundamentals if d.get("root_cause")}
-    called_sticky = {l.get("loop", l.get("name")) for l in r["loops"] if loop_verdict(l) in ("stiction", "likely", "stiction_likely")}
+    called_sticky = {l.get("loop", l.get("name")) for l in r["loops"] if loop_verdict(l) == "stiction"}
     found = {s for s in sticky if s in roots or s in called_sticky}
     wrong_roots = sorted(roots - sticky)
     wrong_sticky = sorted(called_sticky - sticky)
