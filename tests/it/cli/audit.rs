@@ -567,3 +567,40 @@ fn reidentification_runs_at_the_control_interval() {
     }
     assert!(compared >= 3, "too few well-graded channels to compare: {compared}");
 }
+
+/// The audit's plant-wide oscillation analysis takes `oscillation`'s window
+/// options (auto by default, `--window whole`), is skipped with
+/// `--no-oscillation` (no `oscillation` key, and the report says so), and a
+/// bad window is refused naming the flag (exit 2).
+#[test]
+fn the_audit_windows_its_oscillation_analysis_as_oscillation_does() {
+    let c = simulate();
+    let auto = audit_json(&c, &["--no-reident"]);
+    assert_eq!(auto["oscillation"]["windowing"]["mode"], "auto");
+    let whole = audit_json(&c, &["--no-reident", "--window", "whole"]);
+    assert_eq!(whole["oscillation"]["windowing"]["mode"], "whole");
+    assert_eq!(whole["oscillation"]["windows"].as_array().unwrap().len(), 1);
+    let osc = bin()
+        .args(["oscillation", c.log.to_str().unwrap(), "--plant", c.plant_path.to_str().unwrap(), "--window", "whole", "--json", "-q"])
+        .output()
+        .unwrap();
+    let osc: Value = serde_json::from_slice(&osc.stdout).unwrap();
+    assert_eq!(osc["windowing"], whole["oscillation"]["windowing"]);
+    let none = audit_json(&c, &["--no-reident", "--no-oscillation"]);
+    assert!(none.get("oscillation").is_none(), "{:?}", none.get("oscillation"));
+    assert!(none["findings"].as_array().unwrap().iter().all(|f| f["topic"] != "oscillation"));
+    let dir = c._dir.path().join("no-osc");
+    bin()
+        .args(["audit", c.log.to_str().unwrap(), "--plant", c.plant_path.to_str().unwrap(), "--no-reident", "--no-oscillation", "-o", dir.to_str().unwrap(), "-q"])
+        .assert()
+        .success();
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("Not analysed (--no-oscillation)."), "the report says why the section is empty");
+    let out = bin()
+        .args(["audit", c.log.to_str().unwrap(), "--plant", c.plant_path.to_str().unwrap(), "--window", "3 fortnights", "-q"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--window") && err.lines().count() == 1, "{err}");
+}
