@@ -108,7 +108,9 @@ fn bench(c: &mut Criterion) {
     let mut d = DivergenceOptions::default();
     d.model_reference = 0..n / 4;
     d.sigma_reference = n / 4..n / 4 + n / 5;
-    grp.bench_function("divergence (algorithms 1 and 2)", |b| b.iter(|| black_box(divergence::run(&r, &yy, Some(&ctl), None, &d).unwrap())));
+    grp.bench_function("divergence (algorithms 1 and 2)", |b| {
+        b.iter(|| black_box(divergence::run(&r, &yy, Some(&ctl), None, &d).unwrap()))
+    });
 
     let ro = RobustOptions::default();
     let s = LoopSignals { r: &r, u: &uu, y: &yy };

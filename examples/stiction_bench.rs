@@ -49,7 +49,8 @@ fn main() {
                     let mut f = std::fs::File::create(format!("{dir}/case{id}.csv")).unwrap();
                     writeln!(f, "pv,op,sp,mode,valve").unwrap();
                     for k in 0..r.pv.len() {
-                        writeln!(f, "{},{},{},{},{}", r.pv[k], r.op[k], r.sp[k], r.mode.as_ref().map_or(1.0, |m| m[k]), r.valve[k]).unwrap();
+                        writeln!(f, "{},{},{},{},{}", r.pv[k], r.op[k], r.sp[k], r.mode.as_ref().map_or(1.0, |m| m[k]), r.valve[k])
+                            .unwrap();
                     }
                     std::fs::write(format!("{dir}/case{id}.json"), serde_json::json!({"case": &c, "slips": r.slips}).to_string()).unwrap();
                 }
@@ -101,7 +102,12 @@ fn main() {
         }
         let (tp, fn_, tn, fp, _, _) = counts(&part, |r| Some(r.verdict.flags_stiction()));
         let cannot: usize = part.iter().filter(|r| r.verdict == Likelihood::CannotTell).count();
-        println!("  combined: BA {:.3} (sticky flagged {tp}/{}, healthy flagged {fp}/{}), cannot tell {cannot}", ba(tp, fn_, tn, fp), tp + fn_, tn + fp);
+        println!(
+            "  combined: BA {:.3} (sticky flagged {tp}/{}, healthy flagged {fp}/{}), cannot tell {cannot}",
+            ba(tp, fn_, tn, fp),
+            tp + fn_,
+            tn + fp
+        );
         let strict = {
             let st: Vec<&&Row> = part.iter().filter(|r| r.case.sticky).collect();
             let he: Vec<&&Row> = part.iter().filter(|r| !r.case.sticky).collect();
@@ -118,7 +124,12 @@ fn main() {
             let g: Vec<&&Row> = part.iter().filter(|r| r.case.confounder == c && r.case.sticky == s).collect();
             let right = g.iter().filter(|r| r.verdict.flags_stiction() == s).count();
             let ct = g.iter().filter(|r| r.verdict == Likelihood::CannotTell).count();
-            println!("    {:<24} {:<8} right {right}/{} (cannot tell {ct})", format!("{c:?}"), if s { "sticky" } else { "healthy" }, g.len());
+            println!(
+                "    {:<24} {:<8} right {right}/{} (cannot tell {ct})",
+                format!("{c:?}"),
+                if s { "sticky" } else { "healthy" },
+                g.len()
+            );
         }
     }
     // The likelihood-ratio table from the calibration half.

@@ -104,7 +104,9 @@ pub enum Error {
         value: String,
     },
     /// Two samples of one tag carry the same timestamp.
-    #[error("tag '{tag}': duplicate timestamp {time} (sample {index}); hint: de-duplicate the export, or pass --sort (orders the samples and keeps the last of exact duplicates)")]
+    #[error(
+        "tag '{tag}': duplicate timestamp {time} (sample {index}); hint: de-duplicate the export, or pass --sort (orders the samples and keeps the last of exact duplicates)"
+    )]
     DuplicateTimestamp {
         /// The tag.
         tag: String,

@@ -744,7 +744,14 @@ mod tests {
     use super::*;
 
     fn series(tag: &str, t: &[i64], v: &[f64]) -> TagSeries {
-        TagSeries { tag: tag.into(), t_ns: t.to_vec(), value: v.to_vec(), quality: vec![Quality::Good; t.len()], status: Vec::new(), unit: None }
+        TagSeries {
+            tag: tag.into(),
+            t_ns: t.to_vec(),
+            value: v.to_vec(),
+            quality: vec![Quality::Good; t.len()],
+            status: Vec::new(),
+            unit: None,
+        }
     }
 
     #[test]

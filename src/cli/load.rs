@@ -53,7 +53,9 @@ pub fn table_options(o: &mut ReadOptions, t: &TableArgs) -> Result<(), Error> {
         .map(|d| match d {
             "tab" | "\\t" | "\t" => Ok(b'\t'),
             d if d.len() == 1 && d.is_ascii() => Ok(d.as_bytes()[0]),
-            d => Err(Error::BadOption { option: "--delimiter", detail: format!("'{d}' is not one character; write ',', ';', 'tab' or '|'") }),
+            d => {
+                Err(Error::BadOption { option: "--delimiter", detail: format!("'{d}' is not one character; write ',', ';', 'tab' or '|'") })
+            }
         })
         .transpose()?;
     o.decimal_comma = t.decimal.map(|d| d == DecimalArg::Comma);
@@ -206,7 +208,10 @@ pub fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, 
             if ws.is_empty() {
                 return Err(Error::BadOption {
                     option: "--window",
-                    detail: format!("{length} samples is longer than the log ({} samples); use a shorter window or --window whole", frame.len),
+                    detail: format!(
+                        "{length} samples is longer than the log ({} samples); use a shorter window or --window whole",
+                        frame.len
+                    ),
                 });
             }
             (ws, windowing)

@@ -136,7 +136,8 @@ pub struct ImpliedEdge {
 pub fn mpc_edges(plant: &PlantFile) -> Vec<ImpliedEdge> {
     let mut out: Vec<ImpliedEdge> = Vec::new();
     for app in &plant.mpc {
-        let mvs: Vec<usize> = app.mv.iter().filter_map(|m| plant.loops.iter().position(|l| l.sp.as_deref() == Some(m.sp.as_str()))).collect();
+        let mvs: Vec<usize> =
+            app.mv.iter().filter_map(|m| plant.loops.iter().position(|l| l.sp.as_deref() == Some(m.sp.as_str()))).collect();
         let cvs: Vec<usize> = app.cv.iter().filter_map(|c| plant.loops.iter().position(|l| l.pv == c.pv)).collect();
         for &from in mvs.iter().chain(&cvs) {
             for &to in &mvs {

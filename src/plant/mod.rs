@@ -205,7 +205,6 @@ impl Default for DigraphSpec {
     }
 }
 
-
 /// The diagonal of the adjacency matrix, as the plant file writes it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

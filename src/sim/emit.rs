@@ -139,8 +139,12 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
     let mut tags = BTreeMap::new();
     let mut models = BTreeMap::new();
     let mut controllers = BTreeMap::new();
-    let meta =
-        |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta { unit: unit.map(str::to_string), range, description: Some(d), hold: None };
+    let meta = |unit: Option<&str>, range: Option<[f64; 2]>, d: String| TagMeta {
+        unit: unit.map(str::to_string),
+        range,
+        description: Some(d),
+        hold: None,
+    };
     let mut loops = Vec::new();
     for l in &s.loops {
         let n = &l.name;
@@ -312,7 +316,17 @@ pub(crate) fn plant_file(s: &Scenario) -> Result<PlantFile> {
         });
     }
     let edges = edges(s).into_iter().map(|(a, b)| Edge { from: s.loops[a].name.clone(), to: s.loops[b].name.clone() }).collect();
-    let file = PlantFile { name: Some(s.name.clone()), period_s: Some(s.period_s), tags, loops, edges, digraph: Default::default(), mpc, models, controllers };
+    let file = PlantFile {
+        name: Some(s.name.clone()),
+        period_s: Some(s.period_s),
+        tags,
+        loops,
+        edges,
+        digraph: Default::default(),
+        mpc,
+        models,
+        controllers,
+    };
     let plant = Plant::from_file(file)?;
     plant.check_tags(&s.tags())?;
     Ok(plant.file)

@@ -681,7 +681,10 @@ impl Scenario {
             if let Some([a, b]) = y.reference_s
                 && !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b && b <= horizon)
             {
-                return Err(bad(format!("{key}.reference_s"), format!("must be [from, to) with 0 ≤ from < to ≤ {horizon} s, got [{a}, {b}]")));
+                return Err(bad(
+                    format!("{key}.reference_s"),
+                    format!("must be [from, to) with 0 ≤ from < to ≤ {horizon} s, got [{a}, {b}]"),
+                ));
             }
         }
         for (i, d) in self.decalibrations.iter().enumerate() {

@@ -319,7 +319,13 @@ impl Case {
             (LoopKind::Composition, 0.10),
         ];
         let mut x = rng.random::<f64>();
-        let kind = kinds.iter().find(|(_, p)| { x -= p; x < 0.0 }).map_or(LoopKind::Flow, |k| k.0);
+        let kind = kinds
+            .iter()
+            .find(|(_, p)| {
+                x -= p;
+                x < 0.0
+            })
+            .map_or(LoopKind::Flow, |k| k.0);
         let integrating = kind == LoopKind::Level && rng.random_bool(0.85);
         let periods = [0.1, 1.0, 10.0, 60.0];
         let period_s = periods[rng.random_range(0..periods.len())];
@@ -380,7 +386,13 @@ impl Case {
         let mix: &[(Confounder, f64)] = if sticky { &sticky_mix } else { &healthy_mix };
         let total: f64 = mix.iter().map(|m| m.1).sum();
         let mut x = rng.random::<f64>() * total;
-        let confounder = mix.iter().find(|(_, w)| { x -= w; x < 0.0 }).map_or(Confounder::Plain, |m| m.0);
+        let confounder = mix
+            .iter()
+            .find(|(_, w)| {
+                x -= w;
+                x < 0.0
+            })
+            .map_or(Confounder::Plain, |m| m.0);
         let mut c = Case {
             id,
             sticky,
@@ -425,7 +437,8 @@ impl Case {
             Confounder::ExternalOscillation => {
                 let period = log_uniform(&mut rng, 12.0, 400.0);
                 let amplitude = log_uniform(&mut rng, 0.5, 5.0);
-                c.external = if rng.random_bool(0.5) { External::Sine { amplitude, period } } else { External::Square { amplitude, period } };
+                c.external =
+                    if rng.random_bool(0.5) { External::Sine { amplitude, period } } else { External::Square { amplitude, period } };
             }
             Confounder::Quantisation => c.faults.quantise = Some(c.unit() * log_uniform(&mut rng, 0.05, 1.0)),
             Confounder::Compression => c.faults.compress = Some((c.unit() * log_uniform(&mut rng, 0.1, 1.0), rng.random_bool(0.5))),
@@ -435,9 +448,13 @@ impl Case {
                 c.faults.drift = c.unit() * rng.random_range(-3.0..3.0);
                 c.faults.spikes = rng.random_range(0..6);
             }
-            Confounder::SetPointSteps => c.setpoint = SetPoint::Steps { count: rng.random_range(1..6), size: log_uniform(&mut rng, 1.0, 8.0) },
+            Confounder::SetPointSteps => {
+                c.setpoint = SetPoint::Steps { count: rng.random_range(1..6), size: log_uniform(&mut rng, 1.0, 8.0) }
+            }
             Confounder::Cascade => c.setpoint = SetPoint::Cascade { sd: log_uniform(&mut rng, 0.02, 0.3) },
-            Confounder::ManualSpells => c.faults.manual = Some((rng.random_range(0.1..0.6), rng.random_range(0.05..0.3), rng.random_bool(0.8))),
+            Confounder::ManualSpells => {
+                c.faults.manual = Some((rng.random_range(0.1..0.6), rng.random_range(0.05..0.3), rng.random_bool(0.8)))
+            }
             Confounder::Saturation => c.faults.saturate = true,
             Confounder::Noise => c.noise = (c.noise * 4.0).min(s / 2.0),
             Confounder::ProcessNonlinearity => c.equal_percentage = true,
@@ -580,9 +597,9 @@ pub fn simulate(c: &Case) -> Record {
     let mut cascade = 0.0;
     // Set-point step times (logged samples from the start of the record).
     let steps: Vec<(usize, f64)> = match c.setpoint {
-        SetPoint::Steps { count, size } => (0..count)
-            .map(|_| (rng.random_range(0..c.samples), unit * rng.random_range(-size..size)))
-            .collect(),
+        SetPoint::Steps { count, size } => {
+            (0..count).map(|_| (rng.random_range(0..c.samples), unit * rng.random_range(-size..size))).collect()
+        }
         _ => Vec::new(),
     };
     let frozen = c.faults.frozen.map(|(s, l)| {
@@ -620,10 +637,10 @@ pub fn simulate(c: &Case) -> Record {
         let saturating = c.faults.saturate && sample >= burn + c.samples / 2;
         let ext = if saturating { -15.0 } else { 0.0 }
             + match c.external {
-            External::None => 0.0,
-            External::Sine { amplitude, period } => amplitude * (2.0 * std::f64::consts::PI * t / period).sin(),
-            External::Square { amplitude, period } => amplitude * if (t / period).fract() < 0.5 { 1.0 } else { -1.0 },
-        };
+                External::None => 0.0,
+                External::Sine { amplitude, period } => amplitude * (2.0 * std::f64::consts::PI * t / period).sin(),
+                External::Square { amplitude, period } => amplitude * if (t / period).fract() < 0.5 { 1.0 } else { -1.0 },
+            };
         // Process.
         vbuf.rotate_right(1);
         let vd = vbuf[delay.min(vbuf.len() - 1)];

@@ -120,10 +120,17 @@ pub fn find_time_column(names: &[String], given: Option<&str>) -> Result<usize> 
     if let Some(i) = TIME_COLUMNS.iter().find_map(|t| lower.iter().position(|n| n == t)) {
         return Ok(i);
     }
-    let names_near: Vec<String> =
-        names.iter().filter(|n| !near_names(&split_unit(n).0, &TIME_COLUMNS.iter().map(|t| t.to_string()).collect::<Vec<_>>()).is_empty()).cloned().collect();
+    let names_near: Vec<String> = names
+        .iter()
+        .filter(|n| !near_names(&split_unit(n).0, &TIME_COLUMNS.iter().map(|t| t.to_string()).collect::<Vec<_>>()).is_empty())
+        .cloned()
+        .collect();
     Err(Error::BadTable {
-        detail: format!("no 'timestamp' column nor another time column by name{} (columns: {})", crate::error::suggestion(&names_near), preview(names)),
+        detail: format!(
+            "no 'timestamp' column nor another time column by name{} (columns: {})",
+            crate::error::suggestion(&names_near),
+            preview(names)
+        ),
         hint: "pass --time-column NAME (times as RFC 3339, a historian format, Unix seconds or Excel days)".into(),
     })
 }
@@ -275,7 +282,8 @@ impl TimeReader {
         }
         Err(Error::BadTable {
             detail: format!("time column '{}': '{v}' is in no time format known to the reader", self.info.column),
-            hint: "pass --time-format with a strftime format such as '%d/%m/%Y %H:%M:%S' (docs/historian.md lists the detected ones)".into(),
+            hint: "pass --time-format with a strftime format such as '%d/%m/%Y %H:%M:%S' (docs/historian.md lists the detected ones)"
+                .into(),
         })
     }
 
@@ -427,7 +435,8 @@ impl TimeReader {
                 // The repeated hour after clocks go back: historians write it
                 // twice in wall-clock time. The second pass starts where the
                 // wall clock steps back and lasts while times stay ambiguous.
-                let second = self.prev.is_some_and(|(p, was_second)| p > t || (was_second && tz.from_local_datetime(&p).single().is_none()));
+                let second =
+                    self.prev.is_some_and(|(p, was_second)| p > t || (was_second && tz.from_local_datetime(&p).single().is_none()));
                 self.prev = Some((t, second));
                 let d = if second { late } else { early };
                 (ns(d.to_utc()), Some((ns(early.to_utc()), ns(late.to_utc()), true)))
@@ -502,7 +511,10 @@ pub fn parse_timezone(s: &str) -> Result<Tz> {
         let all: Vec<String> = chrono_tz::TZ_VARIANTS.iter().map(|z| z.name().to_string()).collect();
         Error::BadOption {
             option: "timezone",
-            detail: format!("'{s}' is not an IANA time zone{}; write e.g. Europe/Berlin or America/Chicago", crate::error::suggestion(&near_names(s, &all))),
+            detail: format!(
+                "'{s}' is not an IANA time zone{}; write e.g. Europe/Berlin or America/Chicago",
+                crate::error::suggestion(&near_names(s, &all))
+            ),
         }
     })
 }
@@ -635,10 +647,17 @@ mod tests {
     fn the_repeated_hour_is_placed_by_order() {
         let tz = parse_timezone("Europe/Berlin").unwrap();
         let mut r = TimeReader::new("t", None, Some(tz)).unwrap();
-        let times: Vec<i64> = ["2026-10-25 01:30:00", "2026-10-25 02:00:00", "2026-10-25 02:30:00", "2026-10-25 02:00:00", "2026-10-25 02:30:00", "2026-10-25 03:00:00"]
-            .iter()
-            .map(|s| r.text(s, || "line".into()).unwrap() / 1_000_000_000)
-            .collect();
+        let times: Vec<i64> = [
+            "2026-10-25 01:30:00",
+            "2026-10-25 02:00:00",
+            "2026-10-25 02:30:00",
+            "2026-10-25 02:00:00",
+            "2026-10-25 02:30:00",
+            "2026-10-25 03:00:00",
+        ]
+        .iter()
+        .map(|s| r.text(s, || "line".into()).unwrap() / 1_000_000_000)
+        .collect();
         let d: Vec<i64> = times.windows(2).map(|w| w[1] - w[0]).collect();
         assert_eq!(d, [1800; 5]);
         let info = r.finish();

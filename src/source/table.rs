@@ -524,13 +524,7 @@ fn time_notes(t: &TimeInfo) -> Vec<String> {
     }
     for s in &t.dst {
         let back = s.from_offset > s.to_offset;
-        let mut line = format!(
-            "clocks go {} at {} ({} → {})",
-            if back { "back" } else { "forward" },
-            s.at,
-            s.from_offset,
-            s.to_offset
-        );
+        let mut line = format!("clocks go {} at {} ({} → {})", if back { "back" } else { "forward" }, s.at, s.from_offset, s.to_offset);
         if s.repeated > 0 {
             line.push_str(&format!(": {} samples of the repeated hour placed by file order", s.repeated));
         }

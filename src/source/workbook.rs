@@ -30,7 +30,10 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
             detail: format!("no sheet '{s}' (sheets: {})", sheets.join(", ")),
             hint: "pass --sheet with one of them".into(),
         })?,
-        None => sheets.first().cloned().ok_or_else(|| Error::BadTable { detail: "the workbook has no sheet".into(), hint: "pass a workbook with a table".into() })?,
+        None => sheets
+            .first()
+            .cloned()
+            .ok_or_else(|| Error::BadTable { detail: "the workbook has no sheet".into(), hint: "pass a workbook with a table".into() })?,
     };
     let range = wb.worksheet_range(&sheet).map_err(|e| Error::BadTable {
         detail: format!("sheet '{sheet}' cannot be read ({e})"),
@@ -40,7 +43,11 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
     let mut rows = range.rows();
     let header = rows.next().ok_or_else(|| Error::BadTable {
         detail: format!("sheet '{sheet}' is empty"),
-        hint: if sheets.len() > 1 { format!("pass --sheet with another sheet ({})", sheets.join(", ")) } else { "pass a sheet with a header row".into() },
+        hint: if sheets.len() > 1 {
+            format!("pass --sheet with another sheet ({})", sheets.join(", "))
+        } else {
+            "pass a sheet with a header row".into()
+        },
     })?;
     let names: Vec<String> = header
         .iter()

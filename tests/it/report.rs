@@ -719,7 +719,14 @@ fn oscillation() -> PlantOscillations {
     };
     let diagnosis = vec![d(1, 1320.0, None), d(2, 660.0, Some(2))];
     PlantOscillations {
-        windowing: Windowing::new(WindowMode::Given, 2 * DAY, DAY, windows.len(), 15.0, "20 windows of 2 d every 1 d (--window, --step)".into()),
+        windowing: Windowing::new(
+            WindowMode::Given,
+            2 * DAY,
+            DAY,
+            windows.len(),
+            15.0,
+            "20 windows of 2 d every 1 d (--window, --step)".into(),
+        ),
         windows,
         diagnosis,
     }
@@ -890,7 +897,20 @@ fn report_files_are_self_contained_and_complete() {
     }
     assert!(html.find("id=\"summary\"").unwrap() < html.find("id=\"service\"").unwrap());
     // Every section is there.
-    for id in ["summary", "findings", "service", "mv-limits", "cv-limits", "model", "variance", "cause", "regulatory", "oscillation", "reident", "notes"] {
+    for id in [
+        "summary",
+        "findings",
+        "service",
+        "mv-limits",
+        "cv-limits",
+        "model",
+        "variance",
+        "cause",
+        "regulatory",
+        "oscillation",
+        "reident",
+        "notes",
+    ] {
         assert!(html.contains(&format!("<section id=\"{id}\"")), "section {id}");
     }
     // Null as "–"; text escaped; C/D channels listed without a plot.

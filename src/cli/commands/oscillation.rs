@@ -10,11 +10,11 @@ use crate::cli::args::{FailOn, Global, OscillationArgs};
 use crate::cli::fleet;
 use crate::cli::load::{self, load_frame, load_plant, selection};
 use crate::cli::output::{analyse_plantwide, app_id, hold_flag, human_duration, note, print_json, write_json};
-use crate::segment::gap_summary;
 use crate::diag::nonlinearity::Verdict;
 use crate::diag::plantwide::{self, OscillationReport, PlantwideOptions};
 use crate::frame::TagFrame;
 use crate::plant::Plant;
+use crate::segment::gap_summary;
 use crate::sink::Sink;
 use crate::sink::rerun::RerunSink;
 
@@ -225,7 +225,12 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
     }
     for d in &r.diagnosis {
         if let (Some(of), Some(n)) = (d.harmonic_of, d.harmonic) {
-            writeln!(out, "\nOscillation {}: period {}, the {n}× harmonic of oscillation {of} (same loops, same root cause)", d.rank, human_duration(d.period_s))?;
+            writeln!(
+                out,
+                "\nOscillation {}: period {}, the {n}× harmonic of oscillation {of} (same loops, same root cause)",
+                d.rank,
+                human_duration(d.period_s)
+            )?;
             continue;
         }
         writeln!(

@@ -33,7 +33,11 @@ pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
     let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
     let names: Vec<String> = plant.file.loops.iter().map(|l| l.name.clone()).collect();
     if let Some(name) = a.loops.iter().find(|l| !names.contains(l)) {
-        return Err(Error::BadOption { option: "loop", detail: format!("no loop '{name}' in the plant file; loops: {}", names.join(", ")) }.into());
+        return Err(Error::BadOption {
+            option: "loop",
+            detail: format!("no loop '{name}' in the plant file; loops: {}", names.join(", ")),
+        }
+        .into());
     }
     let (frame, first) = match &a.span {
         Some(s) => {
@@ -42,7 +46,8 @@ pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
         }
         None => (full, 0),
     };
-    let chosen: Vec<_> = plant.file.loops.iter().filter(|l| if a.loops.is_empty() { l.op.is_some() } else { a.loops.contains(&l.name) }).collect();
+    let chosen: Vec<_> =
+        plant.file.loops.iter().filter(|l| if a.loops.is_empty() { l.op.is_some() } else { a.loops.contains(&l.name) }).collect();
     let sp = spinner(g, format!("stiction assessment of {} loops over {} samples", chosen.len(), frame.len));
     let o = StictionOptions::default();
     let loops: Vec<Entry> = chosen

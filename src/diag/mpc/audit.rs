@@ -738,17 +738,21 @@ fn findings(o: &AuditOptions, r: &AuditReport) -> Vec<Finding> {
                     format!("{}'s model index is {} %", cv.name, f1(cv.model.model_index_pct.unwrap_or(0.0))),
                 ),
                 // With windows that read bad, the trend below says both in one finding.
-                Some(ModelVerdict::Disturbance) if !a.windows.iter().any(|w| w.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel)) => push(
-                    Severity::Info,
-                    "model",
-                    app,
-                    &cv.name,
-                    format!(
-                        "{}: low simulation fit ({} %) with good k-step fits: probably disturbances, not the model",
-                        cv.name,
-                        f1(cv.model.simulation_fit_pct.unwrap_or(0.0))
-                    ),
-                ),
+                Some(ModelVerdict::Disturbance)
+                    if !a.windows.iter().any(|w| w.cvs[i].model.model_verdict == Some(ModelVerdict::BadModel)) =>
+                {
+                    push(
+                        Severity::Info,
+                        "model",
+                        app,
+                        &cv.name,
+                        format!(
+                            "{}: low simulation fit ({} %) with good k-step fits: probably disturbances, not the model",
+                            cv.name,
+                            f1(cv.model.simulation_fit_pct.unwrap_or(0.0))
+                        ),
+                    )
+                }
                 _ => {}
             }
         }

@@ -218,7 +218,8 @@ fn rescue(cols: &[&[f64]], n_fft: usize, peaks: &[Peak], rough: &[Peak], o: &Osc
     }
     let a = reach as f64;
     let tail = o.categorise.alpha / (tested.len() * cols.len()) as f64;
-    let limit = Gamma::new(a, a).map_err(|e| Error::BadOption { option: "rescue_half_width", detail: e.to_string() })?.inverse_cdf(1.0 - tail);
+    let limit =
+        Gamma::new(a, a).map_err(|e| Error::BadOption { option: "rescue_half_width", detail: e.to_string() })?.inverse_cdf(1.0 - tail);
     let kernel = crate::dsp::Kernel::daniell(m);
     let dft = RealDft::new(n, n_fft);
     // Per candidate, the number of tags with their own line there; tags in

@@ -25,8 +25,8 @@ pub use prepare::{Excluded, Filled};
 use serde::{Deserialize, Serialize};
 
 use crate::diag::nonlinearity::{self, LoopInput, LoopNonlinearity, NonlinearityOptions, Verdict};
-use crate::diag::stiction::{self, Likelihood, LoopSeries, StictionAssessment, StictionOptions};
 use crate::diag::oscillation::{self, OciOptions, OscillationOptions, SpcaOptions, SpectralPca};
+use crate::diag::stiction::{self, Likelihood, LoopSeries, StictionAssessment, StictionOptions};
 use crate::diag::topology::{Adjacency, Digraph, Reachability};
 use crate::error::{Error, Result};
 use crate::frame::{TagFrame, rfc3339};
@@ -593,7 +593,8 @@ fn analyse_loops(
         .par_iter()
         .map(|l| {
             // The strongest oscillation in which this loop takes part.
-            let frequency = groups.iter().find(|g| g.loops(windows).iter().any(|x| x == &l.name)).map(|g| g.cycles_per_sample(windows, loop_of));
+            let frequency =
+                groups.iter().find(|g| g.loops(windows).iter().any(|x| x == &l.name)).map(|g| g.cycles_per_sample(windows, loop_of));
             let mut rep = LoopReport {
                 name: l.name.clone(),
                 pv: l.pv.clone(),
@@ -636,7 +637,8 @@ fn analyse_loops(
                 }
                 (Err(e), _, _) => LoopNonlinearity::not_computable(e),
             };
-            rep.stiction = LoopSeries::from_frame(frame, plant, l, start..end).ok().map(|s| stiction::assess(&s.input(), &StictionOptions::default()));
+            rep.stiction =
+                LoopSeries::from_frame(frame, plant, l, start..end).ok().map(|s| stiction::assess(&s.input(), &StictionOptions::default()));
             if let Some(a) = &rep.stiction {
                 verdict_from_assessment(&mut rep.result, a);
             }

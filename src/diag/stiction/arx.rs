@@ -78,7 +78,12 @@ pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) ->
 }
 
 /// The best delay in `1..=max_delay` (first on ties) and its fit.
-pub(crate) fn best_delay(y: &[f64], w: &[f64], stretches: &[Range<usize>], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
+pub(crate) fn best_delay(
+    y: &[f64],
+    w: &[f64],
+    stretches: &[Range<usize>],
+    delays: impl IntoIterator<Item = usize>,
+) -> Option<(usize, f64, usize)> {
     let mut best: Option<(usize, f64, usize)> = None;
     for d in delays {
         if let Some((r, n)) = rss(y, w, stretches, d)

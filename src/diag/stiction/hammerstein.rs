@@ -146,10 +146,13 @@ fn busiest(u: &[f64], stretches: &[std::ops::Range<usize>], cap: usize) -> Vec<s
         a += step;
     }
     let (lo, hi) = (idx[best.1], idx[best.1 + cap - 1] + 1);
-    stretches.iter().filter_map(|r| {
-        let (s, e) = (r.start.max(lo), r.end.min(hi));
-        (e > s).then_some(s..e)
-    }).collect()
+    stretches
+        .iter()
+        .filter_map(|r| {
+            let (s, e) = (r.start.max(lo), r.end.min(hi));
+            (e > s).then_some(s..e)
+        })
+        .collect()
 }
 
 /// Inputs of [`fit`].
@@ -225,7 +228,13 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
             *v = decimate(&full, &window, q).0;
         }
     };
-    let mut consider = |s: f64, j: f64, first: f64, delays: &[usize], v: &mut Vec<f64>, table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
+    let mut consider = |s: f64,
+                        j: f64,
+                        first: f64,
+                        delays: &[usize],
+                        v: &mut Vec<f64>,
+                        table: &mut Vec<(f64, f64, f64)>,
+                        best: &mut Option<(f64, f64, f64, usize, f64)>| {
         simulate(s, j, first, v);
         if let Some((d, r, _)) = arx::best_delay(&y, v, &stretches, delays.iter().copied()) {
             table.push((s, j, r));
@@ -279,11 +288,8 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         let hi = inside.iter().map(|t| f(t)).fold(f64::NEG_INFINITY, f64::max);
         [lo, hi]
     };
-    let (s_interval, j_interval) = if no_gain || inside.is_empty() {
-        ([0.0, s_grid[0]], [0.0, s_grid[0]])
-    } else {
-        (bound(|t| t.0), bound(|t| t.1))
-    };
+    let (s_interval, j_interval) =
+        if no_gain || inside.is_empty() { ([0.0, s_grid[0]], [0.0, s_grid[0]]) } else { (bound(|t| t.0), bound(|t| t.1)) };
     let r2 = |rss: f64| if rss_slow > 0.0 { (1.0 - rss / rss_slow).clamp(0.0, 1.0) } else { 0.0 };
     let fit = Fit {
         linear: lin,
@@ -362,7 +368,16 @@ mod tests {
             y[k] = st + 0.02 * noise[k];
         }
         let r = vec![0..n];
-        let p = Problem { u: &u, y: &y, stretches: &r, family: Family::SelfRegulating, s_max: 10.0, s_min: 0.1, max_samples: 4000, period: None };
+        let p = Problem {
+            u: &u,
+            y: &y,
+            stretches: &r,
+            family: Family::SelfRegulating,
+            s_max: 10.0,
+            s_min: 0.1,
+            max_samples: 4000,
+            period: None,
+        };
         let (f, series) = fit(&p).unwrap();
         assert!((f.s - s_true).abs() < 0.4, "S {} J {}", f.s, f.j);
         assert!((f.j - j_true).abs() < 0.5, "S {} J {}", f.s, f.j);
@@ -390,7 +405,16 @@ mod tests {
             y[k] = st + 0.02 * noise[k];
         }
         let r = vec![0..n];
-        let p = Problem { u: &u, y: &y, stretches: &r, family: Family::SelfRegulating, s_max: 5.0, s_min: 0.1, max_samples: 4000, period: None };
+        let p = Problem {
+            u: &u,
+            y: &y,
+            stretches: &r,
+            family: Family::SelfRegulating,
+            s_max: 5.0,
+            s_min: 0.1,
+            max_samples: 4000,
+            period: None,
+        };
         let (f, _) = fit(&p).unwrap();
         assert!(f.lr < 10.0, "{f:?}");
         assert!(f.r2_linear > 0.9, "{f:?}");

@@ -44,7 +44,7 @@
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use crate::diag::nonlinearity::{Bicoherence, BicoherenceOptions, bicoherence, bandpass};
+use crate::diag::nonlinearity::{Bicoherence, BicoherenceOptions, bandpass, bicoherence};
 use crate::dsp::Window;
 
 /// K_e / K for a Hann window at 50 % overlap (measured: unit test).
@@ -119,7 +119,10 @@ pub(crate) fn test(e: &[f64], period: Option<f64>, alpha: f64) -> Result<HosTest
         .or_else(|| [128usize, 64, 32].into_iter().find(|&l| segs(l) >= 16))
         .or_else(|| [64usize, 32].into_iter().find(|&l| segs(l) >= 8));
     let Some(l) = pick else {
-        return Err(format!("{nd} samples{} give fewer than 8 segments of 32", if q > 1 { format!(" (after decimation by {q})") } else { String::new() }));
+        return Err(format!(
+            "{nd} samples{} give fewer than 8 segments of 32",
+            if q > 1 { format!(" (after decimation by {q})") } else { String::new() }
+        ));
     };
     let o = BicoherenceOptions { segment_len: l, overlap: l / 2, window: Window::Hann, epsilon: 1e-8, min_segments: 8 };
     let map = bicoherence(&ed, &o).map_err(|err| match err {
@@ -173,7 +176,12 @@ mod tests {
                     w
                 } else {
                     let mut s = 0.0;
-                    w.iter().map(|v| { s = 0.9 * s + v; s }).collect()
+                    w.iter()
+                        .map(|v| {
+                            s = 0.9 * s + v;
+                            s
+                        })
+                        .collect()
                 };
                 let t = test(&x, None, alpha).unwrap();
                 reps += 1;

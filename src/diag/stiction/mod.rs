@@ -396,7 +396,15 @@ fn graded(
 }
 
 fn finite(v: f64) -> f64 {
-    if v.is_finite() { v } else if v > 0.0 { f64::MAX } else if v < 0.0 { f64::MIN } else { 0.0 }
+    if v.is_finite() {
+        v
+    } else if v > 0.0 {
+        f64::MAX
+    } else if v < 0.0 {
+        f64::MIN
+    } else {
+        0.0
+    }
 }
 
 /// Assess one loop (module docs). Never fails on data: what a method cannot
@@ -459,7 +467,11 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         let source = if fam_given.is_some() { Source::PlantFile } else { Source::Data };
         (family == Family::Integrating, source, fit)
     } else {
-        (input.integrating.unwrap_or(kind == Some(LoopKind::Level)), if input.integrating.is_some() { Source::PlantFile } else { Source::Unknown }, None)
+        (
+            input.integrating.unwrap_or(kind == Some(LoopKind::Level)),
+            if input.integrating.is_some() { Source::PlantFile } else { Source::Unknown },
+            None,
+        )
     };
     reasoning.push(words_kind(kind, kind_source, integrating, integrating_source, fit.as_ref().map(|f| &f.0)));
     // 1. Bicoherence.
@@ -644,11 +656,8 @@ fn infer_family(u: &[f64], p: &prepare::Prepared, kind: Option<LoopKind>) -> Fam
     let (sr_dyn, sr) = linear::best(&design, u, Family::SelfRegulating, shortest / 4.0, (shortest / 8.0) as usize);
     let int = linear::best(&design, u, Family::Integrating, shortest / 4.0, (shortest / 8.0) as usize).1.rss;
     let sr = sr.rss;
-    let integrating = if kind == Some(LoopKind::Level) {
-        !(sr < 0.8 * int)
-    } else {
-        int < 0.9 * sr || (int < 1.1 * sr && sr_dyn.tau >= 40.0)
-    };
+    let integrating =
+        if kind == Some(LoopKind::Level) { !(sr < 0.8 * int) } else { int < 0.9 * sr || (int < 1.1 * sr && sr_dyn.tau >= 40.0) };
     if integrating { Family::Integrating } else { Family::SelfRegulating }
 }
 
@@ -678,7 +687,9 @@ fn hammerstein_report(f: &hammerstein::Fit, percent: bool) -> MethodReport {
     // reversal, and a fitted backlash then imitates its stick-slip; on the
     // benchmark the demotion lost 79 sticky valves for 6 deadbands.
     if level >= Level::Yes && f.j_interval[1] < HAMMERSTEIN_DEADBAND_RATIO * f.s {
-        note = format!("; J ≈ 0 (J/S {jr:.2}): the fit reads a deadband (backlash) as well as stick-slip, and the data cannot tell them apart");
+        note = format!(
+            "; J ≈ 0 (J/S {jr:.2}): the fit reads a deadband (backlash) as well as stick-slip, and the data cannot tell them apart"
+        );
     }
     let reason = format!(
         "a valve with S = {:.2}{unit} ({:.2}–{:.2}) and J = {:.2}{unit} ({:.2}–{:.2}) in series with a {} model (τ {:.1} samples, delay {}) leaves {:.0} % less residual than the best linear model (LR {:.1} over N_eff {:.0}; no below {}, stiction from {}); op explains {:.0} % of pv's variance linearly, {:.0} % with stiction{}{}",
@@ -761,7 +772,9 @@ fn stuck_report(
             name,
             [0.0, STUCK_EVENTS[0] as f64],
             vec![("op_travel".into(), travel)],
-            format!("pv never changes {where_} while op travels {travel:.2}: a valve stuck throughout or a frozen transmitter; the data cannot tell them apart"),
+            format!(
+                "pv never changes {where_} while op travels {travel:.2}: a valve stuck throughout or a frozen transmitter; the data cannot tell them apart"
+            ),
         )
     };
     if !enough {
@@ -776,9 +789,8 @@ fn stuck_report(
     if !pv_varies {
         return frozen(travel, "in the usable stretches");
     }
-    let (tau, delay, r2) = fit.map_or((f64::NAN, 0.0, 0.0), |f| {
-        (f.linear.0.tau * f.decimation as f64, (f.linear.0.delay * f.decimation) as f64, f.r2_linear)
-    });
+    let (tau, delay, r2) =
+        fit.map_or((f64::NAN, 0.0, 0.0), |f| (f.linear.0.tau * f.decimation as f64, (f.linear.0.delay * f.decimation) as f64, f.r2_linear));
     let fast_by_data = tau.is_finite() && tau + delay <= FAST_SAMPLES;
     let fast = match kind {
         Some(LoopKind::Flow) => !(r2 > 0.5 && tau + delay > 3.0 * FAST_SAMPLES),
@@ -832,7 +844,11 @@ fn shape_reports(
     use thresholds::*;
     let names = [(Method::HorchCcf, "|θ|/(π/2)"), (Method::HorchIntegrating, "kurtosis of Δ²pv"), (Method::CurveFit, "SI")];
     let (Some(r), Some(osc)) = (longest, osc) else {
-        let why = if longest.is_none() { "no usable stretch".to_string() } else { "no regular oscillation in the longest stretch (regularity ≤ 1, or fewer than 4 cycles of 8 samples)".to_string() };
+        let why = if longest.is_none() {
+            "no usable stretch".to_string()
+        } else {
+            "no regular oscillation in the longest stretch (regularity ≤ 1, or fewer than 4 cycles of 8 samples)".to_string()
+        };
         return names.iter().map(|&(m, s)| not_applicable(m, s, why.clone())).collect();
     };
     let (u, y) = (&p.u[r.clone()], &p.y[r.clone()]);
@@ -845,8 +861,29 @@ fn shape_reports(
             Err(why) => not_applicable(Method::HorchCcf, names[0].1, why),
             Ok(h) => {
                 let level = grade(h.oddness, HORCH);
-                let reason = format!("{per}: the op–pv cross-correlation is {} (|θ|/(π/2) = {:.2}, r(0) = {:.2}; even at or below {}, odd from {})", if h.oddness >= HORCH[2] { "odd" } else if h.oddness <= HORCH[1] { "even" } else { "neither odd nor even" }, h.oddness, h.r0, HORCH[1], HORCH[2]);
-                graded(Method::HorchCcf, level, h.oddness, names[0].1, [HORCH[1], HORCH[2]], vec![("r0".into(), h.r0), ("period".into(), osc.period)], reason)
+                let reason = format!(
+                    "{per}: the op–pv cross-correlation is {} (|θ|/(π/2) = {:.2}, r(0) = {:.2}; even at or below {}, odd from {})",
+                    if h.oddness >= HORCH[2] {
+                        "odd"
+                    } else if h.oddness <= HORCH[1] {
+                        "even"
+                    } else {
+                        "neither odd nor even"
+                    },
+                    h.oddness,
+                    h.r0,
+                    HORCH[1],
+                    HORCH[2]
+                );
+                graded(
+                    Method::HorchCcf,
+                    level,
+                    h.oddness,
+                    names[0].1,
+                    [HORCH[1], HORCH[2]],
+                    vec![("r0".into(), h.r0), ("period".into(), osc.period)],
+                    reason,
+                )
             }
         }
     });
@@ -857,8 +894,27 @@ fn shape_reports(
             Err(why) => not_applicable(Method::HorchIntegrating, names[1].1, why),
             Ok(k) => {
                 let level = grade(k, HORCH_INT);
-                let reason = format!("{per}: the second difference of pv has kurtosis {k:.2} ({}; two-humped at or below {}, peaked from {})", if k >= HORCH_INT[2] { "peaked: a triangular pv" } else if k <= HORCH_INT[1] { "two-humped: a sinusoidal pv" } else { "neither" }, HORCH_INT[1], HORCH_INT[2]);
-                graded(Method::HorchIntegrating, level, k, names[1].1, [HORCH_INT[1], HORCH_INT[2]], vec![("period".into(), osc.period)], reason)
+                let reason = format!(
+                    "{per}: the second difference of pv has kurtosis {k:.2} ({}; two-humped at or below {}, peaked from {})",
+                    if k >= HORCH_INT[2] {
+                        "peaked: a triangular pv"
+                    } else if k <= HORCH_INT[1] {
+                        "two-humped: a sinusoidal pv"
+                    } else {
+                        "neither"
+                    },
+                    HORCH_INT[1],
+                    HORCH_INT[2]
+                );
+                graded(
+                    Method::HorchIntegrating,
+                    level,
+                    k,
+                    names[1].1,
+                    [HORCH_INT[1], HORCH_INT[2]],
+                    vec![("period".into(), osc.period)],
+                    reason,
+                )
             }
         }
     });
@@ -875,11 +931,7 @@ fn shape_reports(
 }
 
 fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, has_mode: bool) -> String {
-    let mut s = format!(
-        "Used {used} of {n} samples in {} stretch{}",
-        p.stretches.len(),
-        if p.stretches.len() == 1 { "" } else { "es" }
-    );
+    let mut s = format!("Used {used} of {n} samples in {} stretch{}", p.stretches.len(), if p.stretches.len() == 1 { "" } else { "es" });
     let list: Vec<String> = p.stretches.iter().take(6).map(|r| format!("{}–{}", r.start, r.end)).collect();
     if !list.is_empty() {
         s.push_str(&format!(" ({}{})", list.join(", "), if p.stretches.len() > 6 { ", …" } else { "" }));
@@ -912,7 +964,11 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     if p.sp_move_share > 0.3 {
         s.push_str("; the set point moves continuously (cascade)");
     } else if p.sp_move_share > 0.0 {
-        s.push_str(&format!("; {} set-point move{}", (p.sp_move_share * n as f64).round(), if (p.sp_move_share * n as f64).round() == 1.0 { "" } else { "s" }));
+        s.push_str(&format!(
+            "; {} set-point move{}",
+            (p.sp_move_share * n as f64).round(),
+            if (p.sp_move_share * n as f64).round() == 1.0 { "" } else { "s" }
+        ));
     }
     s.push('.');
     s
@@ -920,8 +976,14 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
 
 fn words_kind(kind: Option<LoopKind>, ks: Source, integrating: bool, is: Source, fit: Option<&hammerstein::Fit>) -> String {
     let k = match (kind, ks) {
-        (Some(k), Source::PlantFile) => format!("Loop kind {} (plant file)", serde_json::to_value(k).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()),
-        (Some(k), Source::Name) => format!("Loop kind {} (from its name)", serde_json::to_value(k).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()),
+        (Some(k), Source::PlantFile) => format!(
+            "Loop kind {} (plant file)",
+            serde_json::to_value(k).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+        ),
+        (Some(k), Source::Name) => format!(
+            "Loop kind {} (from its name)",
+            serde_json::to_value(k).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default()
+        ),
         _ => "Loop kind not given".to_string(),
     };
     let i = match is {
@@ -929,7 +991,8 @@ fn words_kind(kind: Option<LoopKind>, ks: Source, integrating: bool, is: Source,
         Source::Data => format!(
             "{} (inferred from the data: the better linear fit{})",
             if integrating { "integrating" } else { "self-regulating" },
-            fit.map(|f| format!(", τ {:.1} samples, delay {}", f.linear.0.tau * f.decimation as f64, f.linear.0.delay * f.decimation)).unwrap_or_default()
+            fit.map(|f| format!(", τ {:.1} samples, delay {}", f.linear.0.tau * f.decimation as f64, f.linear.0.delay * f.decimation))
+                .unwrap_or_default()
         ),
         _ => format!("{} (assumed)", if integrating { "integrating" } else { "self-regulating" }),
     };
@@ -943,7 +1006,8 @@ fn words_verdict(c: &combine::Combined, methods: &[MethodReport], s: Option<Esti
         1 => xs[0].to_string(),
         n => format!("{} and {}", xs[..n - 1].join(", "), xs[n - 1]),
     };
-    let (yes, no, inc, na) = (by(MethodVerdict::Stiction), by(MethodVerdict::NoStiction), by(MethodVerdict::Inconclusive), by(MethodVerdict::NotApplicable));
+    let (yes, no, inc, na) =
+        (by(MethodVerdict::Stiction), by(MethodVerdict::NoStiction), by(MethodVerdict::Inconclusive), by(MethodVerdict::NotApplicable));
     let mut w = format!("Verdict: {} (P = {:.2}).", c.verdict.words(), c.probability);
     if !yes.is_empty() {
         w.push_str(&format!(" For stiction: {}.", join(&yes)));
@@ -959,7 +1023,10 @@ fn words_verdict(c: &combine::Combined, methods: &[MethodReport], s: Option<Esti
     }
     if let (Some(s), Some(j)) = (s, j) {
         let u = if percent { " % of travel" } else { " op units" };
-        w.push_str(&format!(" Estimated S = {:.2} ({:.2}–{:.2}){u}, J = {:.2} ({:.2}–{:.2}){u}.", s.value, s.low, s.high, j.value, j.low, j.high));
+        w.push_str(&format!(
+            " Estimated S = {:.2} ({:.2}–{:.2}){u}, J = {:.2} ({:.2}–{:.2}){u}.",
+            s.value, s.low, s.high, j.value, j.low, j.high
+        ));
     }
     w
 }

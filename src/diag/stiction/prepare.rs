@@ -129,7 +129,9 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
     };
     let scale = pv.iter().filter(|v| v.is_finite()).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
     let sp_moves: Vec<bool> = match sp {
-        Some(sp) => (0..n).map(|k| k > 0 && sp[k].is_finite() && sp[k - 1].is_finite() && (sp[k] - sp[k - 1]).abs() > 1e-9 * scale).collect(),
+        Some(sp) => {
+            (0..n).map(|k| k > 0 && sp[k].is_finite() && sp[k - 1].is_finite() && (sp[k] - sp[k - 1]).abs() > 1e-9 * scale).collect()
+        }
         None => vec![false; n],
     };
     let sp_move_share = sp_moves.iter().filter(|&&m| m).count() as f64 / n.max(1) as f64;

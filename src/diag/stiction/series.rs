@@ -41,7 +41,13 @@ impl LoopSeries {
     pub fn from_frame(frame: &TagFrame, plant: &Plant, l: &Loop, range: Range<usize>) -> std::result::Result<LoopSeries, String> {
         let col = |tag: &str| -> Option<Vec<f64>> {
             let j = frame.column(tag)?;
-            Some(frame.columns[j][range.clone()].iter().zip(&frame.valid[j][range.clone()]).map(|(&v, &ok)| if ok && v.is_finite() { v } else { f64::NAN }).collect())
+            Some(
+                frame.columns[j][range.clone()]
+                    .iter()
+                    .zip(&frame.valid[j][range.clone()])
+                    .map(|(&v, &ok)| if ok && v.is_finite() { v } else { f64::NAN })
+                    .collect(),
+            )
         };
         let op_tag = l.op.as_deref().ok_or("the plant file names no op tag for the loop")?;
         let pv = col(&l.pv).ok_or_else(|| format!("tag {} is not in the log", l.pv))?;

@@ -212,10 +212,12 @@ fn sine_rss(y: &[f64]) -> f64 {
     let mut best = f64::INFINITY;
     for f in [0.8, 0.9, 1.0, 1.1, 1.2] {
         let w = f * PI / m;
-        let cols: Vec<[f64; 3]> = (0..y.len()).map(|t| {
-            let (s, c) = (w * (t as f64 + 0.5)).sin_cos();
-            [1.0, s, c]
-        }).collect();
+        let cols: Vec<[f64; 3]> = (0..y.len())
+            .map(|t| {
+                let (s, c) = (w * (t as f64 + 0.5)).sin_cos();
+                [1.0, s, c]
+            })
+            .collect();
         best = best.min(lstsq3_rss(&cols, y));
     }
     best
@@ -229,10 +231,12 @@ fn triangle_rss(y: &[f64]) -> f64 {
     let mut apex = 1;
     while apex + 1 < m {
         let ta = apex as f64;
-        let cols: Vec<[f64; 3]> = (0..m).map(|t| {
-            let d = t as f64 - ta;
-            [1.0, d.min(0.0), d.max(0.0)]
-        }).collect();
+        let cols: Vec<[f64; 3]> = (0..m)
+            .map(|t| {
+                let d = t as f64 - ta;
+                [1.0, d.min(0.0), d.max(0.0)]
+            })
+            .collect();
         best = best.min(lstsq3_rss(&cols, y));
         apex += step;
     }
@@ -278,10 +282,12 @@ mod tests {
     use super::*;
 
     fn triangle(n: usize, p: f64) -> Vec<f64> {
-        (0..n).map(|t| {
-            let ph = (t as f64 / p).fract();
-            if ph < 0.5 { 4.0 * ph - 1.0 } else { 3.0 - 4.0 * ph }
-        }).collect()
+        (0..n)
+            .map(|t| {
+                let ph = (t as f64 / p).fract();
+                if ph < 0.5 { 4.0 * ph - 1.0 } else { 3.0 - 4.0 * ph }
+            })
+            .collect()
     }
 
     #[test]

@@ -819,7 +819,10 @@ mod tests {
         assert!(matches!(&e, Error::NotNumeric { row: 7, .. }), "{e}");
         assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 1999], Some(&c), None, &o), Err(Error::BadLayout { .. })));
         let o = DivergenceOptions { structure: Some(Structure::KnownController), ..Default::default() };
-        assert!(matches!(run(&vec![0.0; 2000], &vec![0.0; 2000], None, None, &o), Err(Error::BadOption { option: "divergence.structure", .. })));
+        assert!(matches!(
+            run(&vec![0.0; 2000], &vec![0.0; 2000], None, None, &o),
+            Err(Error::BadOption { option: "divergence.structure", .. })
+        ));
     }
 
     /// y = q⁻¹ g/(1 − 0.5q⁻¹) u + 0.3 w, u = 0.5 (r − y), g = 0.5 before

@@ -564,7 +564,13 @@ fn mpc_set_point_caveat(frame: &TagFrame, plant: &Plant, lp: &Loop, rep: &Robust
         .filter_map(|p| {
             let samples: Vec<usize> = p.alarms.iter().flat_map(|a| a.start_sample..=a.end_sample).filter(|&k| k < frame.len).collect();
             let share = samples.iter().filter(|&&k| on(k)).count() as f64 / samples.len().max(1) as f64;
-            (!samples.is_empty() && share > 0.5).then(|| format!("{} ({:.0} % of its alarm samples)", p.method.replace("proposition_", "proposition ").replace('_', "."), 100.0 * share))
+            (!samples.is_empty() && share > 0.5).then(|| {
+                format!(
+                    "{} ({:.0} % of its alarm samples)",
+                    p.method.replace("proposition_", "proposition ").replace('_', "."),
+                    100.0 * share
+                )
+            })
         })
         .collect();
     (!hit.is_empty()).then(|| {

@@ -341,8 +341,6 @@ fn regressor(y: &[f64], u: &[&[f64]], orders: &ArxOrders, t: usize, c: usize) ->
 #[cfg(test)]
 mod tests {
     use super::*;
-    
-    
 
     use crate::sim::signal::white;
 

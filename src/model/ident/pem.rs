@@ -653,8 +653,6 @@ fn unit(n: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
-    
 
     use crate::sim::signal::{binary as prbs, white};
 

@@ -794,10 +794,13 @@ fn audit_summary(frame: &TagFrame, r: &AuditReport) -> String {
                 pct(l.manual_pct),
                 pct(l.auto_pct),
                 pct(l.cascade_pct),
-                l.stiction.map_or_else(|| "–".to_string(), |v| match l.stiction_probability {
-                    Some(p) => format!("{} (P {p:.2})", v.words()),
-                    None => v.words().to_string(),
-                })
+                l.stiction.map_or_else(
+                    || "–".to_string(),
+                    |v| match l.stiction_probability {
+                        Some(p) => format!("{} (P {p:.2})", v.words()),
+                        None => v.words().to_string(),
+                    }
+                )
             );
         }
         md.push('\n');

@@ -91,7 +91,8 @@ fn stiction_markdown(name: &str, a: &StictionAssessment) -> String {
     let mut md = format!("## {name}: {} (P = {:.2})\n\n", a.verdict.words(), a.probability);
     if let (Some(s), Some(j)) = (&a.s_pct, &a.j_pct) {
         let unit = if a.percent_of_travel { " %" } else { "" };
-        let _ = writeln!(md, "S = {:.2}{unit} ({:.2}–{:.2}), J = {:.2}{unit} ({:.2}–{:.2})\n", s.value, s.low, s.high, j.value, j.low, j.high);
+        let _ =
+            writeln!(md, "S = {:.2}{unit} ({:.2}–{:.2}), J = {:.2}{unit} ({:.2}–{:.2})\n", s.value, s.low, s.high, j.value, j.low, j.high);
     }
     for r in &a.reasoning {
         let _ = writeln!(md, "- {r}");
@@ -99,7 +100,8 @@ fn stiction_markdown(name: &str, a: &StictionAssessment) -> String {
     md.push_str("\n| method | verdict | statistic | weight | why |\n| --- | --- | --- | --- | --- |\n");
     for m in &a.methods {
         let stat = m.statistic.map_or("—".to_string(), |v| format!("{} {v:.3}", m.statistic_name));
-        let _ = writeln!(md, "| {} | {} | {stat} | {:+.2} | {} |", m.method.label(), m.verdict.words(), m.weight, m.reason.replace('|', "/"));
+        let _ =
+            writeln!(md, "| {} | {} | {stat} | {:+.2} | {} |", m.method.label(), m.verdict.words(), m.weight, m.reason.replace('|', "/"));
     }
     md
 }
@@ -337,8 +339,11 @@ impl RerunSink {
         }
         let colour = if a.verdict.flags_stiction() { [214, 39, 40] } else { [31, 119, 180] };
         let path = osc::stiction_pv_op(&l.name);
-        rec.log_static(path.clone(), &Points2D::new(data.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]))
-            .map_err(rerun_err)?;
+        rec.log_static(
+            path.clone(),
+            &Points2D::new(data.iter().copied()).with_radii([rerun::components::Radius::new_ui_points(1.5)]).with_colors([colour]),
+        )
+        .map_err(rerun_err)?;
         self.count(&path, EntityKind::Points, data.len());
         let path = osc::stiction_model(&l.name);
         let strip = LineStrips2D::new([model]).with_colors([[255, 200, 0]]).with_radii([rerun::components::Radius::new_ui_points(1.0)]);

@@ -69,7 +69,13 @@ fn validate_on_loop_validation() {
         }
     }
     // The caveat is said in the text output too, next to the verdict.
-    let out = bin().args(["validate", "all"]).arg(sample("loop-validation.mcap")).arg("--plant").arg(sample("loop-validation.plant.toml")).output().unwrap();
+    let out = bin()
+        .args(["validate", "all"])
+        .arg(sample("loop-validation.mcap"))
+        .arg("--plant")
+        .arg(sample("loop-validation.plant.toml"))
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let fc2 = &text[text.find("\nFC2").unwrap()..];
     let verdict = fc2.find("divergence    plant change").unwrap();
@@ -85,8 +91,10 @@ fn validate_on_plant_oscillation() {
     assert!(t["model_changes"].as_array().unwrap().is_empty());
     let doc = run(&["validate", "robust"], "plant-oscillation.mcap", "plant-oscillation.plant.toml", &[], "validate.schema.json");
     for lp in doc["loops"].as_array().unwrap() {
-        let alarmed: Vec<&Value> =
-            lp["robust"]["propositions"].as_array().map(|p| p.iter().filter(|p| !p["alarms"].as_array().unwrap().is_empty()).collect()).unwrap_or_default();
+        let alarmed: Vec<&Value> = lp["robust"]["propositions"]
+            .as_array()
+            .map(|p| p.iter().filter(|p| !p["alarms"].as_array().unwrap().is_empty()).collect())
+            .unwrap_or_default();
         if !alarmed.is_empty() {
             let caveats = strings(&lp["caveats"]);
             assert!(
@@ -135,7 +143,10 @@ fn mismatch_on_parity_demo() {
 fn a_bad_plant_reference_names_its_key() {
     let dir = crate::common::tmp();
     let text = std::fs::read_to_string(sample("parity-demo.plant.toml")).unwrap();
-    let bad = text.replace("reference = \"2024-07-01T00:00:00Z..2024-07-01T00:08:20Z\"", "reference = \"2025-01-01T00:00:00Z..2025-01-02T00:00:00Z\"");
+    let bad = text.replace(
+        "reference = \"2024-07-01T00:00:00Z..2024-07-01T00:08:20Z\"",
+        "reference = \"2025-01-01T00:00:00Z..2025-01-02T00:00:00Z\"",
+    );
     assert_ne!(bad, text, "the sample plant file states its reference");
     let p = dir.path().join("p.toml");
     std::fs::write(&p, bad).unwrap();

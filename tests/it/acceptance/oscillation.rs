@@ -28,13 +28,23 @@ fn oscillation(log: &str, plant: &str) -> Value {
 fn replay(log: &str, plant: &str) -> Value {
     let dir = tmp();
     let rrd = dir.path().join("r.rrd");
-    let out = bin().arg("replay").arg(sample(log)).arg("--plant").arg(sample(plant)).arg("--rrd").arg(&rrd).args(["--json", "-q"]).output().unwrap();
+    let out = bin()
+        .arg("replay")
+        .arg(sample(log))
+        .arg("--plant")
+        .arg(sample(plant))
+        .arg("--rrd")
+        .arg(&rrd)
+        .args(["--json", "-q"])
+        .output()
+        .unwrap();
     assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
     json(&out)
 }
 
 fn audit(log: &str, plant: &str) -> Value {
-    let out = bin().arg("audit").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--no-reident", "--json", "-q"]).output().unwrap();
+    let out =
+        bin().arg("audit").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--no-reident", "--json", "-q"]).output().unwrap();
     assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
     let doc = json(&out);
     validate_schema("audit.schema.json", &doc);
@@ -54,7 +64,9 @@ fn audit_agrees(osc: &Value, audit: &Value, log: &str) {
     for d in f {
         let rc = d["root_cause"].as_str();
         assert!(
-            found.iter().any(|x| x["text"].as_str().unwrap().contains(d["headline"].as_str().unwrap()) && rc.is_none_or(|rc| x["subject"] == rc)),
+            found
+                .iter()
+                .any(|x| x["text"].as_str().unwrap().contains(d["headline"].as_str().unwrap()) && rc.is_none_or(|rc| x["subject"] == rc)),
             "{log}: no finding for {}",
             d["headline"]
         );

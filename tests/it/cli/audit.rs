@@ -591,7 +591,17 @@ fn the_audit_windows_its_oscillation_analysis_as_oscillation_does() {
     assert!(none["findings"].as_array().unwrap().iter().all(|f| f["topic"] != "oscillation"));
     let dir = c._dir.path().join("no-osc");
     bin()
-        .args(["audit", c.log.to_str().unwrap(), "--plant", c.plant_path.to_str().unwrap(), "--no-reident", "--no-oscillation", "-o", dir.to_str().unwrap(), "-q"])
+        .args([
+            "audit",
+            c.log.to_str().unwrap(),
+            "--plant",
+            c.plant_path.to_str().unwrap(),
+            "--no-reident",
+            "--no-oscillation",
+            "-o",
+            dir.to_str().unwrap(),
+            "-q",
+        ])
         .assert()
         .success();
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();

@@ -1,7 +1,6 @@
 //! One test per bad-input class: exit code 2, one line naming the file and
 //! the tag/position, and what to do. Never a panic.
 
-
 use crate::common::*;
 use forensics::source::Format;
 
@@ -260,10 +259,16 @@ fn bad_values_name_the_flag_or_the_key() {
     let plant = d.path().join("p.plant.toml");
     std::fs::write(&plant, "").unwrap();
     std::fs::write(&opts, "[divergence]\nlambda = 2.0\n").unwrap();
-    assert_bad_input(bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p), &["opts.toml: divergence.lambda: "]);
+    assert_bad_input(
+        bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p),
+        &["opts.toml: divergence.lambda: "],
+    );
     assert_bad_input(bin().args(["validate", "all", "--lambda", "2", "--plant"]).arg(&plant).arg(&p), &["--lambda: "]);
     std::fs::write(&opts, "[robust]\ngamma = 1.0\n").unwrap();
-    assert_bad_input(bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p), &["opts.toml: robust.gamma: "]);
+    assert_bad_input(
+        bin().args(["validate", "all", "--plant"]).arg(&plant).arg("--options").arg(&opts).arg(&p),
+        &["opts.toml: robust.gamma: "],
+    );
     assert_bad_input(bin().args(["validate", "all", "--gamma", "1", "--plant"]).arg(&plant).arg(&p), &["--gamma: "]);
     assert_bad_input(bin().args(["info", "--tags", "LC[1"]).arg(&p), &["--tags: bad pattern"]);
 }

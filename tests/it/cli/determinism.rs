@@ -4,7 +4,6 @@
 //! audit's re-identified CVs run in parallel with rayon, each collected in
 //! plant or window order; running with RAYON_NUM_THREADS=1 and =2 checks it.
 
-
 use std::path::PathBuf;
 
 use crate::common::*;

@@ -78,7 +78,10 @@ fn a_stored_on_change_tag_is_summarised_and_held_alone() {
     let j = json(&out);
     assert!(j["periods"].as_array().unwrap().iter().all(|x| x["tag"] != "TI102.PV"), "{j}");
     let bad = file(&d, "bad.plant.toml", "[tags.\"TI102.PV\"]\nhold = \"soon\"\n");
-    assert_bad_input(bin().arg("segment").arg("--plant").arg(&bad).arg(&p), &["bad.plant.toml", "tags.\"TI102.PV\".hold", "not a duration"]);
+    assert_bad_input(
+        bin().arg("segment").arg("--plant").arg(&bad).arg(&p),
+        &["bad.plant.toml", "tags.\"TI102.PV\".hold", "not a duration"],
+    );
 }
 
 #[test]
@@ -101,11 +104,17 @@ fn refusals_name_the_file_the_place_and_what_to_pass() {
     assert_bad_input(bin().arg("info").arg(&p), &["fmt.csv", "'1st of March'", "--time-format"]);
     let p = file(&d, "col.csv", "Timestmp,A\n2026-03-01T08:00:00Z,1\n");
     assert_bad_input(bin().arg("info").arg(&p), &["col.csv", "did you mean 'Timestmp'", "--time-column"]);
-    assert_bad_input(bin().args(["info", "--time-column", "Tmestmp"]).arg(&p), &["col.csv", "no column 'Tmestmp'", "did you mean 'Timestmp'"]);
+    assert_bad_input(
+        bin().args(["info", "--time-column", "Tmestmp"]).arg(&p),
+        &["col.csv", "no column 'Tmestmp'", "did you mean 'Timestmp'"],
+    );
     assert_bad_input(bin().args(["info", "--timezone", "Europe/Berln"]).arg(&p), &["--timezone", "did you mean 'Europe/Berlin'"]);
     // A European file read with a forced ',' delimiter: the line, not polars.
     let p = file(&d, "de.csv", "Zeitstempel;A;B\n01.03.2026 08:00:00;1,5;2\n01.03.2026 08:00:01;1,5;2,25\n");
-    assert_bad_input(bin().args(["info", "--delimiter", ","]).arg(&p), &["de.csv", "line 2 has 2 fields where the header has 1", "--delimiter"]);
+    assert_bad_input(
+        bin().args(["info", "--delimiter", ","]).arg(&p),
+        &["de.csv", "line 2 has 2 fields where the header has 1", "--delimiter"],
+    );
     let out = bin().args(["info", "--json"]).arg(&p).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
 }

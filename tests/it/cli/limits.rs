@@ -4,7 +4,6 @@
 //! every command. Each gives a result or a clear refusal (exit 2, one line),
 //! never a panic, a hang or a non-finite number.
 
-
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 

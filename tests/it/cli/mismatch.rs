@@ -4,7 +4,6 @@
 //! findings against the simulator's ground truth (A = 1.1·A₀ from sample
 //! 500), exit codes, the `.rrd`, and bad input (one line, exit 2).
 
-
 use std::path::PathBuf;
 
 use crate::common::{assert_bad_input, bin, json, tmp, validate_schema};

@@ -4,7 +4,6 @@
 //! simulator's ground truth, the `.rrd` verified, exit codes, and every class
 //! of bad input (one line, exit 2, what to do).
 
-
 use std::path::PathBuf;
 
 use crate::common::{assert_bad_input, bin, json, tmp, validate_schema};

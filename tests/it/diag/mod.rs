@@ -1,8 +1,8 @@
 //! Diagnostics on simulated plants the analysis was not tuned on, and their
 //! numerical guards.
 
-mod nonlinearity;
 mod multi_unit;
+mod nonlinearity;
 mod plantwide;
 mod reident;
 mod robustness;

@@ -18,7 +18,6 @@
 //! [`thesis_test_kernel_rate`] measures the thesis kernel and checks that the
 //! partial-cover fallback names LC1 when the false flag is PC1.
 
-
 use std::path::Path;
 
 use forensics::diag::nonlinearity::Verdict;
@@ -175,8 +174,11 @@ fn report(out: &SimOutput, o: &PlantwideOptions) -> OscillationReport {
     a.period_ns = Some(1_000_000_000);
     let frame = TagFrame::align(&out.log, &a).unwrap();
     let plant = Plant::from_file(out.plant.clone()).unwrap();
-    let sel =
-        Selection { columns: default_columns(&frame, Some(&plant)), windows: vec![Window { start: 0, end: frame.len, label: "0".into() }], windowing: None };
+    let sel = Selection {
+        columns: default_columns(&frame, Some(&plant)),
+        windows: vec![Window { start: 0, end: frame.len, label: "0".into() }],
+        windowing: None,
+    };
     analyse(&frame, Some(&plant), &sel, o, &mut |_| ()).unwrap()
 }
 

@@ -46,7 +46,11 @@ fn simulated_benchmark_combined_balanced_accuracy_floor() {
     for m in Method::ALL {
         let votes: Vec<(bool, bool)> = rows
             .iter()
-            .filter_map(|(c, a)| a.method(m).filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction)).map(|r| (c.sticky, r.verdict == MethodVerdict::Stiction)))
+            .filter_map(|(c, a)| {
+                a.method(m)
+                    .filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction))
+                    .map(|r| (c.sticky, r.verdict == MethodVerdict::Stiction))
+            })
             .collect();
         println!("{:<20} decided {:>3} of {}: balanced accuracy {:.3}", m.label(), votes.len(), rows.len(), balanced_accuracy(&votes));
     }
@@ -79,7 +83,8 @@ fn every_real_loop_is_judged() {
         println!("note: the real loops are not here (set FORENSICS_REAL_LOOPS); skipped");
         return;
     };
-    let labels: serde_json::Map<String, serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
+    let labels: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("labels.json")).unwrap()).unwrap();
     let plant = Plant::parse(REAL_PLANT).unwrap();
     let lp = plant.find_loop("L").unwrap();
     let labels: Vec<(&String, &serde_json::Value)> = labels.iter().collect();
@@ -107,11 +112,19 @@ fn every_real_loop_is_judged() {
     assert!(unjudged.is_empty(), "records no method could judge:\n{}", unjudged.join("\n"));
     let pairs: Vec<(bool, bool)> = rows.iter().map(|r| (r.1, r.2.verdict.flags_stiction())).collect();
     let cannot = rows.iter().filter(|r| r.2.verdict == Likelihood::CannotTell).count();
-    println!("real loops (development figure, not tuned to): balanced accuracy {:.3} over {} records, cannot tell {cannot}", balanced_accuracy(&pairs), rows.len());
+    println!(
+        "real loops (development figure, not tuned to): balanced accuracy {:.3} over {} records, cannot tell {cannot}",
+        balanced_accuracy(&pairs),
+        rows.len()
+    );
     for m in Method::ALL {
         let votes: Vec<(bool, bool)> = rows
             .iter()
-            .filter_map(|(_, t, a)| a.method(m).filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction)).map(|r| (*t, r.verdict == MethodVerdict::Stiction)))
+            .filter_map(|(_, t, a)| {
+                a.method(m)
+                    .filter(|r| matches!(r.verdict, MethodVerdict::Stiction | MethodVerdict::NoStiction))
+                    .map(|r| (*t, r.verdict == MethodVerdict::Stiction))
+            })
             .collect();
         println!("  {:<20} decided {:>2}: balanced accuracy {:.3}", m.label(), votes.len(), balanced_accuracy(&votes));
     }

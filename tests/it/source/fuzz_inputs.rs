@@ -3,7 +3,6 @@
 //! binary: each must give one clear error (exit code 2), never a panic or
 //! an abort.
 
-
 use std::path::PathBuf;
 
 use crate::common::*;

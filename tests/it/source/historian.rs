@@ -146,7 +146,11 @@ fn clocks_going_back_the_repeated_hour_is_placed_by_order() {
 fn clocks_going_forward_leave_no_hole_and_impossible_times_are_said() {
     // 29 Mar 2026: 02:00 CET becomes 03:00 CEST. A historian writing wall
     // time jumps from 01:45 to 03:00; a clock that did not jump writes 02:xx.
-    let log = read("fwd.csv", &local_rows(&["2026-03-29 01:30:00", "2026-03-29 01:45:00", "2026-03-29 03:00:00", "2026-03-29 03:15:00"]), &berlin());
+    let log = read(
+        "fwd.csv",
+        &local_rows(&["2026-03-29 01:30:00", "2026-03-29 01:45:00", "2026-03-29 03:00:00", "2026-03-29 03:15:00"]),
+        &berlin(),
+    );
     let t = &tag(&log, "A").t_ns;
     assert_eq!(t.windows(2).map(|w| (w[1] - w[0]) / S).collect::<Vec<_>>(), [900, 900, 900]);
     let dst = &log.source.time.as_ref().unwrap().dst;

@@ -1,7 +1,6 @@
 //! Files written by other tools (PyPI mcap, pyarrow) read by us, and ours
 //! read by them.
 
-
 use crate::common::*;
 use forensics::source::Format;
 

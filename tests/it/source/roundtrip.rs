@@ -1,7 +1,6 @@
 //! Format round trips through the real writers, readers and binary:
 //! value-exact, times exact, quality kept where the layout has it.
 
-
 use crate::common::*;
 use forensics::frame::{Quality, RawLog};
 use forensics::source::{self, Format, ReadOptions};

@@ -8,7 +8,6 @@
 //! analyses show the span as gaps (segment) and bridged/excluded samples
 //! (oscillation), never invented values.
 
-
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 

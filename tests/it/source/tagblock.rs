@@ -4,7 +4,6 @@
 //! and tag selection; and PyPI mcap + mcap-protobuf-support reading (and
 //! re-writing) our files.
 
-
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

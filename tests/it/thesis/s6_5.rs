@@ -13,7 +13,6 @@
 //! with the order chosen by BIC among 1 … 24; FM integrated over
 //! f ∈ [0, ½] cycles/sample. Numbers are in docs/validation.md.
 
-
 use std::sync::OnceLock;
 
 use crate::common::closed_loop::{ContinuousLoop, Run, gaussian};

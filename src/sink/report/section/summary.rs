@@ -83,7 +83,9 @@ impl Builder<'_> {
             cards.push(Card {
                 label: format!("{} bad models", app.app),
                 value: format!("{bad} of {rated}"),
-                sub: vec![t(format!("CVs whose model reads bad, whole log or any window (§7.3.4); {bad_now} in the whole log or latest window"))],
+                sub: vec![t(format!(
+                    "CVs whose model reads bad, whole log or any window (§7.3.4); {bad_now} in the whole log or latest window"
+                ))],
                 tone: match (bad_now, bad) {
                     (0, 0) => Tone::Good,
                     (0, _) => Tone::Warning,
