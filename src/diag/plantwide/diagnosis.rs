@@ -161,7 +161,13 @@ pub(crate) fn group(windows: &[WindowReport], tol: f64) -> Vec<Group> {
 /// peak, then the sources' statistics). Without a digraph with edges
 /// nothing is split: no interaction is known, so nothing tells one source
 /// from several.
-pub(crate) fn split(groups: Vec<Group>, w: &[WindowReport], loop_of: &LoopMap, digraph: Option<&Digraph>, plant: Option<&Plant>) -> Vec<Group> {
+pub(crate) fn split(
+    groups: Vec<Group>,
+    w: &[WindowReport],
+    loop_of: &LoopMap,
+    digraph: Option<&Digraph>,
+    plant: Option<&Plant>,
+) -> Vec<Group> {
     let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
     let Some(d) = digraph.filter(|d| d.has_edges()) else { return groups };
     let mut out: Vec<Group> = Vec::new();
@@ -231,7 +237,13 @@ const WANDER: f64 = 0.45;
 /// at least half of the smaller one's loops shared, and,
 /// with a digraph, one of the joint loops reaching all of them (so the
 /// join is still one source). Ordered as before, by the stronger member.
-pub(crate) fn merge_wandering(groups: Vec<Group>, w: &[WindowReport], loop_of: &LoopMap, digraph: Option<&Digraph>, plant: Option<&Plant>) -> Vec<Group> {
+pub(crate) fn merge_wandering(
+    groups: Vec<Group>,
+    w: &[WindowReport],
+    loop_of: &LoopMap,
+    digraph: Option<&Digraph>,
+    plant: Option<&Plant>,
+) -> Vec<Group> {
     let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
     let mut out: Vec<Group> = Vec::new();
     for g in groups {
@@ -450,7 +462,8 @@ impl Diagnosis {
     /// harmonics folded in (`14 min oscillation in 12 tags, 5 of 9 windows
     /// (confidence high): root cause FC1 (confidence high); harmonics 2×, 3×`).
     pub fn headline(&self) -> String {
-        let seen = if self.windows_analysed > 1 { format!(", {} of {} windows", self.windows, self.windows_analysed) } else { String::new() };
+        let seen =
+            if self.windows_analysed > 1 { format!(", {} of {} windows", self.windows, self.windows_analysed) } else { String::new() };
         let cause = match (&self.root_cause, self.root_cause_confidence) {
             (Some(rc), Some(c)) => format!("root cause {rc} (confidence {})", c.name()),
             (Some(rc), None) => format!("root cause {rc}"),
@@ -523,7 +536,8 @@ pub(crate) fn diagnose(
                 _ => Vec::new(),
             };
             let digraph_candidates: Vec<String> = reaching.iter().map(|&i| names[i].clone()).filter(|n| osc_loops.contains(n)).collect();
-            let upstream_not_oscillating: Vec<String> = reaching.iter().map(|&i| names[i].clone()).filter(|n| !osc_loops.contains(n)).collect();
+            let upstream_not_oscillating: Vec<String> =
+                reaching.iter().map(|&i| names[i].clone()).filter(|n| !osc_loops.contains(n)).collect();
             let all_at_frequency = |g: &Group| Group { only: None, loopless: true, ..g.clone() }.loops(windows);
             let unexplained_loops: Vec<String> =
                 if g.only.is_some() { all_at_frequency(g).into_iter().filter(|l| !osc_loops.contains(l)).collect() } else { Vec::new() };
@@ -595,7 +609,7 @@ pub(crate) fn diagnose(
                 reasoning: Vec::new(),
                 headline: String::new(),
             };
-            d.root_cause = root_cause(&d, has_edges);
+            d.root_cause = root_cause(&d, loops, has_edges);
             d.confidence = oscillation_confidence(g, windows, &d, &loop_of);
             d.disagreeing_windows = disagreeing(g, windows, &d, &loop_of);
             d
@@ -635,9 +649,14 @@ fn link(out: &mut [Diagnosis], groups: &[Group], windows: &[WindowReport]) {
             // limit cycle whose period wanders splits its peak, and its
             // harmonics wander with it.
             let same_window = groups[j].members.iter().flat_map(|&(wj, pj)| {
-                groups[i].members.iter().filter(move |m| m.0 == wj).map(move |&(_, pi)| (windows[wj].peaks[pj].cycles_per_sample, windows[wj].peaks[pi].cycles_per_sample))
+                groups[i]
+                    .members
+                    .iter()
+                    .filter(move |m| m.0 == wj)
+                    .map(move |&(_, pi)| (windows[wj].peaks[pj].cycles_per_sample, windows[wj].peaks[pi].cycles_per_sample))
             });
-            let n = harmonic_number(out[j].cycles_per_sample, out[i].cycles_per_sample).or_else(|| same_window.into_iter().find_map(|(f, f0)| harmonic_number(f, f0)));
+            let n = harmonic_number(out[j].cycles_per_sample, out[i].cycles_per_sample)
+                .or_else(|| same_window.into_iter().find_map(|(f, f0)| harmonic_number(f, f0)));
             if let Some(n) = n.filter(|_| contained) {
                 out[j].harmonic_of = Some(i + 1);
                 out[j].harmonic = Some(n);
@@ -650,7 +669,11 @@ fn link(out: &mut [Diagnosis], groups: &[Group], windows: &[WindowReport]) {
     // Sources split from one frequency group share its members.
     for j in 0..groups.len() {
         for i in 0..groups.len() {
-            if i != j && groups[i].only.is_some() && groups[j].only.is_some() && groups[i].members.iter().any(|m| groups[j].members.contains(m)) {
+            if i != j
+                && groups[i].only.is_some()
+                && groups[j].only.is_some()
+                && groups[i].members.iter().any(|m| groups[j].members.contains(m))
+            {
                 out[j].same_frequency_as.push(i + 1);
             }
         }
@@ -670,10 +693,29 @@ fn partial_cover(d: &Digraph, idx: &[usize], names: &[String]) -> Vec<String> {
     partial
 }
 
-fn root_cause(d: &Diagnosis, has_edges: bool) -> Option<String> {
+fn root_cause(d: &Diagnosis, loops: &[LoopReport], has_edges: bool) -> Option<String> {
     let best = d.ranking.first()?;
     let narrowed = if has_edges { best.digraph_candidate } else { best.oci_candidate || d.oci_ranking.iter().all(|o| !o.candidate) };
-    (best.oscillating && narrowed && matches!(best.verdict, Verdict::Stiction | Verdict::Nonlinear)).then(|| best.name.clone())
+    let nonlinear = match best.verdict {
+        Verdict::Stiction => true,
+        Verdict::Nonlinear => !driven_through_sp(d, loops, &best.name),
+        _ => false,
+    };
+    (best.oscillating && narrowed && nonlinear).then(|| best.name.clone())
+}
+
+/// Whether `name`'s set point oscillates at this frequency while its valve
+/// is not read as sticky (the stiction assessment flags nothing). The
+/// bicoherence test runs on e = sp − pv, which carries the set point's
+/// waveform: a non-sinusoidal cycle written into the set point (by an MPC
+/// or a cascade master passing on another loop's oscillation) reads as a
+/// nonlinearity of a loop that only follows it, so a generic nonlinearity
+/// of such a loop does not make it the source; a sticky valve still does.
+fn driven_through_sp(d: &Diagnosis, loops: &[LoopReport], name: &str) -> bool {
+    let Some(l) = loops.iter().find(|l| l.name == name) else { return false };
+    let sp_oscillates = l.sp.as_ref().is_some_and(|sp| d.oscillating_tags.contains(sp));
+    let valve_flagged = l.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction());
+    sp_oscillates && !valve_flagged
 }
 
 /// Oscillation confidence: high when it is seen in at least half of the
@@ -901,6 +943,16 @@ fn reasoning(d: &Diagnosis, w0: &WindowReport, tags: &[(String, usize)], loops: 
         if let Some(l) = loops.iter().find(|l| l.name == lr.name) {
             r.push(format!("{}: {}", l.name, l.result.reason));
         }
+    }
+    if let Some(best) = d.ranking.first().filter(|b| d.root_cause.is_none() && b.oscillating && b.verdict == Verdict::Nonlinear)
+        && driven_through_sp(d, loops, &best.name)
+    {
+        r.push(format!(
+            "{0}'s set point oscillates at this frequency too and its valve is not read as sticky: the bicoherence of \
+             e = sp − pv carries the set point's waveform, so {0}'s nonlinearity may come with its set point (an MPC or a \
+             cascade master passing another loop's cycle on) and does not make it the source.",
+            best.name
+        ));
     }
     match &d.root_cause {
         Some(rc) => {
