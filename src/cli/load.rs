@@ -220,17 +220,23 @@ pub fn selection(frame: &TagFrame, plant: Option<&Plant>, window: Option<&str>, 
     Ok(Selection { columns: plantwide::default_columns(frame, plant), windows, windowing: Some(windowing) })
 }
 
-/// The reference period of an MPC application: `--reference` when given,
-/// else the plant file's `[[mpc]] reference` (an error in it names the plant
-/// file and the key), else `None` (the analysis's default).
+/// `--reference` as a span of the frame, if given.
+pub fn reference_flag(flag: Option<&str>, frame: &TagFrame) -> Result<Option<std::ops::Range<usize>>, Error> {
+    flag.map(|s| crate::segment::parse_span("--reference", s, frame)).transpose()
+}
+
+/// The reference period of an MPC application: `given` (the parsed
+/// `--reference`) when set, else the plant file's `[[mpc]] reference` (an
+/// error in it names the plant file and the key), else `None` (the
+/// analysis's default).
 pub fn app_reference(
-    flag: Option<&str>,
+    given: Option<std::ops::Range<usize>>,
     app: &crate::plant::MpcApp,
     frame: &TagFrame,
     plant_path: &Path,
 ) -> Result<Option<std::ops::Range<usize>>, Error> {
-    if let Some(s) = flag {
-        return crate::segment::parse_span("--reference", s, frame).map(Some);
+    if given.is_some() {
+        return Ok(given);
     }
     let Some(s) = &app.reference else { return Ok(None) };
     crate::segment::parse_span("reference", s, frame).map(Some).map_err(|e| {

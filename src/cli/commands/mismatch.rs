@@ -25,7 +25,7 @@ pub fn run(a: &MismatchArgs, g: &Global) -> Result<u8> {
         "docs/mismatch.md",
         g,
         |o: &mut AppOptions| {
-            o.reference = load::app_reference(a.reference.as_deref(), application, &frame, &a.plant)?;
+            o.reference = load::app_reference(load::reference_flag(a.reference.as_deref(), &frame)?, application, &frame, &a.plant)?;
             o.identify = a.identify;
             if a.order.is_some() {
                 o.n4sid.order = a.order;

@@ -80,7 +80,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
     let mut model_errors = Vec::new();
     let mut validation = None;
     let mut mismatch = Vec::new();
-    let reference = a.reference.as_deref().map(|s| crate::segment::parse_span("--reference", s, &frame)).transpose()?;
+    let reference = crate::cli::load::reference_flag(a.reference.as_deref(), &frame)?;
     if let (false, Some(p)) = (a.no_diagnostics, plant.as_ref()) {
         use crate::diag::validation::loops::{self as vloops, Method, ValidationOptions};
         let names = vloops::default_loops(p);
@@ -117,7 +117,7 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
             let plant_path = a.plant.as_deref().expect("a plant was loaded from --plant");
             // The application's own reference period unless --reference
             // gives one; a bad one skips this test, as its other errors do.
-            let analysed = crate::cli::load::app_reference(a.reference.as_deref(), app, &frame, plant_path).and_then(|r| {
+            let analysed = crate::cli::load::app_reference(reference.clone(), app, &frame, plant_path).and_then(|r| {
                 mo.reference = r;
                 crate::diag::mismatch::app::analyse(&frame, p, app, &mo)
             });

@@ -17,38 +17,30 @@ fn truth(name: &str) -> Value {
     serde_json::from_str(&std::fs::read_to_string(sample(&format!("{name}.truth.json"))).unwrap()).unwrap()
 }
 
-fn oscillation(log: &str, plant: &str) -> Value {
-    let out = bin().arg("oscillation").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--json", "-q"]).output().unwrap();
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
+/// `forensics COMMAND LOG --plant PLANT EXTRA --json -q` on a sample log:
+/// exit 0 or 1, its JSON, checked against `schema` when given.
+fn run(command: &str, log: &str, plant: &str, extra: &[&str], schema: Option<&str>) -> Value {
+    let out = bin().arg(command).arg(sample(log)).arg("--plant").arg(sample(plant)).args(extra).args(["--json", "-q"]).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{command} {log}: {}", String::from_utf8_lossy(&out.stderr));
     let doc = json(&out);
-    validate_schema("oscillation.schema.json", &doc);
+    if let Some(schema) = schema {
+        validate_schema(schema, &doc);
+    }
     doc
+}
+
+fn oscillation(log: &str, plant: &str) -> Value {
+    run("oscillation", log, plant, &[], Some("oscillation.schema.json"))
 }
 
 fn replay(log: &str, plant: &str) -> Value {
     let dir = tmp();
     let rrd = dir.path().join("r.rrd");
-    let out = bin()
-        .arg("replay")
-        .arg(sample(log))
-        .arg("--plant")
-        .arg(sample(plant))
-        .arg("--rrd")
-        .arg(&rrd)
-        .args(["--json", "-q"])
-        .output()
-        .unwrap();
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
-    json(&out)
+    run("replay", log, plant, &["--rrd", rrd.to_str().unwrap()], None)
 }
 
 fn audit(log: &str, plant: &str) -> Value {
-    let out =
-        bin().arg("audit").arg(sample(log)).arg("--plant").arg(sample(plant)).args(["--no-reident", "--json", "-q"]).output().unwrap();
-    assert!(matches!(out.status.code(), Some(0 | 1)), "{log}: {}", String::from_utf8_lossy(&out.stderr));
-    let doc = json(&out);
-    validate_schema("audit.schema.json", &doc);
-    doc
+    run("audit", log, plant, &["--no-reident"], Some("audit.schema.json"))
 }
 
 /// `audit` says what `oscillation` says: the same windows and oscillations

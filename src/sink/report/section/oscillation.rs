@@ -3,7 +3,7 @@
 //! found in, and a table with the root cause and its confidence.
 
 use super::Builder;
-use crate::diag::plantwide::Confidence;
+use crate::diag::plantwide::{Confidence, Diagnosis};
 use crate::sink::report::charts::{self, StatusLane, StripWords};
 use crate::sink::report::doc::{Block, Figure, Section, Table, Tone, b, badge, t};
 use crate::sink::report::fmt::{self, NULL};
@@ -26,11 +26,6 @@ fn tone(c: Confidence) -> Tone {
 }
 
 impl Builder<'_> {
-    /// An RFC 3339 time of the diagnosis as the report writes times.
-    fn rfc_time(&self, s: &str) -> String {
-        crate::frame::parse_rfc3339(s).map_or_else(|| s.to_string(), fmt::time)
-    }
-
     pub(super) fn oscillation(&mut self) -> Section {
         let mut blocks = vec![Block::Note(vec![t(
             "Oscillations that run through the plant, found by the spectral envelope and its χ² test per tag (ch. 2) over \
@@ -54,27 +49,26 @@ impl Builder<'_> {
         }
         let f = self.frame;
         let (t0, t1) = (f.start_ns as f64, f.time_ns(f.len) as f64);
+        // A window's span, ns, and the first to the last window that finds
+        // an oscillation (its first and last seen).
+        let span = |i: usize| (f.time_ns(o.windows[i].start_sample) as f64, f.time_ns(o.windows[i].end_sample) as f64);
+        let seen = |d: &Diagnosis| match (d.seen_in.first(), d.seen_in.last()) {
+            (Some(&a), Some(&z)) => Some((span(a).0, span(z).1)),
+            _ => None,
+        };
         let lanes: Vec<StatusLane> = fundamentals
             .iter()
             .map(|d| {
-                let span = |i: usize| {
-                    let w = &o.windows[i];
-                    (self.t_ns(w.start_sample) as f64, self.t_ns(w.end_sample) as f64)
-                };
                 // Windows overlap: the ones without it first, so that a
                 // window with it is never painted over.
                 let mut runs: Vec<(f64, f64, State)> =
                     (0..o.windows.len()).filter(|i| !d.seen_in.contains(i)).map(|i| (span(i).0, span(i).1, State::Off)).collect();
                 runs.extend(d.seen_in.iter().map(|&i| (span(i).0, span(i).1, State::On)));
-                let seen = match (d.seen_in.first(), d.seen_in.last()) {
-                    (Some(&a), Some(&z)) => Some((span(a).0, span(z).1)),
-                    _ => None,
-                };
                 let label = match &d.root_cause {
                     Some(rc) => format!("{} · {rc}", fmt::dur(d.period_s)),
                     None => fmt::dur(d.period_s),
                 };
-                StatusLane { label, runs: Some(runs), longest: seen }
+                StatusLane { label, runs: Some(runs), longest: seen(d) }
             })
             .collect();
         let id = self.id("oscillation-timeline");
@@ -108,11 +102,12 @@ impl Builder<'_> {
                 (Some(rc), None) => vec![b(rc.clone())],
                 (None, _) => vec![t("not determined")],
             };
+            let (first, last) = seen(d).map_or((NULL.into(), NULL.into()), |(a, z)| (fmt::time(a as i64), fmt::time(z as i64)));
             tab.row(vec![
                 vec![t(fmt::dur(d.period_s))],
                 vec![t(format!("{} of {}", d.windows, d.windows_analysed))],
-                vec![t(self.rfc_time(&d.first_seen))],
-                vec![t(self.rfc_time(&d.last_seen))],
+                vec![t(first)],
+                vec![t(last)],
                 vec![t(if d.oscillating_loops.is_empty() { NULL.into() } else { d.oscillating_loops.join(", ") })],
                 cause,
                 vec![badge(tone(d.confidence), d.confidence.name())],
