@@ -1,7 +1,8 @@
 //! Reading logs: MCAP (per-sample JSON, zstd), MCAP TagBlock (batched
-//! protobuf, zstd) and Parquet (long and wide), against the mcap crate's bare
+//! protobuf, zstd), Parquet and CSV (long and wide), against the mcap crate's bare
 //! message iteration on the same bytes (our overhead on top of the crate) and
-//! polars' own `scan_parquet(..).collect()` of the same Parquet files.
+//! polars' own `scan_parquet(..).collect()` of the same Parquet files and
+//! its CSV reader on the same CSV files (wide and long).
 //! Size with `FORENSICS_BENCH_TAGS` × `FORENSICS_BENCH_SAMPLES` (default
 //! 20 × 20 000); TagBlock lengths with `FORENSICS_BENCH_BLOCKS` (comma
 //! separated, default the writer's default). `FORENSICS_BENCH_DIR` keeps the
@@ -17,6 +18,11 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use forensics::frame::{Quality, RawLog, TagSeries};
 use forensics::source::mcap::{DEFAULT_BLOCK_SAMPLES, Encoding, WriteOptions};
 use forensics::source::{self, Format, ReadOptions};
+
+/// The binary's allocator (src/main.rs), so that the figures are the ones a
+/// user gets; polars and the crate's bare iteration run under it too.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn env(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -69,12 +75,16 @@ fn bench(c: &mut Criterion) {
         ("mcap".to_string(), file("sample.mcap"), None),
         ("parquet-long".to_string(), file("long.parquet"), None),
         ("parquet-wide".to_string(), file("wide.parquet"), None),
+        ("csv-long".to_string(), file("long.csv"), None),
+        ("csv-wide".to_string(), file("wide.csv"), None),
     ];
     files.extend(blocks.iter().map(|&b| (format!("mcap-block-{b}"), file(&format!("block{b}.mcap")), Some(b))));
     for (name, p, block) in &files {
         let format = match name.as_str() {
             "parquet-long" => Format::ParquetLong,
             "parquet-wide" => Format::ParquetWide,
+            "csv-long" => Format::CsvLong,
+            "csv-wide" => Format::CsvWide,
             _ => Format::Mcap,
         };
         ensure(
@@ -119,6 +129,24 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 let lf = LazyFrame::scan_parquet(PlRefPath::try_from_path(&p).unwrap(), ScanArgsParquet::default()).unwrap();
                 black_box(lf.collect().unwrap())
+            })
+        });
+    }
+    // polars reading the CSV files into a DataFrame on its own (types
+    // inferred, times left as text).
+    for layout in ["long", "wide"] {
+        let p = file(&format!("{layout}.csv"));
+        g.bench_function(format!("polars read_csv, {layout}"), |b| {
+            use polars::prelude::*;
+            b.iter(|| {
+                black_box(
+                    CsvReadOptions::default()
+                        .with_has_header(true)
+                        .try_into_reader_with_file_path(Some(p.clone()))
+                        .unwrap()
+                        .finish()
+                        .unwrap(),
+                )
             })
         });
     }

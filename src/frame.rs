@@ -30,10 +30,15 @@ impl Quality {
     /// Parse a quality label. `good`/`ok` (any case) is good, `uncertain` is
     /// uncertain, anything else is bad.
     pub fn from_label(s: &str) -> Quality {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "good" | "ok" | "g" => Quality::Good,
-            "uncertain" | "u" | "questionable" => Quality::Uncertain,
-            _ => Quality::Bad,
+        // Called per row of a long table: compared in place, no lowercase copy.
+        let s = s.trim();
+        let is = |words: &[&str]| words.iter().any(|w| s.eq_ignore_ascii_case(w));
+        if is(&["good", "ok", "g"]) {
+            Quality::Good
+        } else if is(&["uncertain", "u", "questionable"]) {
+            Quality::Uncertain
+        } else {
+            Quality::Bad
         }
     }
 
@@ -140,6 +145,10 @@ impl TagSeries {
     /// `sort` is set, in which case samples are stably sorted by time and
     /// exact duplicates keep the last one.
     pub fn check_order(&mut self, sort: bool) -> Result<()> {
+        // The usual case in one pass.
+        if self.t_ns.windows(2).all(|w| w[1] > w[0]) {
+            return Ok(());
+        }
         let backwards = self.t_ns.windows(2).position(|w| w[1] < w[0]);
         if let Some(i) = backwards {
             if !sort {

@@ -198,6 +198,11 @@ fn normalise(s: &str) -> std::borrow::Cow<'_, str> {
 #[derive(Debug)]
 pub struct TimeReader {
     kind: Option<Kind>,
+    /// The text format of `kind`, parsed once (not once per row).
+    items: Vec<chrono::format::Item<'static>>,
+    /// `kind` is the detected ISO 8601 with offset: RFC 3339 text is read
+    /// by chrono's RFC 3339 parser, without normalising it first.
+    rfc3339: bool,
     given: Option<String>,
     tz: Option<Tz>,
     info: TimeInfo,
@@ -235,9 +240,11 @@ impl TimeReader {
                 }
             }),
         };
-        Ok(TimeReader {
+        let mut reader = TimeReader {
             given: format.map(str::to_string),
-            kind,
+            kind: None,
+            items: Vec::new(),
+            rfc3339: false,
             tz,
             info: TimeInfo {
                 column: column.to_string(),
@@ -249,7 +256,23 @@ impl TimeReader {
             group: None,
             shifts: BTreeMap::new(),
             prev_offset: None,
-        })
+        };
+        if let Some(kind) = kind {
+            reader.set_kind(kind, false)?;
+        }
+        Ok(reader)
+    }
+
+    fn set_kind(&mut self, kind: Kind, rfc3339: bool) -> Result<()> {
+        self.items = match &kind {
+            Kind::Offset(f) | Kind::Naive(f) => chrono::format::StrftimeItems::new(f)
+                .parse_to_owned()
+                .map_err(|_| Error::BadOption { option: "time_format", detail: format!("'{f}' is not a valid strftime format") })?,
+            _ => Vec::new(),
+        };
+        self.rfc3339 = rfc3339;
+        self.kind = Some(kind);
+        Ok(())
     }
 
     /// Detect the format of text times from the first values (every one
@@ -277,8 +300,8 @@ impl TimeReader {
             .or_else(|| TEXT_FORMATS.iter().find(|(_, f, o)| parses(f, *o, v)));
         if let Some(&(name, fmt, offset)) = found {
             self.info.format = name.to_string();
-            self.kind = Some(if offset { Kind::Offset(fmt.into()) } else { Kind::Naive(fmt.into()) });
-            return Ok(());
+            let kind = if offset { Kind::Offset(fmt.into()) } else { Kind::Naive(fmt.into()) };
+            return self.set_kind(kind, fmt == TEXT_FORMATS[0].1);
         }
         Err(Error::BadTable {
             detail: format!("time column '{}': '{v}' is in no time format known to the reader", self.info.column),
@@ -358,18 +381,23 @@ impl TimeReader {
             detail: format!("{}: time '{}' is not {}", at(), s.trim(), this.describe()),
             hint: "pass --time-format with the column's strftime format".into(),
         };
-        match self.kind.clone() {
-            None => {
-                self.detect_text(std::iter::once(s))?;
-                self.text(s, at)
-            }
-            Some(Kind::Offset(f)) => {
-                let t = DateTime::parse_from_str(&normalise(s), &f).map_err(|_| bad(self))?;
+        if self.kind.is_none() {
+            self.detect_text(std::iter::once(s))?;
+        }
+        let parsed = |s: &str, items: &[chrono::format::Item<'static>]| {
+            let mut p = chrono::format::Parsed::new();
+            chrono::format::parse(&mut p, s, items.iter()).ok().map(|()| p)
+        };
+        match self.kind {
+            None => Err(bad(self)),
+            Some(Kind::Offset(_)) => {
+                let t = self.offset_text(s).ok_or_else(|| bad(self))?;
                 self.info.offsets = true;
-                t.timestamp_nanos_opt().ok_or_else(|| bad(self))
+                Ok(t)
             }
-            Some(Kind::Naive(f)) => {
-                let t = NaiveDateTime::parse_from_str(&normalise(s), &f).map_err(|_| bad(self))?;
+            Some(Kind::Naive(_)) => {
+                let t =
+                    parsed(&normalise(s), &self.items).and_then(|p| p.to_naive_datetime_with_offset(0).ok()).ok_or_else(|| bad(self))?;
                 Ok(self.local(t))
             }
             Some(Kind::Unix(_) | Kind::Excel) => {
@@ -380,6 +408,33 @@ impl TimeReader {
                 self.number(x, &at)
             }
         }
+    }
+
+    /// Whether each text time is read on its own ([`offset_text`](Self::offset_text)):
+    /// times with an offset need no time zone and no order.
+    pub fn offset_times(&self) -> bool {
+        matches!(self.kind, Some(Kind::Offset(_)))
+    }
+
+    /// A text time with an offset as ns since the epoch (`None`: it does
+    /// not read; [`text`](Self::text) then says why). Pure, so that a long
+    /// table's times are read in parallel; [`saw_offsets`](Self::saw_offsets) after.
+    pub fn offset_text(&self, s: &str) -> Option<i64> {
+        let fast = if self.rfc3339 { DateTime::parse_from_rfc3339(s.trim()).ok() } else { None };
+        let t = match fast {
+            Some(t) => t,
+            None => {
+                let mut p = chrono::format::Parsed::new();
+                chrono::format::parse(&mut p, &normalise(s), self.items.iter()).ok()?;
+                p.to_datetime().ok()?
+            }
+        };
+        t.timestamp_nanos_opt()
+    }
+
+    /// Record that times with offsets were read (by [`offset_text`](Self::offset_text)).
+    pub fn saw_offsets(&mut self) {
+        self.info.offsets = true;
     }
 
     /// A numeric time as ns since the epoch.

@@ -248,21 +248,34 @@ fn read_csv_inner(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
             hint: "pass --delimiter ';' (or the file's delimiter) with --decimal comma".into(),
         });
     }
-    let read = |text: bool| {
-        CsvReadOptions::default()
-            .with_has_header(true)
-            .with_infer_schema_length(Some(if text { 0 } else { 10_000 }))
-            .map_parse_options(|p| p.with_separator(delim).with_decimal_comma(comma))
+    let names = csv_header(&head, delim);
+    // Value columns whose first lines are all numbers are read as floats
+    // straight away: inferring the types of 10 000 rows of every column
+    // costs a third of polars' read of a wide table.
+    let floats = float_columns(&names, &head, delim, comma, opts.time_column.as_deref());
+    let read = |how: CsvTypes| {
+        let o = CsvReadOptions::default().with_has_header(true);
+        let o = match how {
+            CsvTypes::Floats => {
+                let schema: Schema = floats.iter().map(|&i| Field::new(names[i].as_str().into(), DataType::Float64)).collect();
+                o.with_infer_schema_length(Some(100)).with_schema_overwrite(Some(Arc::new(schema)))
+            }
+            CsvTypes::Inferred => o.with_infer_schema_length(Some(10_000)),
+            CsvTypes::Text => o.with_infer_schema_length(Some(0)),
+        };
+        o.map_parse_options(|p| p.with_separator(delim).with_decimal_comma(comma))
             .try_into_reader_with_file_path(Some(path.to_path_buf()))?
             .finish()
     };
-    let mut df = match read(false) {
+    // A status text further down refuses the floats: then inferred types
+    // (the status columns text), then everything as text.
+    let first = if floats.is_empty() { read(CsvTypes::Inferred) } else { read(CsvTypes::Floats).or_else(|_| read(CsvTypes::Inferred)) };
+    let mut df = match first {
         Ok(df) => df,
-        Err(first) => read(true).map_err(|_| csv_error(path, delim, comma, &first))?,
+        Err(first) => read(CsvTypes::Text).map_err(|_| csv_error(path, delim, comma, &first))?,
     };
     // polars keeps a quoted header's doubled quotes (`"a""b"` → `a""b`):
     // take the names from our own RFC 4180 parse of the header line.
-    let names = csv_header(&head, delim);
     if names.len() == df.width() && names.iter().zip(df.get_column_names()).any(|(a, b)| a.as_str() != b.as_str()) {
         df.set_column_names(&names.iter().map(String::as_str).collect::<Vec<_>>())?;
     }
@@ -335,6 +348,41 @@ fn csv_header(head: &str, delim: u8) -> Vec<String> {
     fields
 }
 
+/// How the CSV reader is told the column types.
+#[derive(Clone, Copy)]
+enum CsvTypes {
+    /// The value columns are floats, the others inferred.
+    Floats,
+    /// All inferred from the first 10 000 rows.
+    Inferred,
+    /// All text (parsed by us, cell by cell).
+    Text,
+}
+
+/// The value columns (a long table's `value`, a wide table's every column
+/// but the time) when every one of their cells in the head's complete
+/// lines is a number or empty; none when a header is quoted (polars names
+/// such columns its own way) or a line does not split as the header does.
+fn float_columns(names: &[String], head: &str, delim: u8, comma: bool, time_column: Option<&str>) -> Vec<usize> {
+    let Ok(ti) = historian::find_time_column(names, time_column) else { return Vec::new() };
+    if head.lines().next().is_none_or(|h| h.contains('"')) {
+        return Vec::new();
+    }
+    let cols: Vec<usize> = match long_columns(names) {
+        Some((t, v, _)) if t != ti && v != ti => vec![v],
+        _ => (0..names.len()).filter(|&i| i != ti).collect(),
+    };
+    // The head's last line may be cut short.
+    let complete = head.rfind('\n').map_or("", |end| &head[..end]);
+    for line in complete.lines().skip(1).filter(|l| !l.trim().is_empty()).take(1000) {
+        let cells = csv_header(line, delim);
+        if cells.len() != names.len() || cols.iter().any(|&i| historian::cell(&cells[i], comma).is_err()) {
+            return Vec::new();
+        }
+    }
+    cols
+}
+
 /// The long layout's columns among the headers (case-insensitive): the
 /// tag, the value and, if present, the quality.
 fn long_columns(names: &[String]) -> Option<(usize, usize, Option<usize>)> {
@@ -400,42 +448,52 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, co
             let keep: Vec<bool> = t.iter().map(|&x| in_range(opts, x)).collect();
             let every = keep.iter().all(|&k| k);
             let t: Vec<i64> = t.into_iter().zip(&keep).filter(|(_, k)| **k).map(|(x, _)| x).collect();
-            let mut out = Vec::with_capacity(selected.len());
-            for (name, tag, unit) in selected {
-                // Each column leaves the table as it is converted, so the
-                // table and the log are not both held whole.
-                let column = df.drop_in_place(name)?;
-                let (mut values, mut status) = numeric(&column, tag, &rows, comma)?;
-                drop(column);
-                if !every {
-                    let mut k = keep.iter();
-                    values.retain(|_| *k.next().expect("one keep flag per row"));
-                    let mut k = keep.iter();
-                    status.retain(|_| *k.next().expect("one keep flag per row"));
-                }
-                // A null cell means "this tag has no sample at this row's
-                // time" (rows are the union of all tags' times), not a sample.
-                let mut s = TagSeries::new(tag.as_str());
-                s.unit.clone_from(unit);
-                if status.is_empty() && values.iter().all(|v| !v.is_nan()) {
-                    s.t_ns = t.clone();
-                    s.value = values;
-                    s.quality = vec![Quality::Good; t.len()];
-                } else {
-                    let n = values.iter().filter(|v| !v.is_nan()).count();
-                    s.t_ns.reserve_exact(n);
-                    s.value.reserve_exact(n);
-                    s.quality.reserve_exact(n);
-                    for (i, (&tv, v)) in t.iter().zip(values).enumerate() {
-                        match status.get(i).copied().flatten() {
-                            Some(st) => s.push_status(tv, st),
-                            None if !v.is_nan() => s.push(tv, v, Quality::Good),
-                            None => {}
+            // Each column leaves the table before it is converted and is
+            // dropped once it is, so the table and the log are not both
+            // held whole; columns are converted in parallel.
+            let columns: Vec<(Column, &String, &Option<String>)> =
+                selected.into_iter().map(|(name, tag, unit)| Ok((df.drop_in_place(name)?, tag, unit))).collect::<Result<_>>()?;
+            drop(df);
+            let built: Vec<Result<TagSeries>> = {
+                use rayon::prelude::*;
+                columns
+                    .into_par_iter()
+                    .map(|(column, tag, unit)| {
+                        let (mut values, mut status) = numeric(&column, tag, &rows, comma)?;
+                        drop(column);
+                        if !every {
+                            let mut k = keep.iter();
+                            values.retain(|_| *k.next().expect("one keep flag per row"));
+                            let mut k = keep.iter();
+                            status.retain(|_| *k.next().expect("one keep flag per row"));
                         }
-                    }
-                }
-                out.push(s);
-            }
+                        // A null cell means "this tag has no sample at this row's
+                        // time" (rows are the union of all tags' times), not a sample.
+                        let mut s = TagSeries::new(tag.as_str());
+                        s.unit.clone_from(unit);
+                        if status.is_empty() && values.iter().all(|v| !v.is_nan()) {
+                            s.t_ns = t.clone();
+                            s.value = values;
+                            s.quality = vec![Quality::Good; t.len()];
+                        } else {
+                            let n = values.iter().filter(|v| !v.is_nan()).count();
+                            s.t_ns.reserve_exact(n);
+                            s.value.reserve_exact(n);
+                            s.quality.reserve_exact(n);
+                            for (i, (&tv, v)) in t.iter().zip(values).enumerate() {
+                                match status.get(i).copied().flatten() {
+                                    Some(st) => s.push_status(tv, st),
+                                    None if !v.is_nan() => s.push(tv, v, Quality::Good),
+                                    None => {}
+                                }
+                            }
+                        }
+                        Ok(s)
+                    })
+                    .collect()
+            };
+            // The first error in column order, whatever the threads did.
+            let out: Vec<TagSeries> = built.into_iter().collect::<Result<_>>()?;
             out
         }
         Some((tag_i, value_i, quality_i)) => {
@@ -448,45 +506,93 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, co
             let df = lf.select(cols).collect()?;
             let rows = rows.kept(&df)?;
             let tags = df.column(tag_c)?.str()?.clone();
-            let t = timestamps(df.column(&tcol)?, &rows, &mut reader, Some(&tags))?;
-            let (values, status) = numeric(df.column(value_c)?, "value", &rows, comma)?;
+            // Nanosecond times and float values without nulls are read in
+            // place, chunk by chunk: a long table is tens of millions of rows.
+            let (t_owned, v_owned, status);
+            let t = match ns_parts(df.column(&tcol)?) {
+                Some(t) => {
+                    reader.arrow();
+                    t
+                }
+                None => {
+                    t_owned = timestamps(df.column(&tcol)?, &rows, &mut reader, Some(&tags))?;
+                    Parts::one(&t_owned)
+                }
+            };
+            let values = match f64_parts(df.column(value_c)?) {
+                Some(v) => {
+                    status = Vec::new();
+                    v
+                }
+                None => {
+                    (v_owned, status) = numeric(df.column(value_c)?, "value", &rows, comma)?;
+                    Parts::one(&v_owned)
+                }
+            };
             let quality = match quality_i {
                 Some(q) => qualities(df.column(names[q].as_str())?)?,
                 None => vec![Quality::Good; t.len()],
             };
             // Rows come in runs of one tag (historian exports are sorted by
-            // tag or by time); the tag's slot is looked up once per run, not
-            // once per row with a String made for it.
+            // tag or by time): the tag's slot is looked up once per run, not
+            // once per row with a String made for it, and each run is copied
+            // into its tag's series whole.
             let mut slots: HashMap<&str, Option<usize>> = HashMap::new();
-            let mut by_tag: Vec<TagSeries> = Vec::new();
-            let mut current: Option<(&str, Option<usize>)> = None;
-            for (i, tag) in tags.iter().enumerate() {
-                let tag = tag.ok_or_else(|| Error::BadTable {
+            let mut selected: Vec<&str> = Vec::new();
+            let mut runs: Vec<Vec<(usize, usize)>> = Vec::new();
+            if let Some(i) = (tags.null_count() > 0).then(|| tags.iter().position(|t| t.is_none())).flatten() {
+                return Err(Error::BadTable {
                     detail: format!("{}: tag is null", rows.at(i)),
                     hint: "every row of a long table needs a tag name".into(),
-                })?;
-                let slot = match current {
-                    Some((name, slot)) if name == tag => slot,
-                    _ => {
-                        let slot = *slots.entry(tag).or_insert_with(|| {
-                            filter.matches(tag).then(|| {
-                                by_tag.push(TagSeries::new(tag));
-                                by_tag.len() - 1
-                            })
-                        });
-                        current = Some((tag, slot));
-                        slot
-                    }
-                };
-                if let Some(j) = slot
-                    && in_range(opts, t[i])
-                {
-                    match status.get(i).copied().flatten() {
-                        Some(st) => by_tag[j].push_status(t[i], st),
-                        None => by_tag[j].push(t[i], values[i], quality[i]),
-                    }
+                });
+            }
+            let tag_runs = text_runs(&tags);
+            for (k, &(start, tag)) in tag_runs.iter().enumerate() {
+                let end = tag_runs.get(k + 1).map_or(tags.len(), |r| r.0);
+                let slot = *slots.entry(tag).or_insert_with(|| {
+                    filter.matches(tag).then(|| {
+                        selected.push(tag);
+                        runs.push(Vec::new());
+                        selected.len() - 1
+                    })
+                });
+                if let Some(j) = slot {
+                    runs[j].push((start, end));
                 }
             }
+            // Rows outside a time range that the scan could not push down,
+            // and status texts, go sample by sample; otherwise runs are
+            // copied whole, one tag per thread.
+            let by_sample = opts.from_ns.is_some() || opts.to_ns.is_some() || !status.is_empty();
+            let mut by_tag: Vec<TagSeries> = {
+                use rayon::prelude::*;
+                selected
+                    .par_iter()
+                    .zip(runs.par_iter())
+                    .map(|(&tag, runs)| {
+                        let mut s = TagSeries::new(tag);
+                        let n: usize = runs.iter().map(|(a, b)| b - a).sum();
+                        s.t_ns.reserve_exact(n);
+                        s.value.reserve_exact(n);
+                        s.quality.reserve_exact(n);
+                        for &(a, b) in runs {
+                            if !by_sample {
+                                t.extend(a, b, &mut s.t_ns);
+                                values.extend(a, b, &mut s.value);
+                                s.quality.extend_from_slice(&quality[a..b]);
+                                continue;
+                            }
+                            for i in (a..b).filter(|&i| in_range(opts, t.get(i))) {
+                                match status.get(i).copied().flatten() {
+                                    Some(st) => s.push_status(t.get(i), st),
+                                    None => s.push(t.get(i), values.get(i), quality[i]),
+                                }
+                            }
+                        }
+                        s
+                    })
+                    .collect()
+            };
             all_tags = slots.keys().map(|k| k.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
             // A selected tag whose rows all lie outside the time range has no series.
             by_tag.retain(|s| !s.is_empty());
@@ -505,8 +611,11 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, co
             ..Default::default()
         },
     };
-    for s in &mut log.series {
-        s.check_order(opts.sort)?;
+    {
+        // One tag per thread; the first error in tag order.
+        use rayon::prelude::*;
+        let checked: Vec<Result<()>> = log.series.par_iter_mut().map(|s| s.check_order(opts.sort)).collect();
+        checked.into_iter().collect::<Result<()>>()?;
     }
     filter.check(&log, &all_tags)?;
     log.normalise();
@@ -632,18 +741,26 @@ fn timestamps(c: &Column, rows: &Rows, r: &mut TimeReader, groups: Option<&Strin
         DataType::Datetime(tu, _) => {
             r.arrow();
             let f = unit_ns(*tu);
-            s.datetime()?
-                .physical()
-                .iter()
-                .enumerate()
-                .map(|(i, v)| {
-                    let v = v.ok_or_else(|| null(i))?;
-                    v.checked_mul(f).ok_or_else(|| Error::BadTable {
-                        detail: format!("{}: timestamp {v} overflows 64-bit nanoseconds", rows.at(i)),
-                        hint: "times must lie between 1677 and 2262".into(),
-                    })
-                })
-                .collect()
+            let overflow = |i: usize, v: i64| Error::BadTable {
+                detail: format!("{}: timestamp {v} overflows 64-bit nanoseconds", rows.at(i)),
+                hint: "times must lie between 1677 and 2262".into(),
+            };
+            let ca = s.datetime()?.physical();
+            if ca.null_count() > 0 {
+                return Err(null(ca.iter().position(|v| v.is_none()).unwrap_or(0)));
+            }
+            let mut out = Vec::with_capacity(s.len());
+            for a in ca.downcast_iter() {
+                if f == 1 {
+                    out.extend_from_slice(a.values());
+                } else {
+                    for &v in a.values().iter() {
+                        let i = out.len();
+                        out.push(v.checked_mul(f).ok_or_else(|| overflow(i, v))?);
+                    }
+                }
+            }
+            Ok(out)
         }
         DataType::Int64 | DataType::Int32 | DataType::UInt32 | DataType::UInt64 => {
             let s = s.cast(&DataType::Int64)?;
@@ -673,6 +790,13 @@ fn timestamps(c: &Column, rows: &Rows, r: &mut TimeReader, groups: Option<&Strin
         DataType::String => {
             let ca = s.str()?;
             r.detect_text(ca.iter().flatten())?;
+            if r.offset_times()
+                && ca.null_count() == 0
+                && let Some(t) = parallel_offset_times(ca, r)
+            {
+                r.saw_offsets();
+                return Ok(t);
+            }
             ca.iter()
                 .enumerate()
                 .map(|(i, v)| {
@@ -688,6 +812,130 @@ fn timestamps(c: &Column, rows: &Rows, r: &mut TimeReader, groups: Option<&Strin
     }
 }
 
+/// Runs of equal text in a column without nulls: (first row, text), in row
+/// order. Equal views (the same inline text, or the same bytes of a
+/// dictionary page) are compared as 16 bytes, not as text.
+fn text_runs(ca: &StringChunked) -> Vec<(usize, &str)> {
+    let mut out: Vec<(usize, &str)> = Vec::new();
+    let mut at = 0;
+    for arr in ca.downcast_iter() {
+        let views = arr.views();
+        for i in 0..views.len() {
+            if i > 0 && views[i] == views[i - 1] {
+                continue;
+            }
+            let text = arr.value(i);
+            if out.last().is_none_or(|&(_, last)| last != text) {
+                out.push((at + i, text));
+            }
+        }
+        at += views.len();
+    }
+    out
+}
+
+/// A column's values in place: its chunks' slices, in row order.
+struct Parts<'a, T> {
+    parts: Vec<&'a [T]>,
+    /// Row after the last of each part.
+    ends: Vec<usize>,
+}
+
+impl<'a, T: Copy> Parts<'a, T> {
+    fn new(parts: Vec<&'a [T]>) -> Self {
+        let ends = parts
+            .iter()
+            .scan(0, |end, p| {
+                *end += p.len();
+                Some(*end)
+            })
+            .collect();
+        Parts { parts, ends }
+    }
+
+    fn one(s: &'a [T]) -> Self {
+        Parts::new(vec![s])
+    }
+
+    fn len(&self) -> usize {
+        self.ends.last().copied().unwrap_or(0)
+    }
+
+    /// Row `i`.
+    fn get(&self, i: usize) -> T {
+        let k = self.ends.partition_point(|&e| e <= i);
+        let start = if k == 0 { 0 } else { self.ends[k - 1] };
+        self.parts[k][i - start]
+    }
+
+    /// Rows `a..b` appended to `out`.
+    fn extend(&self, a: usize, b: usize, out: &mut Vec<T>) {
+        let mut k = self.ends.partition_point(|&e| e <= a);
+        let mut at = a;
+        while at < b {
+            let start = if k == 0 { 0 } else { self.ends[k - 1] };
+            let end = self.ends[k].min(b);
+            out.extend_from_slice(&self.parts[k][at - start..end - start]);
+            at = end;
+            k += 1;
+        }
+    }
+}
+
+/// A column of nanosecond timestamps without nulls, in place.
+fn ns_parts(c: &Column) -> Option<Parts<'_, i64>> {
+    let s = c.as_materialized_series();
+    match s.dtype() {
+        DataType::Datetime(TimeUnit::Nanoseconds, _) => {
+            let ca = s.datetime().ok()?.physical();
+            (ca.null_count() == 0).then(|| Parts::new(ca.downcast_iter().map(|a| a.values().as_slice()).collect()))
+        }
+        _ => None,
+    }
+}
+
+/// A float column without nulls, in place.
+fn f64_parts(c: &Column) -> Option<Parts<'_, f64>> {
+    let s = c.as_materialized_series();
+    if *s.dtype() != DataType::Float64 {
+        return None;
+    }
+    let ca = s.f64().ok()?;
+    (ca.null_count() == 0).then(|| Parts::new(ca.downcast_iter().map(|a| a.values().as_slice()).collect()))
+}
+
+/// Text times with offsets read in parallel, blocks of rows per thread
+/// (each time on its own: no time zone, no order). `None` when one does not
+/// read: the serial reader then names its line.
+fn parallel_offset_times(ca: &StringChunked, r: &TimeReader) -> Option<Vec<i64>> {
+    use rayon::prelude::*;
+    const BLOCK: usize = 1 << 16;
+    let arrays: Vec<_> = ca.downcast_iter().collect();
+    let mut out = vec![0i64; ca.len()];
+    let mut jobs = Vec::new();
+    let mut rest = out.as_mut_slice();
+    for (k, a) in arrays.iter().enumerate() {
+        let mut i = 0;
+        while i < a.len() {
+            let n = BLOCK.min(a.len() - i);
+            let (block, tail) = rest.split_at_mut(n);
+            jobs.push((k, i, block));
+            rest = tail;
+            i += n;
+        }
+    }
+    let ok = jobs.into_par_iter().all(|(k, first, block)| {
+        block.iter_mut().enumerate().all(|(j, t)| match r.offset_text(arrays[k].value(first + j)) {
+            Some(v) => {
+                *t = v;
+                true
+            }
+            None => false,
+        })
+    });
+    ok.then_some(out)
+}
+
 /// A value column as f64 (null → NaN), and the status text of each cell
 /// that holds one (empty when none does). Text is parsed (with a decimal
 /// comma when `comma`); text that is neither a number nor a status is an
@@ -697,7 +945,16 @@ fn numeric(c: &Column, tag: &str, rows: &Rows, comma: bool) -> Result<(Vec<f64>,
     let dt = s.dtype().clone();
     if dt.is_primitive_numeric() || dt == DataType::Boolean {
         let s = s.cast(&DataType::Float64)?;
-        return Ok((s.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect(), Vec::new()));
+        let ca = s.f64()?;
+        if ca.null_count() > 0 {
+            return Ok((ca.iter().map(|v| v.unwrap_or(f64::NAN)).collect(), Vec::new()));
+        }
+        // Without nulls, each chunk is one copy.
+        let mut out = Vec::with_capacity(s.len());
+        for a in ca.downcast_iter() {
+            out.extend_from_slice(a.values());
+        }
+        return Ok((out, Vec::new()));
     }
     if dt == DataType::Null {
         return Ok((vec![f64::NAN; s.len()], Vec::new()));
@@ -741,7 +998,18 @@ fn qualities(c: &Column) -> Result<Vec<Quality>> {
         return Ok(s.i64()?.iter().map(|q| q.map_or(Quality::Good, Quality::from_opc)).collect());
     }
     let s = s.cast(&DataType::String)?;
-    Ok(s.str()?.iter().map(|q| q.map_or(Quality::Good, Quality::from_label)).collect())
+    let ca = s.str()?;
+    if ca.null_count() > 0 {
+        return Ok(ca.iter().map(|q| q.map_or(Quality::Good, Quality::from_label)).collect());
+    }
+    // Labels repeat (mostly `good`): parsed once per run.
+    let runs = text_runs(ca);
+    let mut out = Vec::with_capacity(ca.len());
+    for (k, &(start, label)) in runs.iter().enumerate() {
+        let end = runs.get(k + 1).map_or(ca.len(), |r| r.0);
+        out.resize(out.len() + (end - start), Quality::from_label(label));
+    }
+    Ok(out)
 }
 
 /// Build the DataFrame for `log` in `layout`. Wide tables have no quality:

@@ -218,3 +218,68 @@ fn xlsx_workbook_sheet_with_date_cells_statuses_and_units() {
     let e = source::read(&p, &o).unwrap_err().to_string();
     assert!(e.contains("Melted") && e.contains("row 3"), "{e}");
 }
+
+/// `rows` lines of a wide CSV at 1 s from 2026-03-01T07:00:00Z, times with
+/// an offset, two tags; `cell(k)` overrides FIC101's text on line k + 2.
+fn long_wide_csv(rows: usize, cell: impl Fn(usize) -> Option<String>) -> String {
+    let mut text = String::from("timestamp,FIC101.PV,TI102.PV\n");
+    for k in 0..rows {
+        let t =
+            chrono::DateTime::from_timestamp(T0 / S + k as i64, 0).unwrap().with_timezone(&chrono::FixedOffset::east_opt(3600).unwrap());
+        let v = cell(k).unwrap_or_else(|| format!("{}", k as f64 * 0.5));
+        text.push_str(&format!("{},{v},{}\n", t.to_rfc3339(), 80 + k % 7));
+    }
+    text
+}
+
+#[test]
+fn a_status_text_below_the_head_still_reads_as_a_status_and_the_rest_as_numbers() {
+    // The head (first MiB, first 1 000 lines) is all numbers, so the value
+    // columns are read as floats; the status text on line 50 002 refuses
+    // that read, and the next keeps every sample.
+    let rows = 60_000;
+    let log = read("late-status.csv", &long_wide_csv(rows, |k| (k == 50_000).then(|| "I/O Timeout".into())), &ReadOptions::default());
+    let f = tag(&log, "FIC101.PV");
+    assert_eq!(f.len(), rows);
+    assert_eq!(f.t_ns[0], T0);
+    assert_eq!(f.t_ns[rows - 1], T0 + (rows as i64 - 1) * S);
+    assert_eq!(f.label(50_000), "I/O Timeout");
+    assert_eq!(f.quality[50_000], Quality::Bad);
+    assert_eq!(f.status_counts(), [("I/O Timeout", 1)]);
+    assert_eq!(f.value[49_999], 49_999.0 * 0.5);
+    let t = tag(&log, "TI102.PV");
+    assert!(t.status.is_empty() && t.quality.iter().all(|&q| q == Quality::Good));
+    assert_eq!(t.value[6], 86.0);
+    // An unknown text there is refused naming its line.
+    let d = tmp();
+    let p = d.path().join("late-bad.csv");
+    std::fs::write(&p, long_wide_csv(rows, |k| (k == 50_000).then(|| "Melted".into()))).unwrap();
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("Melted") && e.contains("line 50002") && e.contains("FIC101.PV"), "{e}");
+}
+
+#[test]
+fn a_bad_time_among_many_names_its_line_and_blank_times_are_refused() {
+    // Times with an offset are read in parallel blocks; one that does not
+    // read sends the column back to the serial reader, which names its line.
+    let rows = 200_000;
+    let mut text = long_wide_csv(rows, |_| None);
+    let line = 150_000; // file line 150 002
+    let start: usize = text.split_inclusive('\n').take(line + 1).map(str::len).sum();
+    text.replace_range(start..start + 4, "20x6");
+    let d = tmp();
+    let p = d.path().join("bad-time.csv");
+    std::fs::write(&p, &text).unwrap();
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("line 150002") && e.contains("20x6"), "{e}");
+    // Without the bad time every row reads, in order, to UTC.
+    let log = read("good-time.csv", &long_wide_csv(rows, |_| None), &ReadOptions::default());
+    let f = tag(&log, "FIC101.PV");
+    assert!(f.t_ns.iter().enumerate().all(|(k, &t)| t == T0 + k as i64 * S));
+    assert!(log.source.time.as_ref().is_some_and(|t| t.offsets));
+    // A time column of blanks only is refused in one line (it recursed).
+    let p = d.path().join("blank-times.csv");
+    std::fs::write(&p, "timestamp,FIC101.PV\n  ,1.0\n  ,2.0\n").unwrap();
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("line 2") && e.contains("time"), "{e}");
+}

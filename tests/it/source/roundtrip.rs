@@ -143,3 +143,31 @@ fn time_range_applies_to_every_format() {
         assert_eq!((op.t_ns[0], op.t_ns[9]), (T0 + 10 * SEC, T0 + 19 * SEC), "{name}");
     }
 }
+
+#[test]
+fn long_parquet_in_time_order_and_many_row_groups_reads_as_in_tag_order() {
+    // Historian exports come sorted by tag or by time; polars hands a file
+    // of many row groups over in as many chunks. Rows in time order make
+    // every row a new run of its tag, and runs and chunks cross.
+    use polars::prelude::*;
+    let d = tmp();
+    let orig = small_log(120_000);
+    let by_tag = write(d.path(), "by-tag.parquet", &orig, Format::ParquetLong);
+    let by_time = d.path().join("by-time.parquet");
+    let lf = LazyFrame::scan_parquet(PlRefPath::try_from_path(&by_tag).unwrap(), ScanArgsParquet::default()).unwrap();
+    let mut df = lf.sort(["timestamp"], SortMultipleOptions::default().with_maintain_order(true)).collect().unwrap();
+    let f = std::fs::File::create(&by_time).unwrap();
+    ParquetWriter::new(f).with_row_group_size(Some(7_777)).finish(&mut df).unwrap();
+    let a = read(&by_tag);
+    let b = read(&by_time);
+    assert_same_samples(&orig, &a, true);
+    assert_same_samples(&orig, &b, true);
+    // A time range through the scan, the same on both.
+    let mut ro = ReadOptions::default();
+    ro.from_ns = Some(T0 + 50_000 * SEC);
+    ro.to_ns = Some(T0 + 60_000 * SEC);
+    let (ra, rb) = (source::read(&by_tag, &ro).unwrap(), source::read(&by_time, &ro).unwrap());
+    assert_eq!(ra, rb);
+    let op = ra.series.iter().find(|s| s.tag == "LC1.op").unwrap();
+    assert_eq!((op.len(), op.t_ns[0]), (10_000, T0 + 50_000 * SEC));
+}
