@@ -279,6 +279,20 @@ fn read_csv_inner(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
     if names.len() == df.width() && names.iter().zip(df.get_column_names()).any(|(a, b)| a.as_str() != b.as_str()) {
         df.set_column_names(&names.iter().map(String::as_str).collect::<Vec<_>>())?;
     }
+    // polars reads `NaN` and `inf` in a float column as numbers; in an
+    // export they are not samples, and are refused as any unknown text is
+    // (docs/historian.md, Values).
+    for c in df.columns() {
+        if let Ok(ca) = c.f64()
+            && let Some(i) = ca.iter().position(|v| v.is_some_and(|x| !x.is_finite()))
+        {
+            return Err(Error::BadCell {
+                tag: historian::split_unit(c.name()).0,
+                at: format!("line {}", i + 2),
+                value: ca.get(i).map_or_else(String::new, |x| x.to_string()),
+            });
+        }
+    }
     read_lazy(df.lazy(), opts, "csv", Rows::lines(2), comma)
 }
 

@@ -256,6 +256,10 @@ fn a_status_text_below_the_head_still_reads_as_a_status_and_the_rest_as_numbers(
     std::fs::write(&p, long_wide_csv(rows, |k| (k == 50_000).then(|| "Melted".into()))).unwrap();
     let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("Melted") && e.contains("line 50002") && e.contains("FIC101.PV"), "{e}");
+    // So is a NaN there, which polars would read as a number.
+    std::fs::write(&p, long_wide_csv(rows, |k| (k == 50_000).then(|| "NaN".into()))).unwrap();
+    let e = source::read(&p, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("NaN") && e.contains("line 50002") && e.contains("FIC101.PV"), "{e}");
 }
 
 #[test]
