@@ -208,7 +208,6 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     let d_max = max_delay.clamp(1, MAX_DELAY);
     let (d_lin, rss_lin, rows) = arx::best_delay(&y, &u, &stretches, 1..=d_max)?;
     let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
-    let mut v = vec![f64::NAN; u.len()];
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
     let ratio = (p.s_max / p.s_min).powf(1.0 / (steps - 1) as f64);
     let s_grid: Vec<f64> = (0..steps).map(|i| p.s_min * ratio.powi(i as i32)).collect();
@@ -219,54 +218,61 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     // block-averaged like op and pv: the nonlinearity of block-mean op is
     // not the block mean of the nonlinearity (a slip inside a block would
     // be lost).
-    let mut full = vec![f64::NAN; if q > 1 { p.u.len() } else { 0 }];
-    let mut simulate = |s: f64, j: f64, first: f64, v: &mut Vec<f64>| {
+    let full_len = if q > 1 { p.u.len() } else { 0 };
+    let simulate = |s: f64, j: f64, first: f64, v: &mut Vec<f64>, full: &mut Vec<f64>| {
         if q == 1 {
             valve(&u, &stretches, s, j, first, v);
         } else {
-            valve(p.u, &window, s, j, first, &mut full);
-            *v = decimate(&full, &window, q).0;
+            valve(p.u, &window, s, j, first, full);
+            *v = decimate(full, &window, q).0;
         }
     };
-    let mut consider = |s: f64,
-                        j: f64,
-                        first: f64,
-                        delays: &[usize],
-                        v: &mut Vec<f64>,
-                        table: &mut Vec<(f64, f64, f64)>,
-                        best: &mut Option<(f64, f64, f64, usize, f64)>| {
-        simulate(s, j, first, v);
-        if let Some((d, r, _)) = arx::best_delay(&y, v, &stretches, delays.iter().copied()) {
-            table.push((s, j, r));
-            if best.is_none_or(|b| r < b.4) {
-                *best = Some((s, j, first, d, r));
+    // Each cell (S, J, first break-away) is fitted on its own, so a stage's
+    // cells are fitted in parallel; the table and the best cell are then
+    // taken in cell order, as a serial pass would.
+    let stage =
+        |cells: &[(f64, f64, f64)], delays: &[usize], table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
+            use rayon::prelude::*;
+            let fits: Vec<Option<(usize, f64)>> = cells
+                .par_iter()
+                .map_init(
+                    || (vec![f64::NAN; u.len()], vec![f64::NAN; full_len]),
+                    |(v, full), &(s, j, first)| {
+                        simulate(s, j, first, v, full);
+                        arx::best_delay(&y, v, &stretches, delays.iter().copied()).map(|(d, r, _)| (d, r))
+                    },
+                )
+                .collect();
+            for (&(s, j, first), fit) in cells.iter().zip(fits) {
+                if let Some((d, r)) = fit {
+                    table.push((s, j, r));
+                    if best.is_none_or(|b| r < b.4) {
+                        *best = Some((s, j, first, d, r));
+                    }
+                }
             }
-        }
-    };
-    let around_lin = near(d_lin);
-    for &s in &s_grid {
-        for &jr in &J_RATIOS {
-            consider(s, jr * s, FIRST, &around_lin, &mut v, &mut table, &mut best);
-        }
-    }
+        };
+    let coarse: Vec<(f64, f64, f64)> = s_grid.iter().flat_map(|&s| J_RATIOS.iter().map(move |&jr| (s, jr * s, FIRST))).collect();
+    stage(&coarse, &near(d_lin), &mut table, &mut best);
     // Fine stage around the best cell, with the first break-away and every
     // delay free too.
     let (s0, j0, _, _, _) = best?;
     let all: Vec<usize> = (1..=d_max).collect();
     let jr0 = if s0 > 0.0 { j0 / s0 } else { 0.0 };
+    let mut fine = Vec::new();
     for sf in [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.18, 1.25] {
         for dj in [-0.2, -0.1, 0.0, 0.1, 0.2] {
             for first in FIRST_FINE {
                 let s = s0 * sf;
                 let jr = (jr0 + dj).clamp(0.0, 1.0);
                 if s >= p.s_min * 0.8 && s <= p.s_max * 1.25 {
-                    consider(s, jr * s, first, &all, &mut v, &mut table, &mut best);
+                    fine.push((s, jr * s, first));
                 }
             }
         }
     }
+    stage(&fine, &all, &mut table, &mut best);
     let (mut s, mut j, first, _, rss_st) = best?;
-    drop(consider);
     // No valve of the grid predicts better than op itself: the best model
     // is the linear one, S = 0 (the grid's cells all lie outside the
     // profile set, so the intervals are [0, the grid's floor]).
@@ -274,7 +280,8 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     if no_gain {
         (s, j) = (0.0, 0.0);
     }
-    simulate(s, j, first, &mut v);
+    let mut v = vec![f64::NAN; u.len()];
+    simulate(s, j, first, &mut v, &mut vec![f64::NAN; full_len]);
     let (dynamics, eval) = linear::best(&design, &v, p.family, max_tau, max_delay);
     let n_eff = rows as f64;
     let rss_st = rss_st.min(rss_lin);
