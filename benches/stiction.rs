@@ -33,7 +33,10 @@ fn bench(c: &mut Criterion) {
         let rec = simulate(&case);
         let input = rec.input();
         let a = assess(&input, &o);
-        eprintln!("{name}: {:?} (P = {:.2})", a.verdict, a.probability);
+        eprintln!("{name}: {:?} (P = {:.2}): {}", a.verdict, a.probability, a.reasoning.join(" "));
+        for m in &a.methods {
+            eprintln!("  {}: {}", m.method.label(), m.reason);
+        }
         g.bench_function(name, |b| b.iter(|| black_box(assess(&input, &o))));
     }
     g.finish();

@@ -314,6 +314,10 @@ pub(crate) mod thresholds {
     pub const HAMMERSTEIN_R2_STRONG_NO: f64 = 0.7;
     /// J/S below this is a deadband (backlash), not stick-slip.
     pub const HAMMERSTEIN_DEADBAND_RATIO: f64 = 0.1;
+    /// S (% of travel) that the fit must be able to reach for its "yes" to
+    /// count: a 95 % interval wholly below it is a free valve's resolution,
+    /// not stiction. The benchmark's smallest stiction band (docs/stiction.md).
+    pub const HAMMERSTEIN_S_MIN_PCT: f64 = 0.5;
     /// Horch oddness |θ|/(π/2).
     pub const HORCH: [f64; 4] = [0.2, 0.35, 0.6, 0.8];
     /// Kurtosis of the second difference (integrating loops).
@@ -681,6 +685,16 @@ fn hammerstein_report(f: &hammerstein::Fit, percent: bool) -> MethodReport {
     if level >= Level::Yes && at_floor {
         level = Level::Inconclusive;
         note = "; the S interval reaches the grid's smallest value".into();
+    }
+    // A significant but tiny band: the fit found structure, not a valve
+    // that sticks by an amount that matters (the benchmark's free valves
+    // read "possible" on it alone).
+    if level >= Level::Yes && percent && f.s_interval[1] < HAMMERSTEIN_S_MIN_PCT {
+        level = Level::Inconclusive;
+        note = format!(
+            "; counted as inconclusive: S is at most {:.2} % of travel (95 % interval), below the {HAMMERSTEIN_S_MIN_PCT} % from which a band is stiction rather than a free valve's resolution",
+            f.s_interval[1]
+        );
     }
     // J ≈ 0 is said, not held against the verdict: a valve logged at a
     // coarser period than its controller runs sticks at every unlogged

@@ -129,3 +129,24 @@ fn every_real_loop_is_judged() {
         println!("  {:<20} decided {:>2}: balanced accuracy {:.3}", m.label(), votes.len(), balanced_accuracy(&votes));
     }
 }
+
+/// A free flow valve on a long record: the Hammerstein fit's LR is
+/// significant on a 1 % residual gain, but the band it places is a free
+/// valve's resolution (S at most 0.2 % of travel), so its "yes" does not
+/// count and the valve is not flagged; the same loop with a valve sticking
+/// by 3 % still is.
+#[test]
+fn a_significant_but_tiny_band_is_not_stiction() {
+    use forensics::sim::stiction_bench::Valve;
+    let sticky = Case { samples: 10_000, ..Case::example_sticky_flow(7) };
+    let free = Case { sticky: false, valve: Valve::Linear, ..sticky.clone() };
+    let o = StictionOptions::default();
+    let a = assess(&simulate(&free).input(), &o);
+    let h = a.method(Method::Hammerstein).expect("the fit ran");
+    assert_eq!(h.verdict, MethodVerdict::Inconclusive, "{}", h.reason);
+    assert!(h.reason.contains("counted as inconclusive: S is at most"), "{}", h.reason);
+    assert!(h.statistic.is_some_and(|lr| lr >= 20.0), "the LR alone would say yes: {}", h.reason);
+    assert!(!a.verdict.flags_stiction(), "{:?}: {}", a.verdict, a.reasoning.join(" "));
+    let b = assess(&simulate(&sticky).input(), &o);
+    assert!(b.verdict.flags_stiction(), "{:?}: {}", b.verdict, b.reasoning.join(" "));
+}
