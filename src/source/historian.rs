@@ -619,7 +619,9 @@ pub fn sniff_csv(head: &str) -> (u8, bool) {
     (delim, comma > 0 && dot == 0)
 }
 
-/// The fields of one CSV line (RFC 4180 quotes, no line breaks in fields).
+/// The fields of a CSV line (RFC 4180 quotes: a quoted field may hold the
+/// delimiter, line breaks and doubled quotes); the line ends at the first
+/// unquoted line break, so a file's head gives its header.
 pub fn split_fields(line: &str, delim: char) -> Vec<String> {
     let (mut fields, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, line.chars().peekable());
     while let Some(c) = chars.next() {
@@ -631,6 +633,7 @@ pub fn split_fields(line: &str, delim: char) -> Vec<String> {
             ('"', true) => quoted = false,
             ('"', false) if field.is_empty() => quoted = true,
             (c, false) if c == delim => fields.push(std::mem::take(&mut field)),
+            ('\n', false) => break,
             ('\r', false) => {}
             (c, _) => field.push(c),
         }

@@ -248,7 +248,7 @@ fn read_csv_inner(path: &Path, opts: &ReadOptions) -> Result<RawLog> {
             hint: "pass --delimiter ';' (or the file's delimiter) with --decimal comma".into(),
         });
     }
-    let names = csv_header(&head, delim);
+    let names = historian::split_fields(&head, delim as char);
     // Value columns whose first lines are all numbers are read as floats
     // straight away: inferring the types of 10 000 rows of every column
     // costs a third of polars' read of a wide table.
@@ -341,27 +341,6 @@ fn csv_error(path: &Path, delim: u8, comma: bool, e: &PolarsError) -> Error {
     }
 }
 
-/// The fields of a CSV file's first record (RFC 4180: quoted fields may
-/// hold the delimiter, newlines and doubled quotes).
-fn csv_header(head: &str, delim: u8) -> Vec<String> {
-    let (mut fields, mut field, mut quoted, mut chars) = (Vec::new(), String::new(), false, head.chars().peekable());
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                field.push('"');
-                chars.next();
-            }
-            ('"', true) => quoted = false,
-            ('"', false) if field.is_empty() => quoted = true,
-            (c, false) if c == delim as char => fields.push(std::mem::take(&mut field)),
-            ('\n' | '\r', false) => break,
-            (c, _) => field.push(c),
-        }
-    }
-    fields.push(field);
-    fields
-}
-
 /// How the CSV reader is told the column types.
 #[derive(Clone, Copy)]
 enum CsvTypes {
@@ -389,7 +368,7 @@ fn float_columns(names: &[String], head: &str, delim: u8, comma: bool, time_colu
     // The head's last line may be cut short.
     let complete = head.rfind('\n').map_or("", |end| &head[..end]);
     for line in complete.lines().skip(1).filter(|l| !l.trim().is_empty()).take(1000) {
-        let cells = csv_header(line, delim);
+        let cells = historian::split_fields(line, delim as char);
         if cells.len() != names.len() || cols.iter().any(|&i| historian::cell(&cells[i], comma).is_err()) {
             return Vec::new();
         }
