@@ -25,7 +25,9 @@
 //! named only when the best loop oscillates, is allowed, and is nonlinear: a
 //! linear loop can carry an oscillation but rarely starts a plant-wide one
 //! (§3.2.1), and without that evidence the report lists candidates and says
-//! why it stops.
+//! why it stops. An oscillation confined to one loop whose valve the
+//! stiction assessment flags is named after that loop at low confidence:
+//! its source lies in the loop, whatever the bicoherence reads.
 
 use serde::Serialize;
 
@@ -701,7 +703,16 @@ fn root_cause(d: &Diagnosis, loops: &[LoopReport], has_edges: bool) -> Option<St
         Verdict::Nonlinear => !driven_through_sp(d, loops, &best.name),
         _ => false,
     };
-    (best.oscillating && narrowed && nonlinear).then(|| best.name.clone())
+    (best.oscillating && narrowed && (nonlinear || confined_to_flagged(d, loops, &best.name))).then(|| best.name.clone())
+}
+
+/// The oscillation is in `name` alone and the stiction assessment flags its
+/// valve (likely or possible): the source lies in that loop even though the
+/// thesis test reads it linear (a stick-slip cycle of a slow, sampled loop
+/// often does). Named at low confidence.
+fn confined_to_flagged(d: &Diagnosis, loops: &[LoopReport], name: &str) -> bool {
+    let flagged = loops.iter().any(|l| l.name == name && l.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction()));
+    d.oscillating_loops.len() == 1 && d.oscillating_loops[0] == name && flagged
 }
 
 /// Whether `name`'s set point oscillates at this frequency while its valve
@@ -748,6 +759,11 @@ fn root_cause_confidence(d: &Diagnosis, loops: &[LoopReport], has_edges: bool) -
             && d.ranking.iter().any(|r| &r.name == rc && r.oci_candidate)
     };
     let sticky = loops.iter().any(|l| &l.name == rc && l.verdict() == Verdict::Stiction);
+    let nonlinear = loops.iter().any(|l| &l.name == rc && matches!(l.verdict(), Verdict::Stiction | Verdict::Nonlinear));
+    if !nonlinear {
+        // Named because the oscillation is confined to it ([`confined_to_flagged`]).
+        return Confidence::Low;
+    }
     match (narrowed_alone, sticky) {
         (true, true) => Confidence::High,
         (false, false) => Confidence::Low,
@@ -962,7 +978,18 @@ fn reasoning(d: &Diagnosis, w0: &WindowReport, tags: &[(String, usize)], loops: 
                     Some(s) => format!("a sticky valve (apparent stiction {s:.1} % of the op range)"),
                     None => "a sticky valve".into(),
                 },
-                _ => "a nonlinearity in the loop (not the elliptical pv–op pattern of stiction)".into(),
+                Verdict::Nonlinear => "a nonlinearity in the loop (not the elliptical pv–op pattern of stiction)".into(),
+                v => {
+                    let valve = loops.iter().find(|l| &l.name == rc).and_then(|l| l.stiction.as_ref()).map_or_else(String::new, |a| {
+                        format!(", and the stiction assessment reads its valve: {} (P = {:.2})", a.verdict.words(), a.probability)
+                    });
+                    format!(
+                        "the oscillation is confined to {rc}, so its source lies in that loop; the thesis test reads it {}{valve}. \
+                         A loop that oscillates on its own is also what tuning that no longer fits its process looks like \
+                         (compare `forensics validate`)",
+                        if v == Verdict::Linear { "linear" } else { "not computable" }
+                    )
+                }
             };
             r.push(format!("Conclusion: {rc} is the most likely root cause: {what}. Confirm with a valve test before maintenance."));
         }

@@ -163,9 +163,41 @@ fn mpc_audit_the_lc202_limit_cycle_and_no_other_loop_blamed() {
             assert_eq!(rc, "LC202", "{:#?}", headlines(&doc));
         }
     }
+    // The oscillation is LC202's alone and its valve reads possibly sticky,
+    // though the thesis test reads the loop linear: named, at low confidence,
+    // and the conclusion says on what grounds.
+    assert_eq!(d["root_cause"], "LC202", "{:#?}", headlines(&doc));
+    assert_eq!(d["root_cause_confidence"], "low");
+    let conclusion = d["reasoning"].as_array().unwrap().last().unwrap().as_str().unwrap();
+    assert!(conclusion.contains("confined to LC202") && conclusion.contains("stiction"), "{conclusion}");
     let r = replay("mpc-audit.parquet", "mpc-audit.plant.toml");
     same_answer(&doc, &r["oscillation"], "mpc-audit");
     audit_agrees(&doc, &audit("mpc-audit.parquet", "mpc-audit.plant.toml"), "mpc-audit");
+}
+
+/// loop-validation: TC1's process gain rises from 1.7 to 3.0 at 10:00 and
+/// the loop oscillates on its own from then on. The oscillation is named
+/// after TC1 at low confidence, the conclusion points at `validate` (which
+/// reads the plant change), and no other loop is blamed.
+#[test]
+fn loop_validation_the_oscillation_of_tc1_after_its_plant_change() {
+    let t = truth("loop-validation");
+    assert_eq!(t["model_changes"][0]["loop_name"], "TC1");
+    let doc = oscillation("loop-validation.mcap", "loop-validation.plant.toml");
+    let f = fundamentals(&doc);
+    assert_eq!(f.len(), 1, "{:#?}", headlines(&doc));
+    let d = f[0];
+    assert_eq!(d["oscillating_loops"], serde_json::json!(["TC1"]));
+    assert_eq!(d["root_cause"], "TC1");
+    assert_eq!(d["root_cause_confidence"], "low");
+    let conclusion = d["reasoning"].as_array().unwrap().last().unwrap().as_str().unwrap();
+    assert!(conclusion.contains("forensics validate"), "{conclusion}");
+    let at = chrono_like(&t["model_changes"][0]["at"]);
+    assert!(
+        chrono_like(&d["first_seen"]) >= at - doc["windowing"]["length_s"].as_f64().unwrap(),
+        "seen before the change: {}",
+        d["first_seen"]
+    );
 }
 
 /// Seconds since the epoch of an RFC 3339 time.
