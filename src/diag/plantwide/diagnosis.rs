@@ -991,7 +991,11 @@ fn reasoning(d: &Diagnosis, w0: &WindowReport, tags: &[(String, usize)], loops: 
                     )
                 }
             };
-            r.push(format!("Conclusion: {rc} is the most likely root cause: {what}. Confirm with a valve test before maintenance."));
+            let check = match best.verdict {
+                Verdict::Stiction | Verdict::Nonlinear => "Confirm with a valve test before maintenance.",
+                _ => "Before maintenance, test the valve and check the loop's tuning against its process.",
+            };
+            r.push(format!("Conclusion: {rc} is the most likely root cause: {what}. {check}"));
         }
         None => {
             let cands: Vec<String> = d.candidates();

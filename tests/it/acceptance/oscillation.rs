@@ -191,7 +191,7 @@ fn loop_validation_the_oscillation_of_tc1_after_its_plant_change() {
     assert_eq!(d["root_cause"], "TC1");
     assert_eq!(d["root_cause_confidence"], "low");
     let conclusion = d["reasoning"].as_array().unwrap().last().unwrap().as_str().unwrap();
-    assert!(conclusion.contains("forensics validate"), "{conclusion}");
+    assert!(conclusion.contains("forensics validate") && conclusion.contains("tuning"), "{conclusion}");
     let at = chrono_like(&t["model_changes"][0]["at"]);
     assert!(
         chrono_like(&d["first_seen"]) >= at - doc["windowing"]["length_s"].as_f64().unwrap(),
