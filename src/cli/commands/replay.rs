@@ -167,6 +167,12 @@ pub fn run(a: &ReplayArgs, g: &Global) -> Result<u8> {
                     if alarmed.is_empty() { "none".into() } else { alarmed.join(", ") }
                 ),
             );
+            // A documented limit that bears on an alarm goes next to it.
+            for l in r.loops.iter().filter(|l| l.alarmed()) {
+                for c in &l.caveats {
+                    note(g, &format!("  {}: {c}", l.loop_name));
+                }
+            }
         }
         for r in &mismatch {
             note(g, &format!("mismatch test of {}: {}", r.app, r.report.verdict_reason));

@@ -221,3 +221,21 @@ fn replay_validates_every_loop_in_batches_as_validate_does() {
     }
     assert_eq!(docs[0], docs[1], "1 and 2 threads");
 }
+
+/// plant-oscillation: TC1's robust-stability alarms fall while MPC TK moves
+/// its set point (no TC1 model changes in the truth): replay's summary
+/// names the alarm and, beside it, the documented limit.
+#[test]
+fn replay_summary_puts_the_caveat_beside_the_alarm() {
+    let dir = tmp();
+    let out = bin()
+        .args(["replay", &sample("plant-oscillation.mcap"), "--plant", &sample("plant-oscillation.plant.toml"), "--rrd"])
+        .arg(dir.path().join("r.rrd"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let line = err.lines().position(|l| l.contains("alarms on: TC1")).unwrap_or_else(|| panic!("{err}"));
+    let next = err.lines().nth(line + 1).unwrap_or_default();
+    assert!(next.trim_start().starts_with("TC1:") && next.contains("may not mean a model change"), "{next}");
+}
