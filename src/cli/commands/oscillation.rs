@@ -286,7 +286,13 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
         writeln!(out, "\nLoops (bicoherence on sp − pv, pv–op ellipse, §3.2.1; valve: the stiction assessment, docs/stiction.md)")?;
         writeln!(out, "  {:<8} {:<14} {:>8} {:>8} {:>10}  valve", "loop", "verdict", "NGI", "NLI", "stiction %")?;
         for l in &r.loops {
-            let valve = l.stiction.as_ref().map_or_else(|| "-".to_string(), |a| format!("{} (P {:.2})", a.verdict.words(), a.probability));
+            let valve = l.stiction.as_ref().map_or_else(
+                || "-".to_string(),
+                |a| {
+                    let alone = if a.single_method().is_some() { ", one method" } else { "" };
+                    format!("{} (P {:.2}{alone})", a.verdict.words(), a.probability)
+                },
+            );
             writeln!(
                 out,
                 "  {:<8} {:<14} {:>8} {:>8} {:>10}  {valve}",

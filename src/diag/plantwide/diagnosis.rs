@@ -980,9 +980,11 @@ fn reasoning(d: &Diagnosis, w0: &WindowReport, tags: &[(String, usize)], loops: 
                 },
                 Verdict::Nonlinear => "a nonlinearity in the loop (not the elliptical pv–op pattern of stiction)".into(),
                 v => {
-                    let valve = loops.iter().find(|l| &l.name == rc).and_then(|l| l.stiction.as_ref()).map_or_else(String::new, |a| {
-                        format!(", and the stiction assessment reads its valve: {} (P = {:.2})", a.verdict.words(), a.probability)
-                    });
+                    let valve = loops
+                        .iter()
+                        .find(|l| &l.name == rc)
+                        .and_then(|l| l.stiction.as_ref())
+                        .map_or_else(String::new, |a| format!(", and the stiction assessment reads its valve: {}", a.verdict_words()));
                     format!(
                         "the oscillation is confined to {rc}, so its source lies in that loop; the thesis test reads it {}{valve}. \
                          A loop that oscillates on its own is also what tuning that no longer fits its process looks like \

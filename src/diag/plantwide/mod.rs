@@ -672,7 +672,7 @@ fn verdict_from_assessment(r: &mut LoopNonlinearity, a: &StictionAssessment) {
     };
     let disagree = (v == Verdict::Stiction) != a.verdict.flags_stiction() && a.verdict != Likelihood::CannotTell;
     if v != r.verdict || disagree {
-        r.reason = format!("{}; the stiction assessment: {} (P = {:.2})", r.reason, a.verdict.words(), a.probability);
+        r.reason = format!("{}; the stiction assessment: {}", r.reason, a.verdict_words());
     }
     r.verdict = v;
 }

@@ -299,6 +299,26 @@ impl StictionAssessment {
     pub fn judged_by(&self) -> Vec<Method> {
         self.methods.iter().filter(|r| r.verdict != MethodVerdict::NotApplicable).map(|r| r.method).collect()
     }
+
+    /// The verdict in words with its probability, and the one method it
+    /// rests on when no second confirms it: `stiction possible (P = 0.66,
+    /// on one method alone: Hammerstein fit)`.
+    pub fn verdict_words(&self) -> String {
+        let alone = self.single_method().map_or_else(String::new, |m| format!(", on one method alone: {}", m.label()));
+        format!("{} (P = {:.2}{alone})", self.verdict.words(), self.probability)
+    }
+
+    /// The one method a "possible" rests on, when no second one reads
+    /// stiction (the bicoherence only confirms, so it does not count).
+    pub fn single_method(&self) -> Option<Method> {
+        single_method(self.verdict, &self.methods)
+    }
+}
+
+fn single_method(verdict: Likelihood, methods: &[MethodReport]) -> Option<Method> {
+    let yes: Vec<Method> =
+        methods.iter().filter(|m| m.verdict == MethodVerdict::Stiction && m.method != Method::Bicoherence).map(|m| m.method).collect();
+    (verdict == Likelihood::Possible && yes.len() == 1).then(|| yes[0])
 }
 
 /// Thresholds of each method's statistic: (strong no, no, yes, strong yes);
@@ -1034,6 +1054,12 @@ fn words_verdict(c: &combine::Combined, methods: &[MethodReport], s: Option<Esti
     }
     if !na.is_empty() {
         w.push_str(&format!(" Not applicable: {}.", join(&na)));
+    }
+    if let Some(m) = single_method(c.verdict, methods) {
+        w.push_str(&format!(
+            " Only one method ({}) reads stiction and no second confirms it: a lead to test (a valve travel test, or a bump in manual), not a finding.",
+            m.label()
+        ));
     }
     if let (Some(s), Some(j)) = (s, j) {
         let u = if percent { " % of travel" } else { " op units" };

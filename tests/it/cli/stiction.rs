@@ -83,3 +83,29 @@ fn audit_reads_the_valves_as_stiction_does() {
         assert!(findings.iter().any(|f| f["text"].as_str().is_some_and(|t| t.contains("LC202's valve probably sticks"))), "{findings:?}");
     }
 }
+
+/// Every sample log: a free valve (not in the truth's `stiction`) that the
+/// assessment reads as possibly sticking is said, in its reasoning, to rest
+/// on one method with no second confirming it; the truly sticky valves
+/// (FC1, LC202) are flagged on two or more methods and carry no such words.
+#[test]
+fn a_possible_on_one_method_is_said_to_be_a_lead() {
+    let mut leads = 0;
+    for log in ["plant-oscillation.mcap", "mpc-audit.parquet", "loop-validation.mcap", "mpc-unit.parquet", "parity-demo.mcap"] {
+        let stem = log.rsplit_once('.').unwrap().0;
+        let truth: Value = serde_json::from_str(&std::fs::read_to_string(sample(&format!("{stem}.truth.json"))).unwrap()).unwrap();
+        let sticky: Vec<&str> = truth["stiction"].as_array().unwrap().iter().map(|s| s["loop"].as_str().unwrap()).collect();
+        for (name, a) in verdicts(log, &format!("{stem}.plant.toml"), &[]) {
+            let reasoning = a["reasoning"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect::<Vec<_>>().join(" ");
+            let lead = reasoning.contains("no second confirms it");
+            if sticky.contains(&name.as_str()) {
+                assert!(flagged(&a) && !lead, "{log} {name} sticks: {reasoning}");
+            } else if flagged(&a) {
+                assert_eq!(a["verdict"], "possible", "{log} {name} is free: {reasoning}");
+                assert!(lead, "{log} {name} is free and flagged without the caveat: {reasoning}");
+                leads += 1;
+            }
+        }
+    }
+    eprintln!("free valves read possible on one method: {leads}");
+}
