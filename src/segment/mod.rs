@@ -471,7 +471,16 @@ pub fn auto_windows(frame: &TagFrame) -> (Vec<Window>, Windowing) {
 
 /// The whole frame as one window.
 pub fn whole_window(frame: &TagFrame) -> (Vec<Window>, Windowing) {
-    let windowing = Windowing::new(WindowMode::Whole, frame.len, frame.len, 1, frame.period_secs(), "the whole log as one window".into());
+    let mut reason = String::from("the whole log as one window");
+    if frame.len > AUTO_MAX_SAMPLES + AUTO_MAX_SAMPLES / 2 {
+        // The converse of the automatic windows' cap: said where it applies.
+        reason.push_str(&format!(
+            "; at {} samples a limit cycle whose period wanders, or that runs for only part of the log, spreads over many \
+             frequency bins and may be missed (the automatic windows, at most {AUTO_MAX_SAMPLES} samples, keep its peak sharp)",
+            frame.len
+        ));
+    }
+    let windowing = Windowing::new(WindowMode::Whole, frame.len, frame.len, 1, frame.period_secs(), reason);
     (vec![Window { start: 0, end: frame.len, label: "0".into() }], windowing)
 }
 

@@ -170,6 +170,11 @@ fn mpc_audit_the_lc202_limit_cycle_and_no_other_loop_blamed() {
     assert_eq!(d["root_cause_confidence"], "low");
     let conclusion = d["reasoning"].as_array().unwrap().last().unwrap().as_str().unwrap();
     assert!(conclusion.contains("confined to LC202") && conclusion.contains("stiction"), "{conclusion}");
+    // The whole log as one window (40 320 samples) spreads the wandering
+    // cycle over many bins: the output says it may miss it.
+    let whole = run("oscillation", "mpc-audit.parquet", "mpc-audit.plant.toml", &["--window", "whole"], Some("oscillation.schema.json"));
+    let why = whole["windowing"]["reason"].as_str().unwrap();
+    assert!(why.contains("may be missed"), "{why}");
     let r = replay("mpc-audit.parquet", "mpc-audit.plant.toml");
     same_answer(&doc, &r["oscillation"], "mpc-audit");
     audit_agrees(&doc, &audit("mpc-audit.parquet", "mpc-audit.plant.toml"), "mpc-audit");
