@@ -1,7 +1,7 @@
-//! Oscillation verdicts: `oscillation` (default windows), `replay` and
-//! `audit` on the sample logs, against their truth, and against each other:
-//! one log, one answer (the same windows, oscillations, root causes and loop
-//! verdicts, and the same sticky valves).
+//! Oscillation verdicts: `oscillation` (default windows and the whole log),
+//! `replay`, `audit` and `validate` on the sample logs, against their
+//! truth, and against each other: one log, one answer (the same windows,
+//! oscillations, root causes and loop verdicts, and the same sticky valves).
 
 use std::path::PathBuf;
 
@@ -76,7 +76,8 @@ fn audit_agrees(osc: &Value, audit: &Value, log: &str) {
     };
     let from_osc = valves(&osc["loops"], "loop", &|l| l["stiction"]["verdict"].clone());
     let from_audit = valves(&audit["loops"], "loop_name", &|l| l["stiction"].clone());
-    assert!(!from_osc.is_empty(), "{log}: no valve assessed");
+    let has_loops = osc["loops"].as_array().is_some_and(|l| !l.is_empty());
+    assert!(!has_loops || !from_osc.is_empty(), "{log}: no valve assessed");
     assert_eq!(from_osc, from_audit, "{log}: the valves read differently");
 }
 
@@ -209,4 +210,93 @@ fn loop_validation_the_oscillation_of_tc1_after_its_plant_change() {
 fn chrono_like(v: &Value) -> f64 {
     let t = forensics::frame::parse_rfc3339(v.as_str().unwrap()).unwrap();
     t as f64 / 1e9
+}
+
+/// Every sample log through every analysis command that applies to it, the
+/// same rules for all: no root cause the truth does not support (a sticky
+/// valve, or the loop whose process changed), harmonics rooted with their
+/// fundamental, every sticky valve named in the default windows; `replay`
+/// and `audit` agreeing with `oscillation`; and no model-change alarm from
+/// `validate` on a loop whose model did not change unless a documented
+/// limit is said beside it.
+fn every_command_on(stem: &str, ext: &str) {
+    let (log, plant) = (format!("{stem}.{ext}"), format!("{stem}.plant.toml"));
+    let t = truth(stem);
+    let names = |key: &str, field: &str| -> Vec<String> {
+        t[key].as_array().unwrap().iter().map(|x| x[field].as_str().unwrap().to_string()).collect()
+    };
+    let sticky = names("stiction", "loop");
+    let changed = names("model_changes", "loop_name");
+    let plant_text = std::fs::read_to_string(sample(&plant)).unwrap();
+    let auto = oscillation(&log, &plant);
+    let whole = run("oscillation", &log, &plant, &["--window", "whole"], Some("oscillation.schema.json"));
+    for (mode, doc) in [("auto", &auto), ("whole", &whole)] {
+        let ds = doc["diagnosis"].as_array().unwrap();
+        for d in ds {
+            if let Some(rc) = d["root_cause"].as_str() {
+                assert!(
+                    sticky.iter().chain(&changed).any(|l| l == rc),
+                    "{log} ({mode}): root cause {rc} is neither sticky nor changed: {}",
+                    d["headline"]
+                );
+            }
+            if let Some(r) = d["harmonic_of"].as_u64() {
+                let f = ds.iter().find(|x| x["rank"] == r).unwrap();
+                assert_eq!(d["root_cause"], f["root_cause"], "{log} ({mode}): a harmonic rooted elsewhere");
+            }
+        }
+    }
+    for s in &sticky {
+        assert!(fundamentals(&auto).iter().any(|d| d["root_cause"] == s.as_str()), "{log}: sticky {s} not named: {:#?}", headlines(&auto));
+    }
+    same_answer(&auto, &replay(&log, &plant)["oscillation"], &log);
+    if plant_text.contains("[[mpc]]") {
+        audit_agrees(&auto, &audit(&log, &plant), &log);
+    }
+    let out = bin().args(["validate", "all"]).arg(sample(&log)).arg("--plant").arg(sample(&plant)).args(["--json", "-q"]).output().unwrap();
+    let no_models = out.status.code() == Some(2) && String::from_utf8_lossy(&out.stderr).contains("no loop of the plant file has a model");
+    if !no_models {
+        assert!(matches!(out.status.code(), Some(0 | 1)), "validate {log}: {}", String::from_utf8_lossy(&out.stderr));
+        let v = json(&out);
+        validate_schema("validate.schema.json", &v);
+        for l in v["loops"].as_array().unwrap() {
+            let name = l["loop"].as_str().unwrap();
+            let robust =
+                l["robust"]["propositions"].as_array().is_some_and(|ps| ps.iter().any(|p| !p["alarms"].as_array().unwrap().is_empty()));
+            let plant_change = l["divergence"]["verdict"] == "plant_change";
+            let said = !l["caveats"].as_array().unwrap().is_empty() || !l["divergence"]["caveats"].as_array().is_none_or(|c| c.is_empty());
+            if (robust || plant_change) && !changed.iter().any(|c| c == name) {
+                assert!(said, "{log}: {name} alarms a model change the truth does not have, without a caveat: {l:#}");
+            }
+        }
+        for c in &changed {
+            let l = v["loops"].as_array().unwrap().iter().find(|l| l["loop"] == c.as_str()).unwrap();
+            assert_eq!(l["divergence"]["verdict"], "plant_change", "{log}: {c}'s process changed");
+        }
+    }
+}
+
+#[test]
+fn every_command_on_plant_oscillation() {
+    every_command_on("plant-oscillation", "mcap");
+}
+
+#[test]
+fn every_command_on_mpc_audit() {
+    every_command_on("mpc-audit", "parquet");
+}
+
+#[test]
+fn every_command_on_loop_validation() {
+    every_command_on("loop-validation", "mcap");
+}
+
+#[test]
+fn every_command_on_mpc_unit() {
+    every_command_on("mpc-unit", "parquet");
+}
+
+#[test]
+fn every_command_on_parity_demo() {
+    every_command_on("parity-demo", "mcap");
 }
