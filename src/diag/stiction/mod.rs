@@ -279,6 +279,10 @@ pub struct StictionAssessment {
     pub oscillation: Option<Oscillation>,
     /// Every method, applicable or not.
     pub methods: Vec<MethodReport>,
+    /// The one method a *possible* rests on when no second one reads
+    /// stiction (the bicoherence only confirms, so it does not count): a
+    /// lead to test, not a finding. `None` otherwise.
+    pub only_method: Option<Method>,
     /// The reasoning, one sentence per step.
     pub reasoning: Vec<String>,
     /// The fitted stiction model's series (for drawing), not serialised.
@@ -311,7 +315,7 @@ impl StictionAssessment {
     /// The one method a "possible" rests on, when no second one reads
     /// stiction (the bicoherence only confirms, so it does not count).
     pub fn single_method(&self) -> Option<Method> {
-        single_method(self.verdict, &self.methods)
+        self.only_method
     }
 }
 
@@ -629,6 +633,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         pv_quality: p.pv,
         sp_move_share: p.sp_move_share,
         oscillation,
+        only_method: single_method(c.verdict, &methods),
         methods,
         reasoning,
         series: fit.map(|f| {

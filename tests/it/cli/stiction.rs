@@ -98,6 +98,7 @@ fn a_possible_on_one_method_is_said_to_be_a_lead() {
         for (name, a) in verdicts(log, &format!("{stem}.plant.toml"), &[]) {
             let reasoning = a["reasoning"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect::<Vec<_>>().join(" ");
             let lead = reasoning.contains("no second confirms it");
+            assert_eq!(lead, !a["only_method"].is_null(), "{log} {name}: the words and the field differ: {}", a["only_method"]);
             if sticky.contains(&name.as_str()) {
                 assert!(flagged(&a) && !lead, "{log} {name} sticks: {reasoning}");
             } else if flagged(&a) {
