@@ -289,7 +289,7 @@ fn print_report(out: &mut impl Write, file: &str, frame: &TagFrame, r: &Oscillat
             let valve = l.stiction.as_ref().map_or_else(
                 || "-".to_string(),
                 |a| {
-                    let alone = if a.single_method().is_some() { ", one method" } else { "" };
+                    let alone = if a.only_method.is_some() { ", one method" } else { "" };
                     format!("{} (P {:.2}{alone})", a.verdict.words(), a.probability)
                 },
             );

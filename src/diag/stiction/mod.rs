@@ -308,17 +308,13 @@ impl StictionAssessment {
     /// rests on when no second confirms it: `stiction possible (P = 0.66,
     /// on one method alone: Hammerstein fit)`.
     pub fn verdict_words(&self) -> String {
-        let alone = self.single_method().map_or_else(String::new, |m| format!(", on one method alone: {}", m.label()));
+        let alone = self.only_method.map_or_else(String::new, |m| format!(", on one method alone: {}", m.label()));
         format!("{} (P = {:.2}{alone})", self.verdict.words(), self.probability)
-    }
-
-    /// The one method a "possible" rests on, when no second one reads
-    /// stiction (the bicoherence only confirms, so it does not count).
-    pub fn single_method(&self) -> Option<Method> {
-        self.only_method
     }
 }
 
+/// The one method a "possible" rests on, when no second one reads
+/// stiction (the bicoherence only confirms, so it does not count).
 fn single_method(verdict: Likelihood, methods: &[MethodReport]) -> Option<Method> {
     let yes: Vec<Method> =
         methods.iter().filter(|m| m.verdict == MethodVerdict::Stiction && m.method != Method::Bicoherence).map(|m| m.method).collect();
@@ -608,7 +604,8 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         ),
         _ => (None, None),
     };
-    reasoning.push(words_verdict(&c, &methods, s_pct, j_pct, p.percent));
+    let only_method = single_method(c.verdict, &methods);
+    reasoning.push(words_verdict(&c, &methods, only_method, s_pct, j_pct, p.percent));
     let confidence = match c.verdict {
         Likelihood::Likely | Likelihood::Possible => c.probability,
         Likelihood::Unlikely => 1.0 - c.probability,
@@ -633,7 +630,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         pv_quality: p.pv,
         sp_move_share: p.sp_move_share,
         oscillation,
-        only_method: single_method(c.verdict, &methods),
+        only_method,
         methods,
         reasoning,
         series: fit.map(|f| {
@@ -1038,7 +1035,14 @@ fn words_kind(kind: Option<LoopKind>, ks: Source, integrating: bool, is: Source,
     format!("{k}; process {i}.")
 }
 
-fn words_verdict(c: &combine::Combined, methods: &[MethodReport], s: Option<Estimate>, j: Option<Estimate>, percent: bool) -> String {
+fn words_verdict(
+    c: &combine::Combined,
+    methods: &[MethodReport],
+    only_method: Option<Method>,
+    s: Option<Estimate>,
+    j: Option<Estimate>,
+    percent: bool,
+) -> String {
     let by = |v: MethodVerdict| -> Vec<&str> { methods.iter().filter(|m| m.verdict == v).map(|m| m.method.label()).collect() };
     let join = |xs: &[&str]| match xs.len() {
         0 => "none".to_string(),
@@ -1060,7 +1064,7 @@ fn words_verdict(c: &combine::Combined, methods: &[MethodReport], s: Option<Esti
     if !na.is_empty() {
         w.push_str(&format!(" Not applicable: {}.", join(&na)));
     }
-    if let Some(m) = single_method(c.verdict, methods) {
+    if let Some(m) = only_method {
         w.push_str(&format!(
             " Only one method ({}) reads stiction and no second confirms it: a lead to test (a valve travel test, or a bump in manual), not a finding.",
             m.label()
