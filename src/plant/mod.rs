@@ -569,6 +569,11 @@ impl Plant {
         toml::to_string_pretty(&self.file).expect("plant file serialises")
     }
 
+    /// The loops' names in file order (the digraph's node order).
+    pub fn loop_names(&self) -> Vec<String> {
+        self.file.loops.iter().map(|l| l.name.clone()).collect()
+    }
+
     /// Loop by name.
     pub fn find_loop(&self, name: &str) -> Option<&Loop> {
         self.file.loops.iter().find(|l| l.name == name)

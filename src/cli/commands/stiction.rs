@@ -31,7 +31,7 @@ struct Entry {
 pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
     let full = load_frame(&a.log.log, &a.log.read, Some(&a.plant), g)?;
     let plant = load_plant(Some(&a.plant), &full, g)?.expect("--plant is required");
-    let names: Vec<String> = plant.file.loops.iter().map(|l| l.name.clone()).collect();
+    let names: Vec<String> = plant.loop_names();
     if let Some(name) = a.loops.iter().find(|l| !names.contains(l)) {
         return Err(Error::BadOption {
             option: "loop",

@@ -170,7 +170,7 @@ pub(crate) fn split(
     digraph: Option<&Digraph>,
     plant: Option<&Plant>,
 ) -> Vec<Group> {
-    let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
+    let names: Vec<String> = plant.map(Plant::loop_names).unwrap_or_default();
     let Some(d) = digraph.filter(|d| d.has_edges()) else { return groups };
     let mut out: Vec<Group> = Vec::new();
     for g in groups {
@@ -246,7 +246,7 @@ pub(crate) fn merge_wandering(
     digraph: Option<&Digraph>,
     plant: Option<&Plant>,
 ) -> Vec<Group> {
-    let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
+    let names: Vec<String> = plant.map(Plant::loop_names).unwrap_or_default();
     let mut out: Vec<Group> = Vec::new();
     for g in groups {
         let f = g.cycles_per_sample(w, loop_of);
@@ -518,7 +518,7 @@ pub(crate) fn diagnose(
     plant: Option<&Plant>,
 ) -> Vec<Diagnosis> {
     let loop_of = LoopMap::new(plant);
-    let names: Vec<String> = plant.map(|p| p.file.loops.iter().map(|l| l.name.clone()).collect()).unwrap_or_default();
+    let names: Vec<String> = plant.map(Plant::loop_names).unwrap_or_default();
     // Edges of the file or implied by an MPC application (`[digraph]`).
     let has_edges = digraph.is_some_and(Digraph::has_edges);
     let mut out: Vec<Diagnosis> = groups
@@ -711,7 +711,7 @@ fn root_cause(d: &Diagnosis, loops: &[LoopReport], has_edges: bool) -> Option<St
 /// thesis test reads it linear (a stick-slip cycle of a slow, sampled loop
 /// often does). Named at low confidence.
 fn confined_to_flagged(d: &Diagnosis, loops: &[LoopReport], name: &str) -> bool {
-    let flagged = loops.iter().any(|l| l.name == name && l.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction()));
+    let flagged = loops.iter().any(|l| l.name == name && l.valve_flagged());
     d.oscillating_loops.len() == 1 && d.oscillating_loops[0] == name && flagged
 }
 
@@ -725,8 +725,7 @@ fn confined_to_flagged(d: &Diagnosis, loops: &[LoopReport], name: &str) -> bool 
 fn driven_through_sp(d: &Diagnosis, loops: &[LoopReport], name: &str) -> bool {
     let Some(l) = loops.iter().find(|l| l.name == name) else { return false };
     let sp_oscillates = l.sp.as_ref().is_some_and(|sp| d.oscillating_tags.contains(sp));
-    let valve_flagged = l.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction());
-    sp_oscillates && !valve_flagged
+    sp_oscillates && !l.valve_flagged()
 }
 
 /// Oscillation confidence: high when it is seen in at least half of the

@@ -692,7 +692,7 @@ pub fn no_data(plant: &Plant, oscillating: &[String]) -> Result<OscillationRepor
         });
     }
     let g = Digraph::from_plant(&plant.file)?;
-    let names: Vec<String> = plant.file.loops.iter().map(|l| l.name.clone()).collect();
+    let names: Vec<String> = plant.loop_names();
     let idx: Vec<usize> = if oscillating.is_empty() {
         (0..names.len()).collect()
     } else {
@@ -734,5 +734,10 @@ impl LoopReport {
     /// The verdict, for ranking.
     pub fn verdict(&self) -> Verdict {
         self.result.verdict
+    }
+
+    /// The stiction assessment flags the valve (likely or possible).
+    pub fn valve_flagged(&self) -> bool {
+        self.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction())
     }
 }

@@ -229,7 +229,7 @@ pub fn analyse(frame: &TagFrame, plant: &Plant, loops: &[String], methods: &[Met
     let names = match (loops.is_empty(), o.identify) {
         (false, _) => loops.to_vec(),
         // With --identify every loop qualifies: those without a model get one.
-        (true, true) => plant.file.loops.iter().map(|l| l.name.clone()).collect(),
+        (true, true) => plant.loop_names(),
         (true, false) => default_loops(plant),
     };
     if names.is_empty() {
