@@ -318,14 +318,7 @@ impl Case {
             (LoopKind::Temperature, 0.15),
             (LoopKind::Composition, 0.10),
         ];
-        let mut x = rng.random::<f64>();
-        let kind = kinds
-            .iter()
-            .find(|(_, p)| {
-                x -= p;
-                x < 0.0
-            })
-            .map_or(LoopKind::Flow, |k| k.0);
+        let kind = weighted(rng.random::<f64>(), &kinds, LoopKind::Flow);
         let integrating = kind == LoopKind::Level && rng.random_bool(0.85);
         let periods = [0.1, 1.0, 10.0, 60.0];
         let period_s = periods[rng.random_range(0..periods.len())];
@@ -385,14 +378,7 @@ impl Case {
         ];
         let mix: &[(Confounder, f64)] = if sticky { &sticky_mix } else { &healthy_mix };
         let total: f64 = mix.iter().map(|m| m.1).sum();
-        let mut x = rng.random::<f64>() * total;
-        let confounder = mix
-            .iter()
-            .find(|(_, w)| {
-                x -= w;
-                x < 0.0
-            })
-            .map_or(Confounder::Plain, |m| m.0);
+        let confounder = weighted(rng.random::<f64>() * total, mix, Confounder::Plain);
         let mut c = Case {
             id,
             sticky,
@@ -562,6 +548,18 @@ impl ValveSim {
             }
         }
     }
+}
+
+/// The item whose weight band `x` falls in (weights taken in order, each a
+/// band of its width from 0), or `fallback` past the last.
+fn weighted<T: Copy>(mut x: f64, items: &[(T, f64)], fallback: T) -> T {
+    items
+        .iter()
+        .find(|(_, w)| {
+            x -= w;
+            x < 0.0
+        })
+        .map_or(fallback, |i| i.0)
 }
 
 /// Simulate a case (pure, deterministic).
