@@ -173,6 +173,13 @@ const TEXT_FORMATS: &[(&str, &str, bool)] = &[
     ("dd.mm.yyyy HH:MM", "%d.%m.%Y %H:%M", false),
 ];
 
+/// `s` read with a format parsed once (what `parse_from_str` does, without
+/// parsing the format again for every time).
+fn parsed(s: &str, items: &[chrono::format::Item<'static>]) -> Option<chrono::format::Parsed> {
+    let mut p = chrono::format::Parsed::new();
+    chrono::format::parse(&mut p, s, items.iter()).ok().map(|()| p)
+}
+
 fn normalise(s: &str) -> std::borrow::Cow<'_, str> {
     let s = s.trim();
     let b = s.as_bytes();
@@ -384,10 +391,6 @@ impl TimeReader {
         if self.kind.is_none() {
             self.detect_text(std::iter::once(s))?;
         }
-        let parsed = |s: &str, items: &[chrono::format::Item<'static>]| {
-            let mut p = chrono::format::Parsed::new();
-            chrono::format::parse(&mut p, s, items.iter()).ok().map(|()| p)
-        };
         match self.kind {
             None => Err(bad(self)),
             Some(Kind::Offset(_)) => {
@@ -423,11 +426,7 @@ impl TimeReader {
         let fast = if self.rfc3339 { DateTime::parse_from_rfc3339(s.trim()).ok() } else { None };
         let t = match fast {
             Some(t) => t,
-            None => {
-                let mut p = chrono::format::Parsed::new();
-                chrono::format::parse(&mut p, &normalise(s), self.items.iter()).ok()?;
-                p.to_datetime().ok()?
-            }
+            None => parsed(&normalise(s), &self.items)?.to_datetime().ok()?,
         };
         t.timestamp_nanos_opt()
     }
