@@ -31,10 +31,7 @@ const P: usize = 7;
 pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) -> Option<(f64, usize)> {
     let d = d.max(1);
     let skip = d + 3;
-    let mut g = [[0.0f64; P]; P];
-    let mut b = [0.0f64; P];
-    let mut tt = 0.0;
-    let mut rows = 0usize;
+    let mut n = Normal::default();
     for r in stretches {
         if r.len() <= skip + 2 {
             continue;
@@ -50,49 +47,217 @@ pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) ->
                 w[k - d] - wm,
                 1.0,
             ];
-            let t = y[k] - y[k - 1];
-            for i in 0..P {
-                b[i] += x[i] * t;
-                for j in 0..=i {
-                    g[i][j] += x[i] * x[j];
-                }
-            }
-            tt += t * t;
-            rows += 1;
+            n.add(&x, y[k] - y[k - 1]);
         }
     }
-    if rows < 4 * P {
-        return None;
-    }
-    // Scale the columns (a ridge relative to each diagonal keeps a column
-    // that never moves, a valve stuck throughout, from making G singular).
-    let scale: Vec<f64> = (0..P).map(|i| if g[i][i] > 0.0 { g[i][i].sqrt() } else { 1.0 }).collect();
-    let gm = Mat::<f64>::from_fn(P, P, |i, j| {
-        let (a, c) = if j <= i { (i, j) } else { (j, i) };
-        g[a][c] / (scale[i] * scale[j]) + if i == j { 1e-9 } else { 0.0 }
-    });
-    let bm = Mat::<f64>::from_fn(P, 1, |i, _| b[i] / scale[i]);
-    let beta = gm.llt(Side::Lower).ok()?.solve(&bm);
-    let explained: f64 = (0..P).map(|i| beta[(i, 0)] * bm[(i, 0)]).sum();
-    Some(((tt - explained).max(1e-12 * tt), rows))
+    n.solve()
 }
 
-/// The best delay in `1..=max_delay` (first on ties) and its fit.
-pub(crate) fn best_delay(
-    y: &[f64],
-    w: &[f64],
-    stretches: &[Range<usize>],
-    delays: impl IntoIterator<Item = usize>,
-) -> Option<(usize, f64, usize)> {
-    let mut best: Option<(usize, f64, usize)> = None;
-    for d in delays {
-        if let Some((r, n)) = rss(y, w, stretches, d)
-            && best.is_none_or(|b| r < b.1)
-        {
-            best = Some((d, r, n));
+/// The normal equations of the fit: lower triangle of XᵀX, Xᵀt, tᵀt, rows.
+#[derive(Default)]
+struct Normal {
+    g: [[f64; P]; P],
+    b: [f64; P],
+    tt: f64,
+    rows: usize,
+}
+
+impl Normal {
+    fn add(&mut self, x: &[f64; P], t: f64) {
+        for i in 0..P {
+            self.b[i] += x[i] * t;
+            for j in 0..=i {
+                self.g[i][j] += x[i] * x[j];
+            }
         }
+        self.tt += t * t;
+        self.rows += 1;
     }
-    best
+
+    fn solve(&self) -> Option<(f64, usize)> {
+        let Normal { g, b, tt, rows } = self;
+        if *rows < 4 * P {
+            return None;
+        }
+        // Scale the columns (a ridge relative to each diagonal keeps a column
+        // that never moves, a valve stuck throughout, from making G singular).
+        let scale: Vec<f64> = (0..P).map(|i| if g[i][i] > 0.0 { g[i][i].sqrt() } else { 1.0 }).collect();
+        let gm = Mat::<f64>::from_fn(P, P, |i, j| {
+            let (a, c) = if j <= i { (i, j) } else { (j, i) };
+            g[a][c] / (scale[i] * scale[j]) + if i == j { 1e-9 } else { 0.0 }
+        });
+        let bm = Mat::<f64>::from_fn(P, 1, |i, _| b[i] / scale[i]);
+        let beta = gm.llt(Side::Lower).ok()?.solve(&bm);
+        let explained: f64 = (0..P).map(|i| beta[(i, 0)] * bm[(i, 0)]).sum();
+        Some(((tt - explained).max(1e-12 * tt), *rows))
+    }
+}
+
+/// The criterion for one pv over fixed stretches, for many inputs: the sums
+/// of pv's own columns are prefix sums computed once, so an input that holds
+/// still most of the time (a sticky valve's position) costs only its
+/// changes. Per row j: Δy(j−1), Δy(j−2), Δy(j) and their products.
+pub(crate) struct Criterion<'a> {
+    y: &'a [f64],
+    stretches: &'a [Range<usize>],
+    /// `pre[k]` = Σ over the rows j < k of [x₀, x₁, t, x₀x₀, x₀x₁, x₁x₁, x₀t, x₁t, tt].
+    pre: Vec<[f64; 9]>,
+}
+
+/// An input with fewer changes than this share of its samples takes the
+/// sparse path.
+const SPARSE_SHARE: f64 = 0.25;
+
+impl<'a> Criterion<'a> {
+    pub(crate) fn new(y: &'a [f64], stretches: &'a [Range<usize>]) -> Criterion<'a> {
+        let mut valid = vec![false; y.len()];
+        for r in stretches {
+            for v in &mut valid[(r.start + 3).min(r.end)..r.end] {
+                *v = true;
+            }
+        }
+        let mut pre = Vec::with_capacity(y.len() + 1);
+        let mut acc = [0.0f64; 9];
+        pre.push(acc);
+        for (j, &ok) in valid.iter().enumerate() {
+            if ok {
+                let (x0, x1, t) = (y[j - 1] - y[j - 2], y[j - 2] - y[j - 3], y[j] - y[j - 1]);
+                for (a, v) in acc.iter_mut().zip([x0, x1, t, x0 * x0, x0 * x1, x1 * x1, x0 * t, x1 * t, t * t]) {
+                    *a += v;
+                }
+            }
+            pre.push(acc);
+        }
+        Criterion { y, stretches, pre }
+    }
+
+    fn sum(&self, a: usize, b: usize) -> [f64; 9] {
+        std::array::from_fn(|i| self.pre[b][i] - self.pre[a][i])
+    }
+
+    /// [`rss`] of `w`, with the same result up to rounding.
+    pub(crate) fn rss(&self, w: &[f64], changes: Option<&[Vec<usize>]>, d: usize) -> Option<(f64, usize)> {
+        let Some(changes) = changes else {
+            return rss(self.y, w, self.stretches, d);
+        };
+        let d = d.max(1);
+        let skip = d + 3;
+        let y = self.y;
+        let mut n = Normal::default();
+        for (r, here) in self.stretches.iter().zip(changes) {
+            if r.len() <= skip + 2 {
+                continue;
+            }
+            let (k0, k1) = (r.start + skip, r.end);
+            let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
+            // pv's columns and the constant.
+            let f = self.sum(k0, k1);
+            let rows = (k1 - k0) as f64;
+            let (x0, x1, x6) = (0, 1, 6);
+            n.g[x0][x0] += f[3];
+            n.g[x1][x0] += f[4];
+            n.g[x1][x1] += f[5];
+            n.g[x6][x0] += f[0];
+            n.g[x6][x1] += f[1];
+            n.g[x6][x6] += rows;
+            n.b[x0] += f[6];
+            n.b[x1] += f[7];
+            n.b[x6] += f[2];
+            n.tt += f[8];
+            n.rows += k1 - k0;
+            // The level column w(k − d) − w̄, constant between changes.
+            let mut a = k0;
+            let level = |a: usize, b: usize, n: &mut Normal| {
+                if b <= a {
+                    return;
+                }
+                let v = w[a - d] - wm;
+                let s = self.sum(a, b);
+                n.g[5][0] += v * s[0];
+                n.g[5][1] += v * s[1];
+                n.g[5][5] += v * v * (b - a) as f64;
+                n.g[6][5] += v * (b - a) as f64;
+                n.b[5] += v * s[2];
+            };
+            for &e in here {
+                // w changes at sample e: the level column changes at row e + d.
+                let b = (e + d).clamp(k0, k1);
+                level(a, b, &mut n);
+                a = a.max(b);
+            }
+            level(a, k1, &mut n);
+            // Rows where a Δw column is non-zero: e + d + i, i = 0, 1, 2.
+            let mut last = usize::MAX;
+            let mut rows_dw: Vec<usize> = Vec::with_capacity(3 * here.len());
+            for &e in here {
+                for i in 0..3 {
+                    rows_dw.push(e + d + i);
+                }
+            }
+            rows_dw.sort_unstable();
+            for k in rows_dw {
+                if k == last || k < k0 || k >= k1 {
+                    continue;
+                }
+                last = k;
+                let x = [
+                    y[k - 1] - y[k - 2],
+                    y[k - 2] - y[k - 3],
+                    w[k - d] - w[k - d - 1],
+                    w[k - d - 1] - w[k - d - 2],
+                    w[k - d - 2] - w[k - d - 3],
+                    w[k - d] - wm,
+                    1.0,
+                ];
+                let t = y[k] - y[k - 1];
+                for i in 2..5 {
+                    n.b[i] += x[i] * t;
+                    for j in 0..=i {
+                        n.g[i][j] += x[i] * x[j];
+                    }
+                }
+                for i in 5..P {
+                    for j in 2..5 {
+                        n.g[i][j] += x[i] * x[j];
+                    }
+                }
+            }
+        }
+        n.solve()
+    }
+
+    /// The samples where `w` changes (w(k) ≠ w(k − 1)), per stretch, when
+    /// they are few enough for the sparse path.
+    pub(crate) fn changes(&self, w: &[f64]) -> Option<Vec<Vec<usize>>> {
+        let total: usize = self.stretches.iter().map(|r| r.len()).sum();
+        let mut left = (SPARSE_SHARE * total as f64) as usize;
+        let mut out = Vec::with_capacity(self.stretches.len());
+        for r in self.stretches {
+            let mut here = Vec::new();
+            for k in r.start + 1..r.end {
+                if w[k] != w[k - 1] {
+                    left = left.checked_sub(1)?;
+                    here.push(k);
+                }
+            }
+            out.push(here);
+        }
+        Some(out)
+    }
+
+    /// The best delay (first on ties) and its fit.
+    pub(crate) fn best_delay(&self, w: &[f64], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
+        let changes = self.changes(w);
+        let mut best: Option<(usize, f64, usize)> = None;
+        for d in delays {
+            if let Some((r, n)) = self.rss(w, changes.as_deref(), d)
+                && best.is_none_or(|b| r < b.1)
+            {
+                best = Some((d, r, n));
+            }
+        }
+        best
+    }
 }
 
 #[cfg(test)]
@@ -112,7 +277,7 @@ mod tests {
             y[k] = 0.8 * y[k - 1] + 0.2 * 1.5 * w[k - 2] + 0.01 * noise[k];
         }
         let r = [0..n];
-        let (d, rss, rows) = best_delay(&y, &w, &r, 1..=5).unwrap();
+        let (d, rss, rows) = Criterion::new(&y, &r).best_delay(&w, 1..=5).unwrap();
         assert_eq!(d, 2);
         let sigma2 = rss / rows as f64;
         assert!(sigma2 < 2.0 * 2.0 * 1e-4, "{sigma2}");
@@ -123,5 +288,42 @@ mod tests {
 
     fn rss_or(y: &[f64], w: &[f64], r: &[Range<usize>]) -> (f64, usize) {
         rss(y, w, r, 2).unwrap()
+    }
+
+    /// The sparse path (prefix sums of pv's columns, the input's changes)
+    /// gives the dense sums' fit: a sticky valve's position over three
+    /// stretches with NaN between them, at every delay, and a held input
+    /// that changes at a stretch's first samples.
+    #[test]
+    fn sparse_path_matches_the_dense_sums() {
+        let n = 2400;
+        let noise = crate::testing::noise(n, 8);
+        let mut valve = crate::sim::stiction::Stiction::new(3.0, 1.0, 50.0);
+        let mut w = vec![f64::NAN; n];
+        let mut y = vec![f64::NAN; n];
+        let stretches = [3..700, 760..1500, 1530..n];
+        let mut x = 50.0;
+        for r in &stretches {
+            for k in r.clone() {
+                let op = 50.0 + 6.0 * (k as f64 / 40.0).sin() + 0.3 * noise[k];
+                w[k] = valve.step(op);
+                x = 0.9 * x + 0.1 * w[k.saturating_sub(2).max(r.start)];
+                y[k] = x + 0.05 * noise[(k + 7) % n];
+            }
+        }
+        // A change at the first samples of a stretch.
+        w[761] += 0.5;
+        let c = Criterion::new(&y, &stretches);
+        let changes = c.changes(&w).expect("a sticky valve changes rarely");
+        assert!(changes.iter().map(Vec::len).sum::<usize>() > 20);
+        for d in 1..=8 {
+            let (dense, rows) = rss(&y, &w, &stretches, d).unwrap();
+            let (sparse, rows_s) = c.rss(&w, Some(&changes), d).unwrap();
+            assert_eq!(rows, rows_s);
+            assert!(((sparse - dense) / dense).abs() < 1e-9, "d {d}: sparse {sparse} dense {dense}");
+        }
+        // An input that moves every sample takes the dense path.
+        let moving: Vec<f64> = (0..n).map(|k| k as f64).collect();
+        assert!(c.changes(&moving).is_none());
     }
 }

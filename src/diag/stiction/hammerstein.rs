@@ -13,9 +13,9 @@
 //!
 //!   LR = N ln(RSS_linear / RSS_stiction),  N the rows fitted.
 //!
-//! The grid steps S geometrically by `S_RATIO`, J/S over `J_RATIOS`,
-//! then a fine stage around the best cell that also fits where the valve
-//! stuck before the record began (the first break-away, `FIRST_FINE`).
+//! The grid steps S geometrically by `S_RATIO`, J/S over `J_RATIOS` and
+//! where the valve stuck before the record began (the first break-away,
+//! `FIRST`), then a fine stage around the best cell with every delay.
 //! S = 0 lies on the boundary and the grid maximum inflates LR, so its
 //! thresholds are not χ² quantiles but calibrated on the simulated benchmark
 //! (`docs/stiction.md`). The marginal 95 % interval of S (and of J) is the
@@ -45,9 +45,11 @@ const J_RATIOS: [f64; 4] = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0];
 /// limit cycle's slips happen only where op's swing just exceeds S, so the
 /// fit is sharp in S: a grid of 1.8× steps missed most sticky valves.
 const S_RATIO: f64 = 1.08;
-/// First break-away (× S) of the coarse grid, and those the fine stage tries.
-const FIRST: f64 = 0.5;
-const FIRST_FINE: [f64; 3] = [0.25, 0.5, 1.0];
+/// First break-aways (× S) every cell tries. A record starts mid-operation
+/// and until the model's first slip its valve is this guess: the coarse
+/// grid once tried ½ only, and found no valve where the true one (known to
+/// the simulator) predicted pv far better than op.
+const FIRST: [f64; 3] = [0.25, 0.5, 1.0];
 /// Longest delay of the criterion, samples (after decimation).
 const MAX_DELAY: usize = 10;
 
@@ -206,7 +208,8 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         return None;
     }
     let d_max = max_delay.clamp(1, MAX_DELAY);
-    let (d_lin, rss_lin, rows) = arx::best_delay(&y, &u, &stretches, 1..=d_max)?;
+    let criterion = arx::Criterion::new(&y, &stretches);
+    let (d_lin, rss_lin, rows) = criterion.best_delay(&u, 1..=d_max)?;
     let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
     let ratio = (p.s_max / p.s_min).powf(1.0 / (steps - 1) as f64);
@@ -239,7 +242,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
                     || (vec![f64::NAN; u.len()], vec![f64::NAN; full_len]),
                     |(v, full), &(s, j, first)| {
                         simulate(s, j, first, v, full);
-                        arx::best_delay(&y, v, &stretches, delays.iter().copied()).map(|(d, r, _)| (d, r))
+                        criterion.best_delay(v, delays.iter().copied()).map(|(d, r, _)| (d, r))
                     },
                 )
                 .collect();
@@ -252,17 +255,17 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
                 }
             }
         };
-    let coarse: Vec<(f64, f64, f64)> = s_grid.iter().flat_map(|&s| J_RATIOS.iter().map(move |&jr| (s, jr * s, FIRST))).collect();
+    let coarse: Vec<(f64, f64, f64)> =
+        s_grid.iter().flat_map(|&s| J_RATIOS.iter().flat_map(move |&jr| FIRST.iter().map(move |&f| (s, jr * s, f)))).collect();
     stage(&coarse, &near(d_lin), &mut table, &mut best);
-    // Fine stage around the best cell, with the first break-away and every
-    // delay free too.
+    // Fine stage around the best cell, with every delay free too.
     let (s0, j0, _, _, _) = best?;
     let all: Vec<usize> = (1..=d_max).collect();
     let jr0 = if s0 > 0.0 { j0 / s0 } else { 0.0 };
     let mut fine = Vec::new();
     for sf in [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.18, 1.25] {
         for dj in [-0.2, -0.1, 0.0, 0.1, 0.2] {
-            for first in FIRST_FINE {
+            for first in FIRST {
                 let s = s0 * sf;
                 let jr = (jr0 + dj).clamp(0.0, 1.0);
                 if s >= p.s_min * 0.8 && s <= p.s_max * 1.25 {
