@@ -93,10 +93,12 @@ impl Normal {
     }
 }
 
-/// The criterion for one pv over fixed stretches, for many inputs: the sums
-/// of pv's own columns are prefix sums computed once, so an input that holds
-/// still most of the time (a sticky valve's position) costs only its
-/// changes. Per row j: Δy(j−1), Δy(j−2), Δy(j) and their products.
+/// The criterion for one pv over fixed stretches, for the many inputs of the
+/// Hammerstein grid. The sums of pv's own columns are prefix sums computed
+/// once; an input that holds still most of the time (a sticky valve's
+/// position) then costs only its changes ([`Criterion::rss`]), and one that
+/// moves costs one pass for all its delays ([`Criterion::dense`]). Per row
+/// j: Δy(j−1), Δy(j−2), Δy(j) and their products.
 pub(crate) struct Criterion<'a> {
     y: &'a [f64],
     stretches: &'a [Range<usize>],
@@ -105,8 +107,8 @@ pub(crate) struct Criterion<'a> {
 }
 
 /// An input with fewer changes than this share of its samples takes the
-/// sparse path.
-const SPARSE_SHARE: f64 = 0.25;
+/// sparse path (on the benchmark, 0.03 to 0.25 time the same within 2 %).
+const SPARSE_SHARE: f64 = 0.1;
 
 impl<'a> Criterion<'a> {
     pub(crate) fn new(y: &'a [f64], stretches: &'a [Range<usize>]) -> Criterion<'a> {
@@ -186,20 +188,14 @@ impl<'a> Criterion<'a> {
                 a = a.max(b);
             }
             level(a, k1, &mut n);
-            // Rows where a Δw column is non-zero: e + d + i, i = 0, 1, 2.
-            let mut last = usize::MAX;
-            let mut rows_dw: Vec<usize> = Vec::with_capacity(3 * here.len());
-            for &e in here {
-                for i in 0..3 {
-                    rows_dw.push(e + d + i);
-                }
-            }
-            rows_dw.sort_unstable();
-            for k in rows_dw {
-                if k == last || k < k0 || k >= k1 {
+            // Rows where a Δw column is non-zero: e + d + i, i = 0, 1, 2, in
+            // order (the changes are), each once.
+            let mut next = k0;
+            for k in here.iter().flat_map(|&e| e + d..e + d + 3) {
+                if k < next || k >= k1 {
                     continue;
                 }
-                last = k;
+                next = k + 1;
                 let x = [
                     y[k - 1] - y[k - 2],
                     y[k - 2] - y[k - 3],
@@ -247,16 +243,142 @@ impl<'a> Criterion<'a> {
 
     /// The best delay (first on ties) and its fit.
     pub(crate) fn best_delay(&self, w: &[f64], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
+        let delays: Vec<usize> = delays.into_iter().map(|d| d.max(1)).collect();
         let changes = self.changes(w);
+        let fits: Vec<Option<(f64, usize)>> = match &changes {
+            Some(c) => delays.iter().map(|&d| self.rss(w, Some(c), d)).collect(),
+            None => self.dense(w, &delays),
+        };
         let mut best: Option<(usize, f64, usize)> = None;
-        for d in delays {
-            if let Some((r, n)) = self.rss(w, changes.as_deref(), d)
+        for (&d, fit) in delays.iter().zip(fits) {
+            if let Some((r, n)) = fit
                 && best.is_none_or(|b| r < b.1)
             {
                 best = Some((d, r, n));
             }
         }
         best
+    }
+
+    /// [`rss`] of an input that moves most of the time, at every delay of
+    /// `delays` from one pass: per stretch, prefix sums of the input's own
+    /// products (its increments δ at lags 0–2 against each other and its
+    /// level ℓ) and of pv's increments against δ and ℓ at every lag the
+    /// delays need; each delay's sums are then differences of those.
+    fn dense(&self, w: &[f64], delays: &[usize]) -> Vec<Option<(f64, usize)>> {
+        let (Some(&dmin), Some(&dmax)) = (delays.iter().min(), delays.iter().max()) else {
+            return Vec::new();
+        };
+        let y = self.y;
+        // Cross lags L = d + i − a (i the increment's lag, a pv's), as
+        // offsets from `lo`.
+        let lo = dmin as isize - 2;
+        let n_cd = dmax - dmin + 5;
+        let n_cl = dmax - dmin + 3;
+        let mut normals: Vec<Normal> = delays.iter().map(|_| Normal::default()).collect();
+        for r in self.stretches {
+            let n = r.len();
+            let (o, wr) = (r.start, &w[r.clone()]);
+            let wm = wr.iter().sum::<f64>() / n as f64;
+            let dy = |p: usize| y[o + p] - y[o + p - 1];
+            let dl = |m: usize| wr[m] - wr[m - 1];
+            let lv = |m: usize| wr[m] - wm;
+            // Own products, prefix over m (valid where every factor is).
+            let stride = n + 1;
+            let mut own = vec![0.0f64; 9 * stride];
+            let mut acc = [0.0f64; 9];
+            for m in 0..n {
+                if m >= 1 {
+                    let (d0, l) = (dl(m), lv(m));
+                    let d1 = if m >= 2 { dl(m - 1) } else { 0.0 };
+                    let d2 = if m >= 3 { dl(m - 2) } else { 0.0 };
+                    for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
+                        *a += v;
+                    }
+                } else {
+                    let l = lv(0);
+                    acc[6] += l * l;
+                    acc[7] += l;
+                }
+                for (c, &a) in acc.iter().enumerate() {
+                    own[c * stride + m + 1] = a;
+                }
+            }
+            // pv's increments against δ(j − L) and ℓ(j − L), prefix over j.
+            let mut cd = vec![0.0f64; n_cd * stride];
+            let mut cl = vec![0.0f64; n_cl * stride];
+            for j in 1..n {
+                let t = dy(j);
+                for c in 0..n_cd {
+                    let m = j as isize - (lo + c as isize);
+                    let v = if m >= 1 && (m as usize) < n { t * dl(m as usize) } else { 0.0 };
+                    cd[c * stride + j + 1] = cd[c * stride + j] + v;
+                }
+                for c in 0..n_cl {
+                    let m = j as isize - (lo + c as isize);
+                    let v = if m >= 0 && (m as usize) < n { t * lv(m as usize) } else { 0.0 };
+                    cl[c * stride + j + 1] = cl[c * stride + j] + v;
+                }
+            }
+            let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
+            let cross = |arr: &[f64], lag: isize, a: usize, b: usize| {
+                let c = (lag - lo) as usize;
+                arr[c * stride + b] - arr[c * stride + a]
+            };
+            for (&d, nm) in delays.iter().zip(&mut normals) {
+                let skip = d + 3;
+                if n <= skip + 2 {
+                    continue;
+                }
+                let f = self.sum(o + skip, r.end);
+                nm.g[0][0] += f[3];
+                nm.g[1][0] += f[4];
+                nm.g[1][1] += f[5];
+                nm.g[6][0] += f[0];
+                nm.g[6][1] += f[1];
+                nm.g[6][6] += (n - skip) as f64;
+                nm.b[0] += f[6];
+                nm.b[1] += f[7];
+                nm.b[6] += f[2];
+                nm.tt += f[8];
+                nm.rows += n - skip;
+                // m = k − d over the rows k ∈ [skip, n).
+                let (m0, m1) = (3, n - d);
+                nm.g[2][2] += own_sum(0, m0, m1);
+                nm.g[3][3] += own_sum(0, m0 - 1, m1 - 1);
+                nm.g[4][4] += own_sum(0, m0 - 2, m1 - 2);
+                nm.g[3][2] += own_sum(1, m0, m1);
+                nm.g[4][3] += own_sum(1, m0 - 1, m1 - 1);
+                nm.g[4][2] += own_sum(2, m0, m1);
+                nm.g[5][2] += own_sum(3, m0, m1);
+                nm.g[5][3] += own_sum(4, m0, m1);
+                nm.g[5][4] += own_sum(5, m0, m1);
+                nm.g[5][5] += own_sum(6, m0, m1);
+                nm.g[6][5] += own_sum(7, m0, m1);
+                nm.g[6][2] += own_sum(8, m0, m1);
+                nm.g[6][3] += own_sum(8, m0 - 1, m1 - 1);
+                nm.g[6][4] += own_sum(8, m0 - 2, m1 - 2);
+                // pv's increment at lag a (t: 0, x₀: 1, x₁: 2) against
+                // δ(k − d − i): j = k − a over [skip − a, n − a), L = d + i − a.
+                for i in 0..3 {
+                    for a in 0..3 {
+                        let v = cross(&cd, (d + i) as isize - a as isize, skip - a, n - a);
+                        match a {
+                            0 => nm.b[2 + i] += v,
+                            _ => nm.g[2 + i][a - 1] += v,
+                        }
+                    }
+                }
+                for a in 0..3 {
+                    let v = cross(&cl, d as isize - a as isize, skip - a, n - a);
+                    match a {
+                        0 => nm.b[5] += v,
+                        _ => nm.g[5][a - 1] += v,
+                    }
+                }
+            }
+        }
+        normals.iter().map(Normal::solve).collect()
     }
 }
 
@@ -291,7 +413,7 @@ mod tests {
     }
 
     /// The sparse path (prefix sums of pv's columns, the input's changes)
-    /// gives the dense sums' fit: a sticky valve's position over three
+    /// and the all-delays path give the dense sums' fit: a sticky valve's position over three
     /// stretches with NaN between them, at every delay, and a held input
     /// that changes at a stretch's first samples.
     #[test]
@@ -322,8 +444,19 @@ mod tests {
             assert_eq!(rows, rows_s);
             assert!(((sparse - dense) / dense).abs() < 1e-9, "d {d}: sparse {sparse} dense {dense}");
         }
-        // An input that moves every sample takes the dense path.
-        let moving: Vec<f64> = (0..n).map(|k| k as f64).collect();
+        // An input that moves every sample takes the prefix-sum path, with
+        // the dense sums' fit at every delay.
+        let moving: Vec<f64> =
+            (0..n).map(|k| if w[k].is_nan() { f64::NAN } else { 50.0 + 6.0 * (k as f64 / 40.0).sin() + 0.3 * noise[k] }).collect();
         assert!(c.changes(&moving).is_none());
+        let delays: Vec<usize> = (1..=10).collect();
+        for (&d, fit) in delays.iter().zip(c.dense(&moving, &delays)) {
+            let (dense, rows) = rss(&y, &moving, &stretches, d).unwrap();
+            let (prefix, rows_p) = fit.unwrap();
+            assert_eq!(rows, rows_p);
+            assert!(((prefix - dense) / dense).abs() < 1e-9, "d {d}: prefix sums {prefix} dense {dense}");
+        }
+        let (d, _, _) = c.best_delay(&moving, 1..=10).unwrap();
+        assert!((1..=10).contains(&d));
     }
 }

@@ -113,6 +113,34 @@ fn valve(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, first:
     }
 }
 
+/// [`valve`] for every first break-away of [`FIRST`] at once, into `v[i]`.
+/// The starts matter only until the valves' states meet (after a slip or
+/// two); from there on a variant is a copy of the first. Returns, per
+/// variant, whether its position differs from the first's anywhere.
+fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &mut [Vec<f64>; 3]) -> [bool; 3] {
+    let mut differs = [false; 3];
+    let [v0, v1, v2] = v;
+    for r in stretches {
+        let mut m = FIRST.map(|f| Stiction::mid_record(s, j, u[r.start], f * s));
+        let mut apart = [false, true, true];
+        for k in r.clone() {
+            let a = m[0].step(u[k]);
+            v0[k] = a;
+            for (i, out) in [(1, &mut *v1), (2, &mut *v2)] {
+                if apart[i] {
+                    let b = m[i].step(u[k]);
+                    out[k] = b;
+                    differs[i] |= b.to_bits() != a.to_bits();
+                    apart[i] = m[i] != m[0];
+                } else {
+                    out[k] = a;
+                }
+            }
+        }
+    }
+    differs
+}
+
 /// Block means of `x` over `q` samples, per stretch; the stretches' new
 /// ranges.
 fn decimate(x: &[f64], stretches: &[std::ops::Range<usize>], q: usize) -> (Vec<f64>, Vec<std::ops::Range<usize>>) {
@@ -230,33 +258,52 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
             *v = decimate(full, &window, q).0;
         }
     };
-    // Each cell (S, J, first break-away) is fitted on its own, so a stage's
-    // cells are fitted in parallel; the table and the best cell are then
-    // taken in cell order, as a serial pass would.
+    // The three first break-aways of one (S, J), simulated together; a
+    // variant whose position never differs from the first's shares its fit.
+    let fit_firsts = |s: f64, j: f64, delays: &[usize], v: &mut [Vec<f64>; 3], full: &mut [Vec<f64>; 3]| -> [Option<(usize, f64)>; 3] {
+        let differs = if q == 1 {
+            valves(&u, &stretches, s, j, v)
+        } else {
+            let differs = valves(p.u, &window, s, j, full);
+            for i in 0..3 {
+                if i == 0 || differs[i] {
+                    v[i] = decimate(&full[i], &window, q).0;
+                }
+            }
+            differs
+        };
+        let mut out = [None; 3];
+        for i in 0..3 {
+            out[i] =
+                if i > 0 && !differs[i] { out[0] } else { criterion.best_delay(&v[i], delays.iter().copied()).map(|(d, r, _)| (d, r)) };
+        }
+        out
+    };
+    // Each (S, J) is fitted on its own, so a stage's cells are fitted in
+    // parallel; the table and the best cell are then taken in cell order
+    // (S, J, first break-away), as a serial pass would.
     let stage =
-        |cells: &[(f64, f64, f64)], delays: &[usize], table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
+        |cells: &[(f64, f64)], delays: &[usize], table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
             use rayon::prelude::*;
-            let fits: Vec<Option<(usize, f64)>> = cells
+            let fits: Vec<[Option<(usize, f64)>; 3]> = cells
                 .par_iter()
                 .map_init(
-                    || (vec![f64::NAN; u.len()], vec![f64::NAN; full_len]),
-                    |(v, full), &(s, j, first)| {
-                        simulate(s, j, first, v, full);
-                        criterion.best_delay(v, delays.iter().copied()).map(|(d, r, _)| (d, r))
-                    },
+                    || (std::array::from_fn(|_| vec![f64::NAN; u.len()]), std::array::from_fn(|_| vec![f64::NAN; full_len])),
+                    |(v, full), &(s, j)| fit_firsts(s, j, delays, v, full),
                 )
                 .collect();
-            for (&(s, j, first), fit) in cells.iter().zip(fits) {
-                if let Some((d, r)) = fit {
-                    table.push((s, j, r));
-                    if best.is_none_or(|b| r < b.4) {
-                        *best = Some((s, j, first, d, r));
+            for (&(s, j), fits) in cells.iter().zip(fits) {
+                for (&first, fit) in FIRST.iter().zip(fits) {
+                    if let Some((d, r)) = fit {
+                        table.push((s, j, r));
+                        if best.is_none_or(|b| r < b.4) {
+                            *best = Some((s, j, first, d, r));
+                        }
                     }
                 }
             }
         };
-    let coarse: Vec<(f64, f64, f64)> =
-        s_grid.iter().flat_map(|&s| J_RATIOS.iter().flat_map(move |&jr| FIRST.iter().map(move |&f| (s, jr * s, f)))).collect();
+    let coarse: Vec<(f64, f64)> = s_grid.iter().flat_map(|&s| J_RATIOS.iter().map(move |&jr| (s, jr * s))).collect();
     stage(&coarse, &near(d_lin), &mut table, &mut best);
     // Fine stage around the best cell, with every delay free too.
     let (s0, j0, _, _, _) = best?;
@@ -265,12 +312,10 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     let mut fine = Vec::new();
     for sf in [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.18, 1.25] {
         for dj in [-0.2, -0.1, 0.0, 0.1, 0.2] {
-            for first in FIRST {
-                let s = s0 * sf;
-                let jr = (jr0 + dj).clamp(0.0, 1.0);
-                if s >= p.s_min * 0.8 && s <= p.s_max * 1.25 {
-                    fine.push((s, jr * s, first));
-                }
+            let s = s0 * sf;
+            let jr = (jr0 + dj).clamp(0.0, 1.0);
+            if s >= p.s_min * 0.8 && s <= p.s_max * 1.25 {
+                fine.push((s, jr * s));
             }
         }
     }
