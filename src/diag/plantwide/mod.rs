@@ -662,14 +662,32 @@ fn analyse_loops(
 /// unlikely, while a loop that a sticky valve elsewhere drives shows the
 /// same bicoherence and pattern (plant-oscillation's LC2, downstream of
 /// FC1). A disagreement is said in the reason.
+///
+/// A thesis *stiction* whose ellipse is narrower than
+/// [`stiction::thresholds::MIN_BAND_PCT`] of op's range, and that the
+/// assessment does not read as stiction, is a nonlinearity too: a band that
+/// small is a free valve's resolution, not stiction (the Hammerstein fit's
+/// floor on S). Loops downstream of a sticky valve show it: the week scale
+/// scenario's LC071, driven by FC071, with an ellipse 0.21 % of op's range
+/// wide; the scale scenarios' sticky valves are 2.5 % to 3.8 % wide.
 fn verdict_from_assessment(r: &mut LoopNonlinearity, a: &StictionAssessment) {
+    let min_band = stiction::thresholds::MIN_BAND_PCT;
+    let narrow = r.apparent_stiction_pct.is_some_and(|w| w < min_band) && !a.verdict.flags_stiction();
     let v = match (r.verdict, a.verdict) {
         (Verdict::NotComputable, Likelihood::Likely | Likelihood::Possible) => Verdict::Stiction,
         (Verdict::NotComputable, Likelihood::Unlikely) => Verdict::Linear,
         (Verdict::Linear | Verdict::Nonlinear, Likelihood::Likely) => Verdict::Stiction,
         (Verdict::Stiction, Likelihood::Unlikely) => Verdict::Nonlinear,
+        (Verdict::Stiction, _) if narrow => Verdict::Nonlinear,
         (v, _) => v,
     };
+    if v == Verdict::Nonlinear && r.verdict == Verdict::Stiction && narrow {
+        r.reason = format!(
+            "{}; the ellipse is {:.2} % of op's range wide, below the {min_band} % from which a band is stiction rather than a free valve's resolution: a nonlinearity, not a sticky valve",
+            r.reason,
+            r.apparent_stiction_pct.unwrap_or(0.0)
+        );
+    }
     let disagree = (v == Verdict::Stiction) != a.verdict.flags_stiction() && a.verdict != Likelihood::CannotTell;
     if v != r.verdict || disagree {
         r.reason = format!("{}; the stiction assessment: {}", r.reason, a.verdict_words());

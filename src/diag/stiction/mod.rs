@@ -337,10 +337,13 @@ pub(crate) mod thresholds {
     pub const HAMMERSTEIN_R2_STRONG_NO: f64 = 0.7;
     /// J/S below this is a deadband (backlash), not stick-slip.
     pub const HAMMERSTEIN_DEADBAND_RATIO: f64 = 0.1;
+    /// The smallest band (% of valve travel) read as stiction rather than a
+    /// free valve's resolution: the benchmark's smallest stiction band
+    /// (docs/stiction.md).
+    pub const MIN_BAND_PCT: f64 = 0.5;
     /// S (% of travel) that the fit must be able to reach for its "yes" to
-    /// count: a 95 % interval wholly below it is a free valve's resolution,
-    /// not stiction. The benchmark's smallest stiction band (docs/stiction.md).
-    pub const HAMMERSTEIN_S_MIN_PCT: f64 = 0.5;
+    /// count: a 95 % interval wholly below it is no stiction.
+    pub const HAMMERSTEIN_S_MIN_PCT: f64 = MIN_BAND_PCT;
     /// Horch oddness |θ|/(π/2).
     pub const HORCH: [f64; 4] = [0.2, 0.35, 0.6, 0.8];
     /// Kurtosis of the second difference (integrating loops).
