@@ -26,6 +26,19 @@ use faer::{Mat, Side};
 /// Columns: Δy(k−1), Δy(k−2), Δw(k−d), Δw(k−d−1), Δw(k−d−2), w(k−d) − w̄, 1.
 const P: usize = 7;
 
+/// The regressors of row `k` at delay `d` (`wm` the stretch's mean of w).
+fn row(y: &[f64], w: &[f64], k: usize, d: usize, wm: f64) -> [f64; P] {
+    [
+        y[k - 1] - y[k - 2],
+        y[k - 2] - y[k - 3],
+        w[k - d] - w[k - d - 1],
+        w[k - d - 1] - w[k - d - 2],
+        w[k - d - 2] - w[k - d - 3],
+        w[k - d] - wm,
+        1.0,
+    ]
+}
+
 /// Residual sum of squares and rows of the fit of `w` to `y` over the
 /// stretches at delay `d` (≥ 1); `None` with fewer than 4 × 7 rows.
 pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) -> Option<(f64, usize)> {
@@ -38,15 +51,7 @@ pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) ->
         }
         let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
         for k in r.start + skip..r.end {
-            let x = [
-                y[k - 1] - y[k - 2],
-                y[k - 2] - y[k - 3],
-                w[k - d] - w[k - d - 1],
-                w[k - d - 1] - w[k - d - 2],
-                w[k - d - 2] - w[k - d - 3],
-                w[k - d] - wm,
-                1.0,
-            ];
+            let x = row(y, w, k, d, wm);
             n.add(&x, y[k] - y[k - 1]);
         }
     }
@@ -196,15 +201,7 @@ impl<'a> Criterion<'a> {
                     continue;
                 }
                 next = k + 1;
-                let x = [
-                    y[k - 1] - y[k - 2],
-                    y[k - 2] - y[k - 3],
-                    w[k - d] - w[k - d - 1],
-                    w[k - d - 1] - w[k - d - 2],
-                    w[k - d - 2] - w[k - d - 3],
-                    w[k - d] - wm,
-                    1.0,
-                ];
+                let x = row(y, w, k, d, wm);
                 let t = y[k] - y[k - 1];
                 for i in 2..5 {
                     n.b[i] += x[i] * t;
