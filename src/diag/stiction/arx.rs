@@ -260,8 +260,9 @@ impl<'a> Criterion<'a> {
     /// [`rss`] of an input that moves most of the time, at every delay of
     /// `delays` from one pass: per stretch, prefix sums of the input's own
     /// products (its increments δ at lags 0–2 against each other and its
-    /// level ℓ) and of pv's increments against δ and ℓ at every lag the
-    /// delays need; each delay's sums are then differences of those.
+    /// level ℓ), and the sums of pv's increments against δ and ℓ at every
+    /// lag the delays need ([`Cross`]); each delay's sums are then
+    /// differences of those.
     fn dense(&self, w: &[f64], delays: &[usize]) -> Vec<Option<(f64, usize)>> {
         let (Some(&dmin), Some(&dmax)) = (delays.iter().min(), delays.iter().max()) else {
             return Vec::new();
@@ -301,27 +302,13 @@ impl<'a> Criterion<'a> {
                     own[c * stride + m + 1] = a;
                 }
             }
-            // pv's increments against δ(j − L) and ℓ(j − L), prefix over j.
-            let mut cd = vec![0.0f64; n_cd * stride];
-            let mut cl = vec![0.0f64; n_cl * stride];
-            for j in 1..n {
-                let t = dy(j);
-                for c in 0..n_cd {
-                    let m = j as isize - (lo + c as isize);
-                    let v = if m >= 1 && (m as usize) < n { t * dl(m as usize) } else { 0.0 };
-                    cd[c * stride + j + 1] = cd[c * stride + j] + v;
-                }
-                for c in 0..n_cl {
-                    let m = j as isize - (lo + c as isize);
-                    let v = if m >= 0 && (m as usize) < n { t * lv(m as usize) } else { 0.0 };
-                    cl[c * stride + j + 1] = cl[c * stride + j] + v;
-                }
-            }
+            // pv's increments against δ(j − L) and ℓ(j − L).
+            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { dl(m) } else { 0.0 }).collect();
+            let level: Vec<f64> = (0..n).map(lv).collect();
+            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { dy(p) } else { 0.0 }).collect();
+            let cd = Cross::new(&incr, &delta, 1, lo, n_cd);
+            let cl = Cross::new(&incr, &level, 0, lo, n_cl);
             let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
-            let cross = |arr: &[f64], lag: isize, a: usize, b: usize| {
-                let c = (lag - lo) as usize;
-                arr[c * stride + b] - arr[c * stride + a]
-            };
             for (&d, nm) in delays.iter().zip(&mut normals) {
                 let skip = d + 3;
                 if n <= skip + 2 {
@@ -359,7 +346,7 @@ impl<'a> Criterion<'a> {
                 // δ(k − d − i): j = k − a over [skip − a, n − a), L = d + i − a.
                 for i in 0..3 {
                     for a in 0..3 {
-                        let v = cross(&cd, (d + i) as isize - a as isize, skip - a, n - a);
+                        let v = cd.range((d + i) as isize - a as isize, skip - a, n - a);
                         match a {
                             0 => nm.b[2 + i] += v,
                             _ => nm.g[2 + i][a - 1] += v,
@@ -367,7 +354,7 @@ impl<'a> Criterion<'a> {
                     }
                 }
                 for a in 0..3 {
-                    let v = cross(&cl, d as isize - a as isize, skip - a, n - a);
+                    let v = cl.range(d as isize - a as isize, skip - a, n - a);
                     match a {
                         0 => nm.b[5] += v,
                         _ => nm.g[5][a - 1] += v,
@@ -377,6 +364,68 @@ impl<'a> Criterion<'a> {
         }
         normals.iter().map(Normal::solve).collect()
     }
+}
+
+/// Σ f(p) g(p − L) over ranges of p, for the lags L = lo, lo + 1, …: the
+/// whole valid range's sum per lag once, and a range's sum from it minus the
+/// few terms at either end (every query starts within a few samples of the
+/// stretch's start and ends within two of its end).
+struct Cross<'b> {
+    f: &'b [f64],
+    g: &'b [f64],
+    /// First valid index of g (f is valid from 1).
+    g_min: usize,
+    lo: isize,
+    totals: Vec<f64>,
+}
+
+impl<'b> Cross<'b> {
+    fn new(f: &'b [f64], g: &'b [f64], g_min: usize, lo: isize, count: usize) -> Cross<'b> {
+        let mut c = Cross { f, g, g_min, lo, totals: Vec::with_capacity(count) };
+        for i in 0..count {
+            let (a, b) = c.valid(lo + i as isize);
+            let total = c.direct(lo + i as isize, a, b);
+            c.totals.push(total);
+        }
+        c
+    }
+
+    /// The valid range of p at lag L: f(p) and g(p − L) both defined.
+    fn valid(&self, lag: isize) -> (usize, usize) {
+        let n = self.f.len() as isize;
+        let a = (self.g_min as isize + lag).max(1).min(n) as usize;
+        let b = ((n + lag).min(n) as usize).max(a);
+        (a, b)
+    }
+
+    fn direct(&self, lag: isize, a: usize, b: usize) -> f64 {
+        if b <= a {
+            return 0.0;
+        }
+        let g0 = (a as isize - lag) as usize;
+        dot(&self.f[a..b], &self.g[g0..g0 + (b - a)])
+    }
+
+    /// Σ over p ∈ [a, b), a range inside the valid one.
+    fn range(&self, lag: isize, a: usize, b: usize) -> f64 {
+        let (va, vb) = self.valid(lag);
+        debug_assert!(va <= a && b <= vb, "lag {lag}: [{a}, {b}) outside [{va}, {vb})");
+        self.totals[(lag - self.lo) as usize] - self.direct(lag, va, a) - self.direct(lag, b, vb)
+    }
+}
+
+/// Σ x y over two equal slices, in four independent sums (the compiler
+/// keeps one strictly ordered sum in one register).
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc.remainder().iter().zip(yc.remainder()).map(|(a, b)| a * b).sum();
+    for (a, b) in xc.zip(yc) {
+        for i in 0..4 {
+            acc[i] += a[i] * b[i];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 #[cfg(test)]
