@@ -759,3 +759,35 @@ impl LoopReport {
         self.stiction.as_ref().is_some_and(|a| a.verdict.flags_stiction())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::stiction_bench::{Case, simulate};
+
+    /// A thesis "stiction" whose ellipse is narrower than the band floor
+    /// reads as a nonlinearity unless the assessment flags the valve, and
+    /// says why; a wide one keeps the thesis verdict when the assessment
+    /// cannot tell.
+    #[test]
+    fn narrow_ellipse_is_a_nonlinearity_unless_the_assessment_flags_the_valve() {
+        let rec = simulate(&Case { samples: 600, ..Case::example_sticky_flow(7) });
+        let mut a = stiction::assess(&rec.input(), &StictionOptions::default());
+        for (width, likelihood, expect) in [
+            (0.21, Likelihood::CannotTell, Verdict::Nonlinear),
+            (0.21, Likelihood::Unlikely, Verdict::Nonlinear),
+            (0.21, Likelihood::Possible, Verdict::Stiction),
+            (0.21, Likelihood::Likely, Verdict::Stiction),
+            (2.5, Likelihood::CannotTell, Verdict::Stiction),
+        ] {
+            a.verdict = likelihood;
+            let mut r = LoopNonlinearity::not_computable("thesis test".into());
+            r.verdict = Verdict::Stiction;
+            r.apparent_stiction_pct = Some(width);
+            verdict_from_assessment(&mut r, &a);
+            assert_eq!(r.verdict, expect, "ellipse {width} %, assessment {likelihood:?}: {}", r.reason);
+            let said = r.reason.contains("0.21 % of op's range wide, below the 0.5 %");
+            assert_eq!(said, width < 0.5 && !likelihood.flags_stiction(), "{}", r.reason);
+        }
+    }
+}
