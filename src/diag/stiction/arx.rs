@@ -40,8 +40,10 @@ fn row(y: &[f64], w: &[f64], k: usize, d: usize, wm: f64) -> [f64; P] {
 }
 
 /// Residual sum of squares and rows of the fit of `w` to `y` over the
-/// stretches at delay `d` (≥ 1); `None` with fewer than 4 × 7 rows.
-pub(crate) fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) -> Option<(f64, usize)> {
+/// stretches at delay `d` (≥ 1), summed row by row: the reference of
+/// [`Criterion`]'s faster paths; `None` with fewer than 4 × 7 rows.
+#[cfg(test)]
+fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) -> Option<(f64, usize)> {
     let d = d.max(1);
     let skip = d + 3;
     let mut n = Normal::default();
@@ -68,6 +70,7 @@ struct Normal {
 }
 
 impl Normal {
+    #[cfg(test)]
     fn add(&mut self, x: &[f64; P], t: f64) {
         for i in 0..P {
             self.b[i] += x[i] * t;
@@ -77,6 +80,22 @@ impl Normal {
         }
         self.tt += t * t;
         self.rows += 1;
+    }
+
+    /// pv's columns and the constant over `rows` rows whose sums
+    /// ([`Criterion::sum`]) are `f`.
+    fn add_fixed(&mut self, f: &[f64; 9], rows: usize) {
+        self.g[0][0] += f[3];
+        self.g[1][0] += f[4];
+        self.g[1][1] += f[5];
+        self.g[6][0] += f[0];
+        self.g[6][1] += f[1];
+        self.g[6][6] += rows as f64;
+        self.b[0] += f[6];
+        self.b[1] += f[7];
+        self.b[6] += f[2];
+        self.tt += f[8];
+        self.rows += rows;
     }
 
     fn solve(&self) -> Option<(f64, usize)> {
@@ -142,11 +161,9 @@ impl<'a> Criterion<'a> {
         std::array::from_fn(|i| self.pre[b][i] - self.pre[a][i])
     }
 
-    /// [`rss`] of `w`, with the same result up to rounding.
-    pub(crate) fn rss(&self, w: &[f64], changes: Option<&[Vec<usize>]>, d: usize) -> Option<(f64, usize)> {
-        let Some(changes) = changes else {
-            return rss(self.y, w, self.stretches, d);
-        };
+    /// The fit of an input that changes only at `changes` (per stretch) at
+    /// delay `d`: the row-by-row sums' result up to rounding.
+    pub(crate) fn rss(&self, w: &[f64], changes: &[Vec<usize>], d: usize) -> Option<(f64, usize)> {
         let d = d.max(1);
         let skip = d + 3;
         let y = self.y;
@@ -157,21 +174,7 @@ impl<'a> Criterion<'a> {
             }
             let (k0, k1) = (r.start + skip, r.end);
             let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
-            // pv's columns and the constant.
-            let f = self.sum(k0, k1);
-            let rows = (k1 - k0) as f64;
-            let (x0, x1, x6) = (0, 1, 6);
-            n.g[x0][x0] += f[3];
-            n.g[x1][x0] += f[4];
-            n.g[x1][x1] += f[5];
-            n.g[x6][x0] += f[0];
-            n.g[x6][x1] += f[1];
-            n.g[x6][x6] += rows;
-            n.b[x0] += f[6];
-            n.b[x1] += f[7];
-            n.b[x6] += f[2];
-            n.tt += f[8];
-            n.rows += k1 - k0;
+            n.add_fixed(&self.sum(k0, k1), k1 - k0);
             // The level column w(k − d) − w̄, constant between changes.
             let mut a = k0;
             let level = |a: usize, b: usize, n: &mut Normal| {
@@ -243,7 +246,7 @@ impl<'a> Criterion<'a> {
         let delays: Vec<usize> = delays.into_iter().map(|d| d.max(1)).collect();
         let changes = self.changes(w);
         let fits: Vec<Option<(f64, usize)>> = match &changes {
-            Some(c) => delays.iter().map(|&d| self.rss(w, Some(c), d)).collect(),
+            Some(c) => delays.iter().map(|&d| self.rss(w, c, d)).collect(),
             None => self.dense(w, &delays),
         };
         let mut best: Option<(usize, f64, usize)> = None;
@@ -257,7 +260,7 @@ impl<'a> Criterion<'a> {
         best
     }
 
-    /// [`rss`] of an input that moves most of the time, at every delay of
+    /// The fit of an input that moves most of the time, at every delay of
     /// `delays` from one pass: per stretch, prefix sums of the input's own
     /// products (its increments δ at lags 0–2 against each other and its
     /// level ℓ), and the sums of pv's increments against δ and ℓ at every
@@ -278,34 +281,28 @@ impl<'a> Criterion<'a> {
             let n = r.len();
             let (o, wr) = (r.start, &w[r.clone()]);
             let wm = wr.iter().sum::<f64>() / n as f64;
-            let dy = |p: usize| y[o + p] - y[o + p - 1];
-            let dl = |m: usize| wr[m] - wr[m - 1];
-            let lv = |m: usize| wr[m] - wm;
-            // Own products, prefix over m (valid where every factor is).
+            // The input's increments δ and level ℓ, pv's increments (δ and
+            // the increments are 0 at the stretch's first sample).
+            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { wr[m] - wr[m - 1] } else { 0.0 }).collect();
+            let level: Vec<f64> = wr.iter().map(|v| v - wm).collect();
+            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { y[o + p] - y[o + p - 1] } else { 0.0 }).collect();
+            // Own products, prefix over m (valid where every factor is; the
+            // zero increments stand in for the missing ones).
             let stride = n + 1;
             let mut own = vec![0.0f64; 9 * stride];
             let mut acc = [0.0f64; 9];
             for m in 0..n {
-                if m >= 1 {
-                    let (d0, l) = (dl(m), lv(m));
-                    let d1 = if m >= 2 { dl(m - 1) } else { 0.0 };
-                    let d2 = if m >= 3 { dl(m - 2) } else { 0.0 };
-                    for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
-                        *a += v;
-                    }
-                } else {
-                    let l = lv(0);
-                    acc[6] += l * l;
-                    acc[7] += l;
+                let (d0, l) = (delta[m], level[m]);
+                let d1 = if m >= 2 { delta[m - 1] } else { 0.0 };
+                let d2 = if m >= 3 { delta[m - 2] } else { 0.0 };
+                for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
+                    *a += v;
                 }
                 for (c, &a) in acc.iter().enumerate() {
                     own[c * stride + m + 1] = a;
                 }
             }
             // pv's increments against δ(j − L) and ℓ(j − L).
-            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { dl(m) } else { 0.0 }).collect();
-            let level: Vec<f64> = (0..n).map(lv).collect();
-            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { dy(p) } else { 0.0 }).collect();
             let cd = Cross::new(&incr, &delta, 1, lo, n_cd);
             let cl = Cross::new(&incr, &level, 0, lo, n_cl);
             let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
@@ -314,18 +311,7 @@ impl<'a> Criterion<'a> {
                 if n <= skip + 2 {
                     continue;
                 }
-                let f = self.sum(o + skip, r.end);
-                nm.g[0][0] += f[3];
-                nm.g[1][0] += f[4];
-                nm.g[1][1] += f[5];
-                nm.g[6][0] += f[0];
-                nm.g[6][1] += f[1];
-                nm.g[6][6] += (n - skip) as f64;
-                nm.b[0] += f[6];
-                nm.b[1] += f[7];
-                nm.b[6] += f[2];
-                nm.tt += f[8];
-                nm.rows += n - skip;
+                nm.add_fixed(&self.sum(o + skip, r.end), n - skip);
                 // m = k − d over the rows k ∈ [skip, n).
                 let (m0, m1) = (3, n - d);
                 nm.g[2][2] += own_sum(0, m0, m1);
@@ -486,7 +472,7 @@ mod tests {
         assert!(changes.iter().map(Vec::len).sum::<usize>() > 20);
         for d in 1..=8 {
             let (dense, rows) = rss(&y, &w, &stretches, d).unwrap();
-            let (sparse, rows_s) = c.rss(&w, Some(&changes), d).unwrap();
+            let (sparse, rows_s) = c.rss(&w, &changes, d).unwrap();
             assert_eq!(rows, rows_s);
             assert!(((sparse - dense) / dense).abs() < 1e-9, "d {d}: sparse {sparse} dense {dense}");
         }
