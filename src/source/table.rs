@@ -539,9 +539,7 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, co
                     hint: "every row of a long table needs a tag name".into(),
                 });
             }
-            let tag_runs = text_runs(&tags);
-            for (k, &(start, tag)) in tag_runs.iter().enumerate() {
-                let end = tag_runs.get(k + 1).map_or(tags.len(), |r| r.0);
+            for (span, tag) in text_runs(&tags) {
                 let slot = *slots.entry(tag).or_insert_with(|| {
                     filter.matches(tag).then(|| {
                         selected.push(tag);
@@ -550,7 +548,7 @@ fn read_lazy(mut lf: LazyFrame, opts: &ReadOptions, format: &str, rows: Rows, co
                     })
                 });
                 if let Some(j) = slot {
-                    runs[j].push((start, end));
+                    runs[j].push((span.start, span.end));
                 }
             }
             // Rows outside a time range that the scan could not push down,
@@ -805,11 +803,11 @@ fn timestamps(c: &Column, rows: &Rows, r: &mut TimeReader, groups: Option<&Strin
     }
 }
 
-/// Runs of equal text in a column without nulls: (first row, text), in row
+/// Runs of equal text in a column without nulls: (rows, text), in row
 /// order. Equal views (the same inline text, or the same bytes of a
 /// dictionary page) are compared as 16 bytes, not as text.
-fn text_runs(ca: &StringChunked) -> Vec<(usize, &str)> {
-    let mut out: Vec<(usize, &str)> = Vec::new();
+fn text_runs(ca: &StringChunked) -> Vec<(std::ops::Range<usize>, &str)> {
+    let mut starts: Vec<(usize, &str)> = Vec::new();
     let mut at = 0;
     for arr in ca.downcast_iter() {
         let views = arr.views();
@@ -818,13 +816,14 @@ fn text_runs(ca: &StringChunked) -> Vec<(usize, &str)> {
                 continue;
             }
             let text = arr.value(i);
-            if out.last().is_none_or(|&(_, last)| last != text) {
-                out.push((at + i, text));
+            if starts.last().is_none_or(|&(_, last)| last != text) {
+                starts.push((at + i, text));
             }
         }
         at += views.len();
     }
-    out
+    let ends = starts.iter().skip(1).map(|r| r.0).chain(std::iter::once(at));
+    starts.iter().zip(ends).map(|(&(start, text), end)| (start..end, text)).collect()
 }
 
 /// A column's values in place: its chunks' slices, in row order.
@@ -996,11 +995,9 @@ fn qualities(c: &Column) -> Result<Vec<Quality>> {
         return Ok(ca.iter().map(|q| q.map_or(Quality::Good, Quality::from_label)).collect());
     }
     // Labels repeat (mostly `good`): parsed once per run.
-    let runs = text_runs(ca);
     let mut out = Vec::with_capacity(ca.len());
-    for (k, &(start, label)) in runs.iter().enumerate() {
-        let end = runs.get(k + 1).map_or(ca.len(), |r| r.0);
-        out.resize(out.len() + (end - start), Quality::from_label(label));
+    for (rows, label) in text_runs(ca) {
+        out.resize(out.len() + rows.len(), Quality::from_label(label));
     }
     Ok(out)
 }
