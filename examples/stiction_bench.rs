@@ -116,6 +116,12 @@ fn main() {
             (a + b) / 2.0
         };
         println!("  combined, cannot tell wrong for both classes: BA {strict:.3}");
+        // Loops logged slower than they settle, against the rest.
+        for (label, fast) in [("logged slower than it settles", true), ("the rest", false)] {
+            let g: Vec<&Row> = part.iter().copied().filter(|r| r.case.fast == fast).collect();
+            let (tp, fn_, tn, fp, _, _) = counts(&g, |r| Some(r.verdict.flags_stiction()));
+            println!("  {label}: BA {:.3} (sticky flagged {tp}/{}, healthy flagged {fp}/{})", ba(tp, fn_, tn, fp), tp + fn_, tn + fp);
+        }
         // Per confounder.
         let mut confs: Vec<_> = part.iter().map(|r| (r.case.confounder, r.case.sticky)).collect();
         confs.sort();

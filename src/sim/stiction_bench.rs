@@ -231,6 +231,11 @@ pub struct Case {
     pub equal_percentage: bool,
     /// Faults of the log.
     pub faults: Faults,
+    /// Logged slower than the loop settles: a flow or pressure loop whose
+    /// process (τ of 0.05–0.5 samples) and controller (Ti of 0.2–1 sample,
+    /// 5 to 12 controller steps per sample) settle within one logged sample,
+    /// as a historian logging flows every 10 s or 1 min sees them.
+    pub fast: bool,
 }
 
 /// A simulated record.
@@ -402,6 +407,7 @@ impl Case {
             valve: Valve::Linear,
             equal_percentage: false,
             faults: Faults::default(),
+            fast: false,
         };
         // Stiction size: S from 0.5 to 10 % of travel, J/S from 0.1 to 1; the
         // noise is kept below S so that the valve sticks (both classes draw the
@@ -452,6 +458,7 @@ impl Case {
             }
             Confounder::Sluggish => c.tuning = rng.random_range(0.15..0.4),
         }
+        c.log_slowly(attempt);
         // A load slow against the controller, of a fraction of S: it keeps
         // the valve moving now and then without dithering it (the same rule
         // for both classes).
@@ -470,6 +477,30 @@ impl Case {
             c.setpoint = SetPoint::Steps { count: rng.random_range(1..3), size: log_uniform(&mut rng, 0.5, 4.0) };
         }
         c
+    }
+
+    /// Makes some flow and pressure loops settle within one logged sample
+    /// (see [`Case::fast`]). Drawn from a generator of its own, so that every
+    /// other case is as it was before this regime was added.
+    fn log_slowly(&mut self, attempt: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5717_F000 + self.id as u64 + (attempt << 32));
+        let share = match self.kind {
+            LoopKind::Flow => 0.4,
+            LoopKind::Pressure => 0.3,
+            _ => 0.0,
+        };
+        // A long dead time or an aggressive retune is a slow loop's confounder.
+        let slow = matches!(self.confounder, Confounder::Aggressive | Confounder::DeadTime);
+        if slow || !rng.random_bool(share) {
+            return;
+        }
+        self.fast = true;
+        self.period_s = [1.0, 10.0, 60.0][rng.random_range(0..3)];
+        self.substeps = [5, 10, 12][rng.random_range(0..3)];
+        self.tau1 = log_uniform(&mut rng, 0.05, 0.5);
+        self.tau2 = 0.0;
+        self.dead = rng.random_range(0.0..0.3);
+        self.ti_min = log_uniform(&mut rng, 0.2, 1.0);
     }
 
     /// The PI controller (gain in % per pv unit, integral time in logged
@@ -523,6 +554,7 @@ impl Case {
             valve: Valve::Stiction { s: 3.0, j: 1.5 },
             equal_percentage: false,
             faults: Faults::default(),
+            fast: false,
         }
     }
 }
