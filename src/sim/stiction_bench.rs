@@ -112,6 +112,18 @@ pub enum SetPoint {
         /// Largest step, op-% equivalent.
         size: f64,
     },
+    /// `count` ramps of up to `size` (op-% equivalent), each over `length`
+    /// samples, moved once per sample just before the historian's snapshot:
+    /// an MPC writing a flow's set point at the logging instant, its moves
+    /// limited in rate.
+    Ramps {
+        /// Ramps over the record.
+        count: usize,
+        /// Largest ramp, op-% equivalent.
+        size: f64,
+        /// Samples per ramp.
+        length: usize,
+    },
     /// Moved every sample by a cascade master (a smoothed random walk).
     Cascade {
         /// Step s.d. of the walk, op-% equivalent.
@@ -501,6 +513,12 @@ impl Case {
         self.tau2 = 0.0;
         self.dead = rng.random_range(0.0..0.3);
         self.ti_min = log_uniform(&mut rng, 0.2, 1.0);
+        // Half of them are the flows an MPC moves: a ramp (or a step, a ramp
+        // of one sample) every 20 to 200 samples.
+        if rng.random_bool(0.5) {
+            let count = (self.samples as f64 / log_uniform(&mut rng, 20.0, 200.0)).ceil() as usize;
+            self.setpoint = SetPoint::Ramps { count, size: log_uniform(&mut rng, 0.5, 4.0), length: rng.random_range(1..15) };
+        }
     }
 
     /// The PI controller (gain in % per pv unit, integral time in logged
@@ -632,6 +650,12 @@ pub fn simulate(c: &Case) -> Record {
         }
         _ => Vec::new(),
     };
+    let ramps: Vec<(usize, f64)> = match c.setpoint {
+        SetPoint::Ramps { count, size, .. } => {
+            (0..count).map(|_| (rng.random_range(0..c.samples), unit * rng.random_range(-size..size))).collect()
+        }
+        _ => Vec::new(),
+    };
     let frozen = c.faults.frozen.map(|(s, l)| {
         let a = (s * c.samples as f64) as usize + burn;
         (a, a + (l * c.samples as f64) as usize)
@@ -705,6 +729,15 @@ pub fn simulate(c: &Case) -> Record {
             if let SetPoint::Cascade { sd } = c.setpoint {
                 cascade = 0.97 * cascade + sd * unit * rng.sample::<f64, _>(rand_distr::StandardNormal);
                 sp_target = pv0 + cascade * 10.0;
+            }
+        }
+        if let (SetPoint::Ramps { length, .. }, Some(r)) = (c.setpoint, rec)
+            && step % m == m - 1
+        {
+            for &(at, dv) in &ramps {
+                if (at..at + length).contains(&r) {
+                    sp_target += dv / length as f64;
+                }
             }
         }
         let sp = sp_target;

@@ -1,11 +1,14 @@
 //! The Hammerstein fit's criterion: one-step prediction of pv's increments
-//! from its own past and the valve's (ARX form, Ljung 1999 §4.2),
+//! from its own past, the set point's and the valve's (ARX form, Ljung 1999
+//! §4.2),
 //!
-//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + Σ_{i=0..2} bᵢ Δw(k−d−i) + c (w(k−d) − w̄) + e₀ + ε(k),
+//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + r₀ Δr(k) + r₁ Δr(k−1)
+//!           + Σ_{i=0..2} bᵢ Δw(k−d−i) + c (w(k−d) − w̄) + e₀ + ε(k),
 //!
 //! w the input (op for the linear model, the stiction model's valve
-//! position for the Hammerstein one), d ≥ 1. The Δw terms carry a
-//! self-regulating process, the level term an integrating one.
+//! position for the Hammerstein one), d ≥ 1, r the set point (its columns
+//! are 0 without one). The Δw terms carry a self-regulating process, the
+//! level term an integrating one.
 //!
 //! Why not the output error of op → pv: in closed loop op is computed from
 //! pv (op = C(sp − pv)), so a flexible linear filter of past op rebuilds
@@ -17,56 +20,59 @@
 //! that path adds nothing, and what is left to explain is the part of pv's
 //! motion that the valve caused: the jumps at slips, and the absence of
 //! motion while op travels and the valve holds.
+//!
+//! Why the set point: it is the closed loop's outside input (an operator's
+//! or an MPC's move, not computed from this pv), so both models may use it.
+//! A loop that settles within one logged sample, its set point moved just
+//! before the historian's snapshot, shows op's proportional kick a sample
+//! before pv follows; op's own noise at the snapshot, meanwhile, never
+//! reaches the next sample's pv. No linear filter of op fits both, and a
+//! deadband that drops op's small moves and passes the large ones did,
+//! whether or not the valve had one. With Δr in both models the set
+//! point's moves are explained by it in either. Two lags, chosen on the
+//! benchmark's calibration half from one to four (combined 0.760, 0.760,
+//! 0.747, 0.743; of the first two, the one that flags fewer free valves).
 
 use std::ops::Range;
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 
-/// Columns: Δy(k−1), Δy(k−2), Δw(k−d), Δw(k−d−1), Δw(k−d−2), w(k−d) − w̄, 1.
-const P: usize = 7;
+/// Lags of the set point's increments among the columns: Δr(k), …, Δr(k − NR + 1).
+const NR: usize = 2;
+/// pv's and the set point's columns: Δy(k−1), Δy(k−2), Δr(k), Δr(k−1).
+const NF: usize = 2 + NR;
+/// First column of the input's increments Δw(k−d), Δw(k−d−1), Δw(k−d−2).
+const D0: usize = NF;
+/// The input's level w(k−d) − w̄, and the constant.
+const LV: usize = D0 + 3;
+const C1: usize = LV + 1;
+/// Columns in all.
+const P: usize = C1 + 1;
+/// Per-row sums of pv's columns kept as prefix sums: Σφₐ, Σt, Σφₐφ_b (b ≤ a),
+/// Σφₐt, Σt².
+const NQ: usize = NF + 1 + NF * (NF + 1) / 2 + NF + 1;
+const Q_T: usize = NF;
+const Q_FF: usize = NF + 1;
+const Q_FT: usize = Q_FF + NF * (NF + 1) / 2;
+const Q_TT: usize = Q_FT + NF;
 
-/// The regressors of row `k` at delay `d` (`wm` the stretch's mean of w).
-fn row(y: &[f64], w: &[f64], k: usize, d: usize, wm: f64) -> [f64; P] {
-    [
-        y[k - 1] - y[k - 2],
-        y[k - 2] - y[k - 3],
-        w[k - d] - w[k - d - 1],
-        w[k - d - 1] - w[k - d - 2],
-        w[k - d - 2] - w[k - d - 3],
-        w[k - d] - wm,
-        1.0,
-    ]
-}
-
-/// Residual sum of squares and rows of the fit of `w` to `y` over the
-/// stretches at delay `d` (≥ 1), summed row by row: the reference of
-/// [`Criterion`]'s faster paths; `None` with fewer than 4 × 7 rows.
-#[cfg(test)]
-fn rss(y: &[f64], w: &[f64], stretches: &[Range<usize>], d: usize) -> Option<(f64, usize)> {
-    let d = d.max(1);
-    let skip = d + 3;
-    let mut n = Normal::default();
-    for r in stretches {
-        if r.len() <= skip + 2 {
-            continue;
-        }
-        let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
-        for k in r.start + skip..r.end {
-            let x = row(y, w, k, d, wm);
-            n.add(&x, y[k] - y[k - 1]);
-        }
-    }
-    n.solve()
+fn tri(a: usize, b: usize) -> usize {
+    a * (a + 1) / 2 + b
 }
 
 /// The normal equations of the fit: lower triangle of XᵀX, Xᵀt, tᵀt, rows.
-#[derive(Default)]
 struct Normal {
     g: [[f64; P]; P],
     b: [f64; P],
     tt: f64,
     rows: usize,
+}
+
+impl Default for Normal {
+    fn default() -> Normal {
+        Normal { g: [[0.0; P]; P], b: [0.0; P], tt: 0.0, rows: 0 }
+    }
 }
 
 impl Normal {
@@ -82,19 +88,18 @@ impl Normal {
         self.rows += 1;
     }
 
-    /// pv's columns and the constant over `rows` rows whose sums
-    /// ([`Criterion::sum`]) are `f`.
-    fn add_fixed(&mut self, f: &[f64; 9], rows: usize) {
-        self.g[0][0] += f[3];
-        self.g[1][0] += f[4];
-        self.g[1][1] += f[5];
-        self.g[6][0] += f[0];
-        self.g[6][1] += f[1];
-        self.g[6][6] += rows as f64;
-        self.b[0] += f[6];
-        self.b[1] += f[7];
-        self.b[6] += f[2];
-        self.tt += f[8];
+    /// pv's columns and the constant over rows whose sums are `f`.
+    fn add_fixed(&mut self, f: &[f64; NQ], rows: usize) {
+        for a in 0..NF {
+            for b in 0..=a {
+                self.g[a][b] += f[Q_FF + tri(a, b)];
+            }
+            self.g[C1][a] += f[a];
+            self.b[a] += f[Q_FT + a];
+        }
+        self.g[C1][C1] += rows as f64;
+        self.b[C1] += f[Q_T];
+        self.tt += f[Q_TT];
         self.rows += rows;
     }
 
@@ -121,13 +126,15 @@ impl Normal {
 /// Hammerstein grid. The sums of pv's own columns are prefix sums computed
 /// once; an input that holds still most of the time (a sticky valve's
 /// position) then costs only its changes ([`Criterion::rss`]), and one that
-/// moves costs one pass for all its delays ([`Criterion::dense`]). Per row
-/// j: Δy(j−1), Δy(j−2), Δy(j) and their products.
+/// moves costs one pass for all its delays ([`Criterion::dense`]).
 pub(crate) struct Criterion<'a> {
     y: &'a [f64],
     stretches: &'a [Range<usize>],
-    /// `pre[k]` = Σ over the rows j < k of [x₀, x₁, t, x₀x₀, x₀x₁, x₁x₁, x₀t, x₁t, tt].
-    pre: Vec<[f64; 9]>,
+    /// The set point's columns at each row: Δr(k), Δr(k − 1) (0 outside
+    /// the stretches, where r is not finite, and without a set point).
+    setpoint: [Vec<f64>; NR],
+    /// `pre[k]`: the sums of [`NQ`] over the rows j < k.
+    pre: Vec<[f64; NQ]>,
 }
 
 /// An input with fewer changes than this share of its samples takes the
@@ -135,7 +142,19 @@ pub(crate) struct Criterion<'a> {
 const SPARSE_SHARE: f64 = 0.1;
 
 impl<'a> Criterion<'a> {
-    pub(crate) fn new(y: &'a [f64], stretches: &'a [Range<usize>]) -> Criterion<'a> {
+    pub(crate) fn new(y: &'a [f64], sp: Option<&[f64]>, stretches: &'a [Range<usize>]) -> Criterion<'a> {
+        let setpoint: [Vec<f64>; NR] = std::array::from_fn(|lag| {
+            let mut c = vec![0.0; y.len()];
+            if let Some(sp) = sp {
+                for r in stretches {
+                    for k in r.start + 1 + lag..r.end {
+                        let v = sp[k - lag] - sp[k - lag - 1];
+                        c[k] = if v.is_finite() { v } else { 0.0 };
+                    }
+                }
+            }
+            c
+        });
         let mut valid = vec![false; y.len()];
         for r in stretches {
             for v in &mut valid[(r.start + 3).min(r.end)..r.end] {
@@ -143,30 +162,68 @@ impl<'a> Criterion<'a> {
             }
         }
         let mut pre = Vec::with_capacity(y.len() + 1);
-        let mut acc = [0.0f64; 9];
+        let mut acc = [0.0f64; NQ];
         pre.push(acc);
         for (j, &ok) in valid.iter().enumerate() {
             if ok {
-                let (x0, x1, t) = (y[j - 1] - y[j - 2], y[j - 2] - y[j - 3], y[j] - y[j - 1]);
-                for (a, v) in acc.iter_mut().zip([x0, x1, t, x0 * x0, x0 * x1, x1 * x1, x0 * t, x1 * t, t * t]) {
-                    *a += v;
+                let phi = fixed(y, &setpoint, j);
+                let t = y[j] - y[j - 1];
+                for a in 0..NF {
+                    acc[a] += phi[a];
+                    for b in 0..=a {
+                        acc[Q_FF + tri(a, b)] += phi[a] * phi[b];
+                    }
+                    acc[Q_FT + a] += phi[a] * t;
                 }
+                acc[Q_T] += t;
+                acc[Q_TT] += t * t;
             }
             pre.push(acc);
         }
-        Criterion { y, stretches, pre }
+        Criterion { y, stretches, setpoint, pre }
     }
 
-    fn sum(&self, a: usize, b: usize) -> [f64; 9] {
+    fn sum(&self, a: usize, b: usize) -> [f64; NQ] {
         std::array::from_fn(|i| self.pre[b][i] - self.pre[a][i])
     }
 
-    /// The fit of an input that changes only at `changes` (per stretch) at
-    /// delay `d`: the row-by-row sums' result up to rounding.
+    /// The whole row `k` at delay `d` (`wm` the stretch's mean of w).
+    fn row(&self, w: &[f64], k: usize, d: usize, wm: f64) -> [f64; P] {
+        let mut x = [0.0; P];
+        x[..NF].copy_from_slice(&fixed(self.y, &self.setpoint, k));
+        x[D0] = w[k - d] - w[k - d - 1];
+        x[D0 + 1] = w[k - d - 1] - w[k - d - 2];
+        x[D0 + 2] = w[k - d - 2] - w[k - d - 3];
+        x[LV] = w[k - d] - wm;
+        x[C1] = 1.0;
+        x
+    }
+
+    /// Residual sum of squares and rows of the fit of `w` at delay `d`,
+    /// summed row by row (the reference of the faster paths); `None` with
+    /// fewer than 4 × P rows.
+    #[cfg(test)]
+    pub(crate) fn plain(&self, w: &[f64], d: usize) -> Option<(f64, usize)> {
+        let d = d.max(1);
+        let skip = d + 3;
+        let mut n = Normal::default();
+        for r in self.stretches {
+            if r.len() <= skip + 2 {
+                continue;
+            }
+            let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
+            for k in r.start + skip..r.end {
+                n.add(&self.row(w, k, d, wm), self.y[k] - self.y[k - 1]);
+            }
+        }
+        n.solve()
+    }
+
+    /// [`Criterion::plain`] of an input that changes at `changes` only (per
+    /// stretch), with the same result up to rounding.
     pub(crate) fn rss(&self, w: &[f64], changes: &[Vec<usize>], d: usize) -> Option<(f64, usize)> {
         let d = d.max(1);
         let skip = d + 3;
-        let y = self.y;
         let mut n = Normal::default();
         for (r, here) in self.stretches.iter().zip(changes) {
             if r.len() <= skip + 2 {
@@ -176,19 +233,20 @@ impl<'a> Criterion<'a> {
             let wm = w[r.clone()].iter().sum::<f64>() / r.len() as f64;
             n.add_fixed(&self.sum(k0, k1), k1 - k0);
             // The level column w(k − d) − w̄, constant between changes.
-            let mut a = k0;
             let level = |a: usize, b: usize, n: &mut Normal| {
                 if b <= a {
                     return;
                 }
                 let v = w[a - d] - wm;
                 let s = self.sum(a, b);
-                n.g[5][0] += v * s[0];
-                n.g[5][1] += v * s[1];
-                n.g[5][5] += v * v * (b - a) as f64;
-                n.g[6][5] += v * (b - a) as f64;
-                n.b[5] += v * s[2];
+                for c in 0..NF {
+                    n.g[LV][c] += v * s[c];
+                }
+                n.g[LV][LV] += v * v * (b - a) as f64;
+                n.g[C1][LV] += v * (b - a) as f64;
+                n.b[LV] += v * s[Q_T];
             };
+            let mut a = k0;
             for &e in here {
                 // w changes at sample e: the level column changes at row e + d.
                 let b = (e + d).clamp(k0, k1);
@@ -196,24 +254,24 @@ impl<'a> Criterion<'a> {
                 a = a.max(b);
             }
             level(a, k1, &mut n);
-            // Rows where a Δw column is non-zero: e + d + i, i = 0, 1, 2, in
-            // order (the changes are), each once.
+            // Rows where an increment column is non-zero: e + d + i, i = 0,
+            // 1, 2, in order (the changes are), each once.
             let mut next = k0;
             for k in here.iter().flat_map(|&e| e + d..e + d + 3) {
                 if k < next || k >= k1 {
                     continue;
                 }
                 next = k + 1;
-                let x = row(y, w, k, d, wm);
-                let t = y[k] - y[k - 1];
-                for i in 2..5 {
+                let x = self.row(w, k, d, wm);
+                let t = self.y[k] - self.y[k - 1];
+                for i in D0..D0 + 3 {
                     n.b[i] += x[i] * t;
                     for j in 0..=i {
                         n.g[i][j] += x[i] * x[j];
                     }
                 }
-                for i in 5..P {
-                    for j in 2..5 {
+                for i in LV..P {
+                    for j in D0..D0 + 3 {
                         n.g[i][j] += x[i] * x[j];
                     }
                 }
@@ -244,9 +302,8 @@ impl<'a> Criterion<'a> {
     /// The best delay (first on ties) and its fit.
     pub(crate) fn best_delay(&self, w: &[f64], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
         let delays: Vec<usize> = delays.into_iter().map(|d| d.max(1)).collect();
-        let changes = self.changes(w);
-        let fits: Vec<Option<(f64, usize)>> = match &changes {
-            Some(c) => delays.iter().map(|&d| self.rss(w, c, d)).collect(),
+        let fits: Vec<Option<(f64, usize)>> = match self.changes(w) {
+            Some(c) => delays.iter().map(|&d| self.rss(w, &c, d)).collect(),
             None => self.dense(w, &delays),
         };
         let mut best: Option<(usize, f64, usize)> = None;
@@ -260,51 +317,67 @@ impl<'a> Criterion<'a> {
         best
     }
 
-    /// The fit of an input that moves most of the time, at every delay of
-    /// `delays` from one pass: per stretch, prefix sums of the input's own
-    /// products (its increments δ at lags 0–2 against each other and its
-    /// level ℓ), and the sums of pv's increments against δ and ℓ at every
-    /// lag the delays need ([`Cross`]); each delay's sums are then
-    /// differences of those.
+    /// [`Criterion::plain`] of an input that moves most of the time, at
+    /// every delay of `delays` from one pass: per stretch, prefix sums of the
+    /// input's own products (its increments δ at lags 0–2 against each other
+    /// and its level ℓ) and of pv's columns against δ and ℓ at every lag the
+    /// delays need; each delay's sums are then differences of those.
     fn dense(&self, w: &[f64], delays: &[usize]) -> Vec<Option<(f64, usize)>> {
         let (Some(&dmin), Some(&dmax)) = (delays.iter().min(), delays.iter().max()) else {
             return Vec::new();
         };
         let y = self.y;
-        // Cross lags L = d + i − a (i the increment's lag, a pv's), as
-        // offsets from `lo`.
-        let lo = dmin as isize - 2;
-        let n_cd = dmax - dmin + 5;
-        let n_cl = dmax - dmin + 3;
+        // Lags of δ and ℓ against pv's increment Δy(j) (for t, x₀ and x₁,
+        // which are its lags 0, 1, 2: L = d + i − a) and against the set
+        // point's columns (L = d + i), as offsets from their smallest.
+        let lo_t = dmin as isize - 2;
+        let (n_td, n_tl) = (dmax - dmin + 5, dmax - dmin + 3);
+        let (n_sd, n_sl) = (dmax - dmin + 3, dmax - dmin + 1);
         let mut normals: Vec<Normal> = delays.iter().map(|_| Normal::default()).collect();
         for r in self.stretches {
             let n = r.len();
             let (o, wr) = (r.start, &w[r.clone()]);
             let wm = wr.iter().sum::<f64>() / n as f64;
-            // The input's increments δ and level ℓ, pv's increments (δ and
-            // the increments are 0 at the stretch's first sample).
-            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { wr[m] - wr[m - 1] } else { 0.0 }).collect();
-            let level: Vec<f64> = wr.iter().map(|v| v - wm).collect();
-            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { y[o + p] - y[o + p - 1] } else { 0.0 }).collect();
-            // Own products, prefix over m (valid where every factor is; the
-            // zero increments stand in for the missing ones).
+            let dy = |p: usize| y[o + p] - y[o + p - 1];
+            let dl = |m: usize| wr[m] - wr[m - 1];
+            let lv = |m: usize| wr[m] - wm;
             let stride = n + 1;
+            // The input's own products, prefix over m (valid where every
+            // factor is).
             let mut own = vec![0.0f64; 9 * stride];
             let mut acc = [0.0f64; 9];
             for m in 0..n {
-                let (d0, l) = (delta[m], level[m]);
-                let d1 = if m >= 2 { delta[m - 1] } else { 0.0 };
-                let d2 = if m >= 3 { delta[m - 2] } else { 0.0 };
-                for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
-                    *a += v;
+                if m >= 1 {
+                    let (d0, l) = (dl(m), lv(m));
+                    let d1 = if m >= 2 { dl(m - 1) } else { 0.0 };
+                    let d2 = if m >= 3 { dl(m - 2) } else { 0.0 };
+                    for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
+                        *a += v;
+                    }
+                } else {
+                    let l = lv(0);
+                    acc[6] += l * l;
+                    acc[7] += l;
                 }
                 for (c, &a) in acc.iter().enumerate() {
                     own[c * stride + m + 1] = a;
                 }
             }
-            // pv's increments against δ(j − L) and ℓ(j − L).
-            let cd = Cross::new(&incr, &delta, 1, lo, n_cd);
-            let cl = Cross::new(&incr, &level, 0, lo, n_cl);
+            // pv's columns against δ(p − L) and ℓ(p − L), prefix over p.
+            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { dl(m) } else { 0.0 }).collect();
+            let level: Vec<f64> = (0..n).map(lv).collect();
+            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { dy(p) } else { 0.0 }).collect();
+            let td = Cross::new(&incr, &delta, 1, lo_t, n_td);
+            let tl = Cross::new(&incr, &level, 0, lo_t, n_tl);
+            let lo_s = dmin as isize;
+            let setpoint: Vec<(Cross, Cross)> = self
+                .setpoint
+                .iter()
+                .map(|f| {
+                    let f = &f[o..r.end];
+                    (Cross::new(f, &delta, 1, lo_s, n_sd), Cross::new(f, &level, 0, lo_s, n_sl))
+                })
+                .collect();
             let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
             for (&d, nm) in delays.iter().zip(&mut normals) {
                 let skip = d + 3;
@@ -314,37 +387,42 @@ impl<'a> Criterion<'a> {
                 nm.add_fixed(&self.sum(o + skip, r.end), n - skip);
                 // m = k − d over the rows k ∈ [skip, n).
                 let (m0, m1) = (3, n - d);
-                nm.g[2][2] += own_sum(0, m0, m1);
-                nm.g[3][3] += own_sum(0, m0 - 1, m1 - 1);
-                nm.g[4][4] += own_sum(0, m0 - 2, m1 - 2);
-                nm.g[3][2] += own_sum(1, m0, m1);
-                nm.g[4][3] += own_sum(1, m0 - 1, m1 - 1);
-                nm.g[4][2] += own_sum(2, m0, m1);
-                nm.g[5][2] += own_sum(3, m0, m1);
-                nm.g[5][3] += own_sum(4, m0, m1);
-                nm.g[5][4] += own_sum(5, m0, m1);
-                nm.g[5][5] += own_sum(6, m0, m1);
-                nm.g[6][5] += own_sum(7, m0, m1);
-                nm.g[6][2] += own_sum(8, m0, m1);
-                nm.g[6][3] += own_sum(8, m0 - 1, m1 - 1);
-                nm.g[6][4] += own_sum(8, m0 - 2, m1 - 2);
+                nm.g[D0][D0] += own_sum(0, m0, m1);
+                nm.g[D0 + 1][D0 + 1] += own_sum(0, m0 - 1, m1 - 1);
+                nm.g[D0 + 2][D0 + 2] += own_sum(0, m0 - 2, m1 - 2);
+                nm.g[D0 + 1][D0] += own_sum(1, m0, m1);
+                nm.g[D0 + 2][D0 + 1] += own_sum(1, m0 - 1, m1 - 1);
+                nm.g[D0 + 2][D0] += own_sum(2, m0, m1);
+                nm.g[LV][D0] += own_sum(3, m0, m1);
+                nm.g[LV][D0 + 1] += own_sum(4, m0, m1);
+                nm.g[LV][D0 + 2] += own_sum(5, m0, m1);
+                nm.g[LV][LV] += own_sum(6, m0, m1);
+                nm.g[C1][LV] += own_sum(7, m0, m1);
+                nm.g[C1][D0] += own_sum(8, m0, m1);
+                nm.g[C1][D0 + 1] += own_sum(8, m0 - 1, m1 - 1);
+                nm.g[C1][D0 + 2] += own_sum(8, m0 - 2, m1 - 2);
                 // pv's increment at lag a (t: 0, x₀: 1, x₁: 2) against
                 // δ(k − d − i): j = k − a over [skip − a, n − a), L = d + i − a.
-                for i in 0..3 {
-                    for a in 0..3 {
-                        let v = cd.range((d + i) as isize - a as isize, skip - a, n - a);
+                for a in 0..3 {
+                    for i in 0..3 {
+                        let v = td.range((d + i) as isize - a as isize, skip - a, n - a);
                         match a {
-                            0 => nm.b[2 + i] += v,
-                            _ => nm.g[2 + i][a - 1] += v,
+                            0 => nm.b[D0 + i] += v,
+                            _ => nm.g[D0 + i][a - 1] += v,
                         }
                     }
-                }
-                for a in 0..3 {
-                    let v = cl.range(d as isize - a as isize, skip - a, n - a);
+                    let v = tl.range(d as isize - a as isize, skip - a, n - a);
                     match a {
-                        0 => nm.b[5] += v,
-                        _ => nm.g[5][a - 1] += v,
+                        0 => nm.b[LV] += v,
+                        _ => nm.g[LV][a - 1] += v,
                     }
+                }
+                // The set point's columns against δ(k − d − i) and ℓ(k − d).
+                for (j, (sd, sl)) in setpoint.iter().enumerate() {
+                    for i in 0..3 {
+                        nm.g[D0 + i][2 + j] += sd.range((d + i) as isize, skip, n);
+                    }
+                    nm.g[LV][2 + j] += sl.range(d as isize, skip, n);
                 }
             }
         }
@@ -414,6 +492,17 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
+/// pv's and the set point's columns of row `k`: Δy(k−1), Δy(k−2), Δr(k), Δr(k−1).
+fn fixed(y: &[f64], setpoint: &[Vec<f64>; NR], k: usize) -> [f64; NF] {
+    let mut x = [0.0; NF];
+    x[0] = y[k - 1] - y[k - 2];
+    x[1] = y[k - 2] - y[k - 3];
+    for j in 0..NR {
+        x[2 + j] = setpoint[j][k];
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -431,7 +520,7 @@ mod tests {
             y[k] = 0.8 * y[k - 1] + 0.2 * 1.5 * w[k - 2] + 0.01 * noise[k];
         }
         let r = [0..n];
-        let (d, rss, rows) = Criterion::new(&y, &r).best_delay(&w, 1..=5).unwrap();
+        let (d, rss, rows) = Criterion::new(&y, None, &r).best_delay(&w, 1..=5).unwrap();
         assert_eq!(d, 2);
         let sigma2 = rss / rows as f64;
         assert!(sigma2 < 2.0 * 2.0 * 1e-4, "{sigma2}");
@@ -441,13 +530,31 @@ mod tests {
     }
 
     fn rss_or(y: &[f64], w: &[f64], r: &[Range<usize>]) -> (f64, usize) {
-        rss(y, w, r, 2).unwrap()
+        Criterion::new(y, None, r).plain(w, 2).unwrap()
+    }
+
+    /// A pv that follows its set point within the sample: the set point's
+    /// columns explain it, whatever the input, and without them an input
+    /// unrelated to pv leaves its moves unexplained.
+    #[test]
+    fn the_set_point_explains_its_own_moves() {
+        let n = 2000;
+        let noise = crate::testing::noise(n, 9);
+        let sp: Vec<f64> = (0..n).map(|k| 10.0 * ((k / 50) % 2) as f64).collect();
+        let y: Vec<f64> = (0..n).map(|k| 0.7 * sp[k] + 0.3 * sp[k.saturating_sub(1)] + 0.01 * noise[k]).collect();
+        let w: Vec<f64> = (0..n).map(|k| (k as f64 / 7.0).sin()).collect();
+        let r = [0..n];
+        let (_, with, rows) = Criterion::new(&y, Some(&sp), &r).best_delay(&w, 1..=3).unwrap();
+        let (_, without, _) = Criterion::new(&y, None, &r).best_delay(&w, 1..=3).unwrap();
+        assert!(with / (rows as f64) < 4.0 * 1e-4, "{}", with / rows as f64);
+        assert!(without > 100.0 * with, "{without} against {with}");
     }
 
     /// The sparse path (prefix sums of pv's columns, the input's changes)
-    /// and the all-delays path give the dense sums' fit: a sticky valve's position over three
-    /// stretches with NaN between them, at every delay, and a held input
-    /// that changes at a stretch's first samples.
+    /// and the all-delays path give the row-by-row sums' fit: a sticky
+    /// valve's position over three stretches with NaN between them, at every
+    /// delay, a held input that changes at a stretch's first samples, and a
+    /// set point that moves in steps (one reading missing).
     #[test]
     fn sparse_path_matches_the_dense_sums() {
         let n = 2400;
@@ -467,11 +574,16 @@ mod tests {
         }
         // A change at the first samples of a stretch.
         w[761] += 0.5;
-        let c = Criterion::new(&y, &stretches);
+        let mut sp: Vec<f64> = (0..n).map(|k| 50.0 + ((k / 97) % 3) as f64).collect();
+        sp[1000] = f64::NAN;
+        for k in 1..n {
+            y[k] += 0.3 * (sp[k] - 50.0).max(0.0) * (k % 2) as f64;
+        }
+        let c = Criterion::new(&y, Some(&sp), &stretches);
         let changes = c.changes(&w).expect("a sticky valve changes rarely");
         assert!(changes.iter().map(Vec::len).sum::<usize>() > 20);
         for d in 1..=8 {
-            let (dense, rows) = rss(&y, &w, &stretches, d).unwrap();
+            let (dense, rows) = c.plain(&w, d).unwrap();
             let (sparse, rows_s) = c.rss(&w, &changes, d).unwrap();
             assert_eq!(rows, rows_s);
             assert!(((sparse - dense) / dense).abs() < 1e-9, "d {d}: sparse {sparse} dense {dense}");
@@ -483,7 +595,7 @@ mod tests {
         assert!(c.changes(&moving).is_none());
         let delays: Vec<usize> = (1..=10).collect();
         for (&d, fit) in delays.iter().zip(c.dense(&moving, &delays)) {
-            let (dense, rows) = rss(&y, &moving, &stretches, d).unwrap();
+            let (dense, rows) = c.plain(&moving, d).unwrap();
             let (prefix, rows_p) = fit.unwrap();
             assert_eq!(rows, rows_p);
             assert!(((prefix - dense) / dense).abs() < 1e-9, "d {d}: prefix sums {prefix} dense {dense}");

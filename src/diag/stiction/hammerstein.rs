@@ -191,6 +191,8 @@ pub(crate) struct Problem<'a> {
     pub u: &'a [f64],
     /// pv (same length).
     pub y: &'a [f64],
+    /// The set point (same length), when logged.
+    pub sp: Option<&'a [f64]>,
     pub stretches: &'a [std::ops::Range<usize>],
     pub family: Family,
     /// Largest S of the grid, % of travel.
@@ -212,12 +214,12 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     // Still too long after the block means (a fast cycle): the window of
     // the record where op travels most.
     let window = busiest(p.u, p.stretches, p.max_samples * q);
-    let (u, y, stretches) = if q > 1 {
+    let (u, y, sp, stretches) = if q > 1 {
         let (u, r) = decimate(p.u, &window, q);
         let (y, _) = decimate(p.y, &window, q);
-        (u, y, r)
+        (u, y, p.sp.map(|s| decimate(s, &window, q).0), r)
     } else {
-        (p.u.to_vec(), p.y.to_vec(), window.clone())
+        (p.u.to_vec(), p.y.to_vec(), p.sp.map(<[f64]>::to_vec), window.clone())
     };
     let stretches: Vec<_> = stretches.into_iter().filter(|r| r.len() >= 16).collect();
     let n: usize = stretches.iter().map(|r| r.len()).sum();
@@ -236,7 +238,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         return None;
     }
     let d_max = max_delay.clamp(1, MAX_DELAY);
-    let criterion = arx::Criterion::new(&y, &stretches);
+    let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches);
     let (d_lin, rss_lin, rows) = criterion.best_delay(&u, 1..=d_max)?;
     let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
@@ -426,6 +428,7 @@ mod tests {
         let p = Problem {
             u: &u,
             y: &y,
+            sp: None,
             stretches: &r,
             family: Family::SelfRegulating,
             s_max: 10.0,
@@ -463,6 +466,7 @@ mod tests {
         let p = Problem {
             u: &u,
             y: &y,
+            sp: None,
             stretches: &r,
             family: Family::SelfRegulating,
             s_max: 5.0,
