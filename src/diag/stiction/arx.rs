@@ -370,12 +370,15 @@ impl<'a> Criterion<'a> {
             let td = Cross::new(&incr, &delta, 1, lo_t, n_td);
             let tl = Cross::new(&incr, &level, 0, lo_t, n_tl);
             let lo_s = dmin as isize;
-            let setpoint: Vec<(Cross, Cross)> = self
+            // (A set point that holds still over the stretch adds nothing.)
+            let setpoint: Vec<(usize, Cross, Cross)> = self
                 .setpoint
                 .iter()
-                .map(|f| {
+                .enumerate()
+                .filter(|(_, f)| f[o..r.end].iter().any(|v| *v != 0.0))
+                .map(|(j, f)| {
                     let f = &f[o..r.end];
-                    (Cross::new(f, &delta, 1, lo_s, n_sd), Cross::new(f, &level, 0, lo_s, n_sl))
+                    (j, Cross::new(f, &delta, 1, lo_s, n_sd), Cross::new(f, &level, 0, lo_s, n_sl))
                 })
                 .collect();
             let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
@@ -418,7 +421,7 @@ impl<'a> Criterion<'a> {
                     }
                 }
                 // The set point's columns against δ(k − d − i) and ℓ(k − d).
-                for (j, (sd, sl)) in setpoint.iter().enumerate() {
+                for (j, sd, sl) in &setpoint {
                     for i in 0..3 {
                         nm.g[D0 + i][2 + j] += sd.range((d + i) as isize, skip, n);
                     }
