@@ -123,7 +123,9 @@ fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &m
     for r in stretches {
         let mut m = FIRST.map(|f| Stiction::mid_record(s, j, u[r.start], f * s));
         let mut apart = [false, true, true];
-        for k in r.clone() {
+        let mut k = r.start;
+        // Until the starts' states meet, each runs on its own.
+        while k < r.end && (apart[1] || apart[2]) {
             let a = m[0].step(u[k]);
             v0[k] = a;
             for (i, out) in [(1, &mut *v1), (2, &mut *v2)] {
@@ -136,7 +138,15 @@ fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &m
                     out[k] = a;
                 }
             }
+            k += 1;
         }
+        // Then they are one valve.
+        let valve = &mut m[0];
+        for (out, &x) in v0[k..r.end].iter_mut().zip(&u[k..r.end]) {
+            *out = valve.step(x);
+        }
+        v1[k..r.end].copy_from_slice(&v0[k..r.end]);
+        v2[k..r.end].copy_from_slice(&v0[k..r.end]);
     }
     differs
 }

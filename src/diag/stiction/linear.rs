@@ -61,6 +61,12 @@ pub(crate) struct StretchDesign {
     basis: Vec<f64>,
     /// Columns of the basis.
     width: usize,
+    /// The same columns, each contiguous, and their prefix sums
+    /// (`cum[j][t]` = Σ_{i<t} column j at i).
+    cols: Vec<Vec<f64>>,
+    cum: Vec<Vec<f64>>,
+    /// Prefix sums of y.
+    ycum: Vec<f64>,
     /// Sᵀy.
     sty: Vec<f64>,
     /// ‖P y‖².
@@ -104,7 +110,8 @@ impl StretchDesign {
         let yperp = (dot(y, y) - sty.iter().map(|v| v * v).sum::<f64>()).max(0.0);
         let width = cols.len();
         let basis = (0..n).flat_map(|t| cols.iter().map(move |c| c[t])).collect();
-        StretchDesign { range, y: y.to_vec(), basis, width, sty, yperp }
+        let cum = cols.iter().map(|c| prefix(c)).collect();
+        StretchDesign { range, y: y.to_vec(), basis, width, cols, cum, ycum: prefix(y), sty, yperp }
     }
 }
 
@@ -118,6 +125,17 @@ fn orthonormal(cols: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let r = qr.thin_R();
     let big = (0..cols.len()).map(|j| r[(j, j)].abs()).fold(0.0f64, f64::max);
     (0..cols.len()).filter(|&j| r[(j, j)].abs() > 1e-9 * big).map(|j| (0..n).map(|i| q[(i, j)]).collect()).collect()
+}
+
+/// Σ_{i<t} x(i) for t = 0 … n.
+fn prefix(x: &[f64]) -> Vec<f64> {
+    let mut acc = 0.0;
+    std::iter::once(0.0)
+        .chain(x.iter().map(|v| {
+            acc += v;
+            acc
+        }))
+        .collect()
 }
 
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -168,6 +186,83 @@ pub(crate) struct Eval {
 pub(crate) struct Scratch {
     z: Vec<f64>,
     proj: Vec<f64>,
+    c0: Vec<f64>,
+    c1: Vec<f64>,
+}
+
+/// [`gram`] at every delay of `delays` (τ and the family from `dy`, its
+/// delay ignored) from one pass of the filters. The filters start in the
+/// steady state of the first input, so at delay d they hold it for d
+/// samples and are then the delay-0 filters shifted by d: the filters'
+/// own products are prefix sums of the delay-0 ones, and the products
+/// with y and the basis one contiguous dot product each.
+fn gram_delays(s: &StretchDesign, w: &[f64], dy: Dynamics, delays: &[usize], scratch: &mut Scratch) -> Vec<[f64; 5]> {
+    let n = w.len();
+    let Scratch { z, c0, c1, .. } = scratch;
+    input(w, dy.family, z);
+    let a = (-1.0 / dy.tau).exp();
+    let z0 = z[0];
+    let (mut p0, mut p1) = (z0, z0);
+    c0.clear();
+    c1.clear();
+    // Prefix sums of c0², c0c1 and c1².
+    let mut own = Vec::with_capacity(n + 1);
+    let mut acc = [0.0f64; 3];
+    own.push(acc);
+    for &zin in z.iter() {
+        let f0 = a * p0 + (1.0 - a) * zin;
+        let f1 = a * p1 + p0 - a * f0;
+        p0 = f0;
+        p1 = f1;
+        c0.push(f0);
+        c1.push(f1);
+        acc[0] += f0 * f0;
+        acc[1] += f0 * f1;
+        acc[2] += f1 * f1;
+        own.push(acc);
+    }
+    let m = s.width;
+    delays
+        .iter()
+        .map(|&d| {
+            // Samples before the filters start (held at z0), and after.
+            let pre = d.min(n);
+            let len = n - pre;
+            let held = pre as f64 * z0 * z0;
+            let o = own[len];
+            let (y_pre, y_post) = (s.ycum[pre], &s.y[pre..]);
+            let mut g = [held + o[0], held + o[1], held + o[2], z0 * y_pre + dot(&c0[..len], y_post), z0 * y_pre + dot(&c1[..len], y_post)];
+            for j in 0..m {
+                let col = &s.cols[j][pre..];
+                let q0 = z0 * s.cum[j][pre] + dot(&c0[..len], col);
+                let q1 = z0 * s.cum[j][pre] + dot(&c1[..len], col);
+                let cy = s.sty[j];
+                g[0] -= q0 * q0;
+                g[1] -= q0 * q1;
+                g[2] -= q1 * q1;
+                g[3] -= q0 * cy;
+                g[4] -= q1 * cy;
+            }
+            g
+        })
+        .collect()
+}
+
+/// The filters' input: w itself (self-regulating) or its running sum about
+/// its mean (integrating).
+fn input(w: &[f64], family: Family, z: &mut Vec<f64>) {
+    z.clear();
+    match family {
+        Family::SelfRegulating => z.extend_from_slice(w),
+        Family::Integrating => {
+            let mean = w.iter().sum::<f64>() / w.len() as f64;
+            let mut acc = 0.0;
+            z.extend(w.iter().map(|v| {
+                acc += v - mean;
+                acc
+            }));
+        }
+    }
 }
 
 /// The projected normal equations of one stretch for input `w`: the
@@ -176,18 +271,7 @@ pub(crate) struct Scratch {
 fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch, mut keep: Option<(&mut Vec<f64>, &mut Vec<f64>)>) -> [f64; 5] {
     let n = w.len();
     let z = &mut scratch.z;
-    z.clear();
-    match dy.family {
-        Family::SelfRegulating => z.extend_from_slice(w),
-        Family::Integrating => {
-            let mean = w.iter().sum::<f64>() / n as f64;
-            let mut acc = 0.0;
-            z.extend(w.iter().map(|v| {
-                acc += v - mean;
-                acc
-            }));
-        }
-    }
+    input(w, dy.family, z);
     let a = (-1.0 / dy.tau).exp();
     let m = s.width;
     let proj = &mut scratch.proj;
@@ -235,7 +319,9 @@ fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch, mut k
 }
 
 /// RSS of the best (b₀, b₁, c) for input `w` (full record length, indexed
-/// by the stretches' ranges) through `dy`.
+/// by the stretches' ranges) through `dy`: the reference of [`best`]'s
+/// all-delays pass.
+#[cfg(test)]
 pub(crate) fn evaluate(design: &Design, w: &[f64], dy: Dynamics, scratch: &mut Scratch) -> Eval {
     let mut g = [0.0f64; 5];
     for s in &design.stretches {
@@ -244,6 +330,10 @@ pub(crate) fn evaluate(design: &Design, w: &[f64], dy: Dynamics, scratch: &mut S
             *a += b;
         }
     }
+    eval(design, g)
+}
+
+fn eval(design: &Design, g: [f64; 5]) -> Eval {
     let (b0, b1) = solve2(g);
     let rss = (design.rss_slow() - (b0 * g[3] + b1 * g[4])).max(0.0);
     Eval { rss, gain: b0 + b1 }
@@ -299,12 +389,21 @@ fn solve2(g: [f64; 5]) -> (f64, f64) {
 pub(crate) fn best(design: &Design, w: &[f64], family: Family, max_tau: f64, max_delay: usize) -> (Dynamics, Eval) {
     let mut scratch = Scratch::default();
     let mut best: Option<(Dynamics, Eval)> = None;
+    let delays: Vec<usize> = DELAY_GRID.iter().copied().filter(|&d| d <= max_delay.max(DELAY_GRID[0])).collect();
     for &tau in TAU_GRID.iter().filter(|&&t| t <= max_tau.max(TAU_GRID[0])) {
-        for &delay in DELAY_GRID.iter().filter(|&&d| d <= max_delay.max(DELAY_GRID[0])) {
-            let dy = Dynamics { tau, delay, family };
-            let e = evaluate(design, w, dy, &mut scratch);
+        let dy = Dynamics { tau, delay: 0, family };
+        let mut sums = vec![[0.0f64; 5]; delays.len()];
+        for s in &design.stretches {
+            for (acc, g) in sums.iter_mut().zip(gram_delays(s, &w[s.range.clone()], dy, &delays, &mut scratch)) {
+                for (a, b) in acc.iter_mut().zip(g) {
+                    *a += b;
+                }
+            }
+        }
+        for (&delay, g) in delays.iter().zip(sums) {
+            let e = eval(design, g);
             if best.is_none_or(|b| e.rss < b.1.rss) {
-                best = Some((dy, e));
+                best = Some((Dynamics { tau, delay, family }, e));
             }
         }
     }
@@ -341,6 +440,38 @@ mod tests {
         fitted(&design, &u, dy, &mut out);
         let rss: f64 = y.iter().zip(&out).map(|(a, b)| (a - b).powi(2)).sum();
         assert!((rss - e.rss).abs() < 1e-6 * (1.0 + e.rss), "{rss} vs {}", e.rss);
+    }
+
+    /// The all-delays pass gives each delay's one-pass Gram, for both
+    /// families, over two stretches, with delays longer than a stretch.
+    #[test]
+    fn all_delays_match_one_delay_at_a_time() {
+        let n = 900;
+        let mut rng = crate::sim::signal::rng(11);
+        let u = crate::sim::signal::held_binary(&mut rng, n, 9, 3.0);
+        let noise = crate::testing::noise(n, 12);
+        let y: Vec<f64> = (0..n).map(|k| 0.3 * u[k.saturating_sub(3)] + 0.1 * noise[k] + 0.001 * k as f64).collect();
+        let design = Design::new(&y, &[0..20, 30..n]);
+        let mut scratch = Scratch::default();
+        for family in [Family::SelfRegulating, Family::Integrating] {
+            for tau in [0.25, 5.0, 80.0] {
+                let delays = [1, 4, 24, 30];
+                for s in &design.stretches {
+                    let w = &u[s.range.clone()];
+                    let all = gram_delays(s, w, Dynamics { tau, delay: 0, family }, &delays, &mut scratch);
+                    for (&delay, g) in delays.iter().zip(all) {
+                        let one = gram(s, w, Dynamics { tau, delay, family }, &mut scratch, None);
+                        for (a, b) in g.iter().zip(one) {
+                            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{family:?} τ {tau} d {delay}: {a} against {b}");
+                        }
+                    }
+                }
+            }
+        }
+        let (dy, e) = best(&design, &u, Family::SelfRegulating, 320.0, 24);
+        let one = evaluate(&design, &u, dy, &mut scratch);
+        assert_eq!(dy.delay, 3, "{dy:?}");
+        assert!((e.rss - one.rss).abs() <= 1e-9 * one.rss, "{e:?} {one:?}");
     }
 
     #[test]
