@@ -38,10 +38,14 @@ use std::ops::Range;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 
+/// Smoothing factor of pv's state column s(k − 1), s = EWMA(y) − y.
+pub(crate) const STATE_ALPHA: f64 = 0.2;
 /// Lags of the set point's increments among the columns: Δr(k), …, Δr(k − NR + 1).
 const NR: usize = 2;
-/// pv's and the set point's columns: Δy(k−1), Δy(k−2), Δr(k), Δr(k−1).
-const NF: usize = 2 + NR;
+/// Extra columns: pv's state, then the set point's increments.
+const NX: usize = 1 + NR;
+/// pv's and the set point's columns: Δy(k−1), Δy(k−2), s(k−1), Δr(k), Δr(k−1).
+const NF: usize = 2 + NX;
 /// First column of the input's increments Δw(k−d), Δw(k−d−1), Δw(k−d−2).
 const D0: usize = NF;
 /// The input's level w(k−d) − w̄, and the constant.
@@ -130,9 +134,10 @@ impl Normal {
 pub(crate) struct Criterion<'a> {
     y: &'a [f64],
     stretches: &'a [Range<usize>],
-    /// The set point's columns at each row: Δr(k), Δr(k − 1) (0 outside
-    /// the stretches, where r is not finite, and without a set point).
-    setpoint: [Vec<f64>; NR],
+    /// The extra columns at each row: pv's state s(k − 1) (0 when not
+    /// asked for), the set point's Δr(k), Δr(k − 1) (0 where r is not
+    /// finite, and without a set point); all 0 outside the stretches.
+    extra: [Vec<f64>; NX],
     /// `pre[k]`: the sums of [`NQ`] over the rows j < k.
     pre: Vec<[f64; NQ]>,
 }
@@ -142,10 +147,25 @@ pub(crate) struct Criterion<'a> {
 const SPARSE_SHARE: f64 = 0.1;
 
 impl<'a> Criterion<'a> {
-    pub(crate) fn new(y: &'a [f64], sp: Option<&[f64]>, stretches: &'a [Range<usize>]) -> Criterion<'a> {
-        let setpoint: [Vec<f64>; NR] = std::array::from_fn(|lag| {
+    /// The criterion for `y` over `stretches`, with the set point's columns
+    /// when `sp` is given and pv's state column when `state`.
+    pub(crate) fn new(y: &'a [f64], sp: Option<&[f64]>, stretches: &'a [Range<usize>], state: bool) -> Criterion<'a> {
+        let extra: [Vec<f64>; NX] = std::array::from_fn(|j| {
             let mut c = vec![0.0; y.len()];
-            if let Some(sp) = sp {
+            if j == 0 {
+                if state {
+                    // s(k − 1) at row k; the average starts at the stretch's first pv.
+                    for r in stretches {
+                        let Some(&first) = y.get(r.start) else { continue };
+                        let mut m = first;
+                        for k in r.start..r.end.saturating_sub(1) {
+                            m = (1.0 - STATE_ALPHA) * m + STATE_ALPHA * y[k];
+                            c[k + 1] = m - y[k];
+                        }
+                    }
+                }
+            } else if let Some(sp) = sp {
+                let lag = j - 1;
                 for r in stretches {
                     for k in r.start + 1 + lag..r.end {
                         let v = sp[k - lag] - sp[k - lag - 1];
@@ -166,7 +186,7 @@ impl<'a> Criterion<'a> {
         pre.push(acc);
         for (j, &ok) in valid.iter().enumerate() {
             if ok {
-                let phi = fixed(y, &setpoint, j);
+                let phi = fixed(y, &extra, j);
                 let t = y[j] - y[j - 1];
                 for a in 0..NF {
                     acc[a] += phi[a];
@@ -180,7 +200,7 @@ impl<'a> Criterion<'a> {
             }
             pre.push(acc);
         }
-        Criterion { y, stretches, setpoint, pre }
+        Criterion { y, stretches, extra, pre }
     }
 
     fn sum(&self, a: usize, b: usize) -> [f64; NQ] {
@@ -190,7 +210,7 @@ impl<'a> Criterion<'a> {
     /// The whole row `k` at delay `d` (`wm` the stretch's mean of w).
     fn row(&self, w: &[f64], k: usize, d: usize, wm: f64) -> [f64; P] {
         let mut x = [0.0; P];
-        x[..NF].copy_from_slice(&fixed(self.y, &self.setpoint, k));
+        x[..NF].copy_from_slice(&fixed(self.y, &self.extra, k));
         x[D0] = w[k - d] - w[k - d - 1];
         x[D0 + 1] = w[k - d - 1] - w[k - d - 2];
         x[D0 + 2] = w[k - d - 2] - w[k - d - 3];
@@ -370,9 +390,10 @@ impl<'a> Criterion<'a> {
             let td = Cross::new(&incr, &delta, 1, lo_t, n_td);
             let tl = Cross::new(&incr, &level, 0, lo_t, n_tl);
             let lo_s = dmin as isize;
-            // (A set point that holds still over the stretch adds nothing.)
-            let setpoint: Vec<(usize, Cross, Cross)> = self
-                .setpoint
+            // (A column that is 0 over the stretch adds nothing: a set point
+            // that holds still, the state when not asked for.)
+            let extra: Vec<(usize, Cross, Cross)> = self
+                .extra
                 .iter()
                 .enumerate()
                 .filter(|(_, f)| f[o..r.end].iter().any(|v| *v != 0.0))
@@ -420,8 +441,8 @@ impl<'a> Criterion<'a> {
                         _ => nm.g[LV][a - 1] += v,
                     }
                 }
-                // The set point's columns against δ(k − d − i) and ℓ(k − d).
-                for (j, sd, sl) in &setpoint {
+                // The extra columns against δ(k − d − i) and ℓ(k − d).
+                for (j, sd, sl) in &extra {
                     for i in 0..3 {
                         nm.g[D0 + i][2 + j] += sd.range((d + i) as isize, skip, n);
                     }
@@ -495,13 +516,13 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// pv's and the set point's columns of row `k`: Δy(k−1), Δy(k−2), Δr(k), Δr(k−1).
-fn fixed(y: &[f64], setpoint: &[Vec<f64>; NR], k: usize) -> [f64; NF] {
+/// pv's and the set point's columns of row `k`: Δy(k−1), Δy(k−2), s(k−1), Δr(k), Δr(k−1).
+fn fixed(y: &[f64], extra: &[Vec<f64>; NX], k: usize) -> [f64; NF] {
     let mut x = [0.0; NF];
     x[0] = y[k - 1] - y[k - 2];
     x[1] = y[k - 2] - y[k - 3];
-    for j in 0..NR {
-        x[2 + j] = setpoint[j][k];
+    for j in 0..NX {
+        x[2 + j] = extra[j][k];
     }
     x
 }
@@ -523,7 +544,7 @@ mod tests {
             y[k] = 0.8 * y[k - 1] + 0.2 * 1.5 * w[k - 2] + 0.01 * noise[k];
         }
         let r = [0..n];
-        let (d, rss, rows) = Criterion::new(&y, None, &r).best_delay(&w, 1..=5).unwrap();
+        let (d, rss, rows) = Criterion::new(&y, None, &r, true).best_delay(&w, 1..=5).unwrap();
         assert_eq!(d, 2);
         let sigma2 = rss / rows as f64;
         assert!(sigma2 < 2.0 * 2.0 * 1e-4, "{sigma2}");
@@ -533,7 +554,7 @@ mod tests {
     }
 
     fn rss_or(y: &[f64], w: &[f64], r: &[Range<usize>]) -> (f64, usize) {
-        Criterion::new(y, None, r).plain(w, 2).unwrap()
+        Criterion::new(y, None, r, true).plain(w, 2).unwrap()
     }
 
     /// A pv that follows its set point within the sample: the set point's
@@ -547,8 +568,8 @@ mod tests {
         let y: Vec<f64> = (0..n).map(|k| 0.7 * sp[k] + 0.3 * sp[k.saturating_sub(1)] + 0.01 * noise[k]).collect();
         let w: Vec<f64> = (0..n).map(|k| (k as f64 / 7.0).sin()).collect();
         let r = [0..n];
-        let (_, with, rows) = Criterion::new(&y, Some(&sp), &r).best_delay(&w, 1..=3).unwrap();
-        let (_, without, _) = Criterion::new(&y, None, &r).best_delay(&w, 1..=3).unwrap();
+        let (_, with, rows) = Criterion::new(&y, Some(&sp), &r, false).best_delay(&w, 1..=3).unwrap();
+        let (_, without, _) = Criterion::new(&y, None, &r, false).best_delay(&w, 1..=3).unwrap();
         assert!(with / (rows as f64) < 4.0 * 1e-4, "{}", with / rows as f64);
         assert!(without > 100.0 * with, "{without} against {with}");
     }
@@ -582,7 +603,7 @@ mod tests {
         for k in 1..n {
             y[k] += 0.3 * (sp[k] - 50.0).max(0.0) * (k % 2) as f64;
         }
-        let c = Criterion::new(&y, Some(&sp), &stretches);
+        let c = Criterion::new(&y, Some(&sp), &stretches, true);
         let changes = c.changes(&w).expect("a sticky valve changes rarely");
         assert!(changes.iter().map(Vec::len).sum::<usize>() > 20);
         for d in 1..=8 {

@@ -37,6 +37,7 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 use super::arx;
 use super::linear::{self, Design, Dynamics, Eval, Family};
+use super::thresholds;
 use crate::sim::stiction::Stiction;
 
 /// J/S values of the coarse grid.
@@ -248,7 +249,12 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         return None;
     }
     let d_max = max_delay.clamp(1, MAX_DELAY);
-    let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches);
+    // pv's state column only for a loop slower than the fast limit at the
+    // fitted resolution (`arx` module docs): one that settles within a few
+    // samples has no state beyond its last increments, and the column then
+    // only gives a valve model room to fit op's snapshot noise.
+    let slow = lin.0.tau + lin.0.delay as f64 > thresholds::FAST_SAMPLES;
+    let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches, slow);
     let (d_lin, rss_lin, rows) = criterion.best_delay(&u, 1..=d_max)?;
     let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
