@@ -2,12 +2,13 @@
 //! from its own past, the set point's and the valve's (ARX form, Ljung 1999
 //! §4.2),
 //!
-//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + r₀ Δr(k) + r₁ Δr(k−1)
+//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + h s(k−1) + r₀ Δr(k) + r₁ Δr(k−1)
 //!           + Σ_{i=0..2} bᵢ Δw(k−d−i) + c (w(k−d) − w̄) + e₀ + ε(k),
 //!
 //! w the input (op for the linear model, the stiction model's valve
 //! position for the Hammerstein one), d ≥ 1, r the set point (its columns
-//! are 0 without one). The Δw terms carry a self-regulating process, the
+//! are 0 without one), s = EWMA(y) − y pv's smoothed state (for slow loops
+//! only, [`STATE_ALPHA`]). The Δw terms carry a self-regulating process, the
 //! level term an integrating one.
 //!
 //! Why not the output error of op → pv: in closed loop op is computed from
@@ -32,6 +33,22 @@
 //! point's moves are explained by it in either. Two lags, chosen on the
 //! benchmark's calibration half from one to four (combined 0.760, 0.760,
 //! 0.747, 0.743; of the first two, the one that flags fewer free valves).
+//!
+//! Why the smoothed state: the controller runs faster than the historian
+//! logs, so op integrates many readings of pv between two logged samples
+//! and carries a less noisy estimate of the process state than pv's last
+//! two logged increments. Without s the criterion credited op with that,
+//! whatever the valve did: on 78 of the 103 sticky valves of the benchmark
+//! the fit missed, even the true valve position (known to the simulator)
+//! predicted pv worse than op. It is used only for loops slower than the
+//! fast limit (τ + delay above 4 samples at the fitted resolution, the limit
+//! of the stuck-segments method): a loop that settles within a few samples
+//! has no state beyond its last increments, and the column only gave a
+//! valve model room to fit op's snapshot noise (free flow valves read
+//! possible). One smoothing factor, 0.2, against {0.5, 0.2}: a tie on the
+//! calibration half (0.773), and the second moves plant-oscillation's free
+//! LC1 to possible (and its TC1 to unlikely) where the first leaves every
+//! sample-log verdict as it was.
 
 use std::ops::Range;
 
