@@ -82,6 +82,10 @@ pub(crate) struct Fit {
     pub decimation: usize,
     /// The fitted first break-away, × S.
     pub first: f64,
+    /// Both one-step models had pv's smoothed state (a slow loop), and the
+    /// set point's moves (a set point logged that moved in the stretches).
+    pub state: bool,
+    pub setpoint: bool,
 }
 
 /// The fitted series at the record's sampling (for drawing): valve position
@@ -379,6 +383,8 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         r2_stiction: r2(eval.rss),
         decimation: q,
         first,
+        state: slow,
+        setpoint: sp.as_ref().is_some_and(|r| stretches.iter().any(|st| r[st.clone()].windows(2).any(|w| w[1] != w[0] && (w[1] - w[0]).is_finite()))),
     };
     // The drawn series at the record's own sampling.
     let series = full_series(p, &fit);

@@ -735,8 +735,14 @@ fn hammerstein_report(f: &hammerstein::Fit, percent: bool) -> MethodReport {
             "; J ≈ 0 (J/S {jr:.2}): the fit reads a deadband (backlash) as well as stick-slip, and the data cannot tell them apart"
         );
     }
+    let shared = match (f.state, f.setpoint) {
+        (true, true) => "; both one-step models also had pv's smoothed state (a slow loop) and the set point's moves",
+        (true, false) => "; both one-step models also had pv's smoothed state (a slow loop)",
+        (false, true) => "; both one-step models also had the set point's moves",
+        (false, false) => "",
+    };
     let reason = format!(
-        "a valve with S = {:.2}{unit} ({:.2}–{:.2}) and J = {:.2}{unit} ({:.2}–{:.2}) in series with a {} model (τ {:.1} samples, delay {}) leaves {:.0} % less residual than the best linear model (LR {:.1} over N_eff {:.0}; no below {}, stiction from {}); op explains {:.0} % of pv's variance linearly, {:.0} % with stiction{}{}",
+        "a valve with S = {:.2}{unit} ({:.2}–{:.2}) and J = {:.2}{unit} ({:.2}–{:.2}) in series with a {} model (τ {:.1} samples, delay {}) leaves {:.0} % less residual than the best linear model (LR {:.1} over N_eff {:.0}; no below {}, stiction from {}); op explains {:.0} % of pv's variance linearly, {:.0} % with stiction{}{shared}{}",
         f.s,
         f.s_interval[0],
         f.s_interval[1],
