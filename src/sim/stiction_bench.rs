@@ -17,14 +17,16 @@
 //! - the valve is linear, sticky (Choudhury, Thornhill & Shah 2005, or the
 //!   single-layer model of He et al. 2007), or has a deadband without slip;
 //! - measurement noise, loads (first-order random), external oscillating
-//!   disturbances (sine, square), set-point steps or a cascade master's
-//!   moving set point, manual spells (mode tag logged or not), op
+//!   disturbances (sine, square), set-point steps, a cascade master's
+//!   moving set point or an MPC's ramps written at the logging instant,
+//!   manual spells (mode tag logged or not), op
 //!   saturation, a frozen transmitter, a slowly drifting sensor, spikes;
 //! - the log: pv rounded to a resolution, or compressed (stored on change
 //!   with a deadband, then held or interpolated), op held for several
 //!   periods by a slow output card;
 //! - records of 200 to 20 000 samples that start mid-operation (after a
 //!   burn-in), sampled from 0.1 s to 1 min.
+//! - flow and pressure loops logged slower than they settle ([`Case::fast`]).
 //!
 //! ```
 //! use forensics::sim::stiction_bench::{Case, simulate};

@@ -32,7 +32,9 @@
 //! whether or not the valve had one. With Δr in both models the set
 //! point's moves are explained by it in either. Two lags, chosen on the
 //! benchmark's calibration half from one to four (combined 0.760, 0.760,
-//! 0.747, 0.743; of the first two, the one that flags fewer free valves).
+//! 0.747, 0.743, before the state column and the benchmark's set-point
+//! steps of one sample; of the first two, the one that flags fewer free
+//! valves).
 //!
 //! Why the smoothed state: the controller runs faster than the historian
 //! logs, so op integrates many readings of pv between two logged samples
@@ -365,8 +367,8 @@ impl<'a> Criterion<'a> {
         };
         let y = self.y;
         // Lags of δ and ℓ against pv's increment Δy(j) (for t, x₀ and x₁,
-        // which are its lags 0, 1, 2: L = d + i − a) and against the set
-        // point's columns (L = d + i), as offsets from their smallest.
+        // which are its lags 0, 1, 2: L = d + i − a) and against the extra
+        // columns (L = d + i), as offsets from their smallest.
         let lo_t = dmin as isize - 2;
         let (n_td, n_tl) = (dmax - dmin + 5, dmax - dmin + 3);
         let (n_sd, n_sl) = (dmax - dmin + 3, dmax - dmin + 1);
