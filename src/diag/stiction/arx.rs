@@ -222,6 +222,12 @@ impl<'a> Criterion<'a> {
         Criterion { y, stretches, extra, pre }
     }
 
+    /// The set point's columns are not all 0: a set point was given and
+    /// moved in the stretches.
+    pub(crate) fn has_setpoint_moves(&self) -> bool {
+        self.extra[1..].iter().any(|c| c.iter().any(|v| *v != 0.0))
+    }
+
     fn sum(&self, a: usize, b: usize) -> [f64; NQ] {
         std::array::from_fn(|i| self.pre[b][i] - self.pre[a][i])
     }

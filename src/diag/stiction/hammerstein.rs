@@ -384,9 +384,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         decimation: q,
         first,
         state: slow,
-        setpoint: sp
-            .as_ref()
-            .is_some_and(|r| stretches.iter().any(|st| r[st.clone()].windows(2).any(|w| w[1] != w[0] && (w[1] - w[0]).is_finite()))),
+        setpoint: criterion.has_setpoint_moves(),
     };
     // The drawn series at the record's own sampling.
     let series = full_series(p, &fit);

@@ -56,13 +56,8 @@ pub(crate) struct StretchDesign {
     pub range: Range<usize>,
     /// pv over the stretch.
     y: Vec<f64>,
-    /// Orthonormal columns (offset, line, cosines), row-major: sample t's
-    /// values at `basis[t * width..(t + 1) * width]`.
-    basis: Vec<f64>,
-    /// Columns of the basis.
-    width: usize,
-    /// The same columns, each contiguous, and their prefix sums
-    /// (`cum[j][t]` = Σ_{i<t} column j at i).
+    /// Orthonormal columns (offset, line, cosines), each contiguous, and
+    /// their prefix sums (`cum[j][t]` = Σ_{i<t} column j at i).
     cols: Vec<Vec<f64>>,
     cum: Vec<Vec<f64>>,
     /// Prefix sums of y.
@@ -108,10 +103,8 @@ impl StretchDesign {
         let cols = orthonormal(&cols);
         let sty: Vec<f64> = cols.iter().map(|c| dot(c, y)).collect();
         let yperp = (dot(y, y) - sty.iter().map(|v| v * v).sum::<f64>()).max(0.0);
-        let width = cols.len();
-        let basis = (0..n).flat_map(|t| cols.iter().map(move |c| c[t])).collect();
         let cum = cols.iter().map(|c| prefix(c)).collect();
-        StretchDesign { range, y: y.to_vec(), basis, width, cols, cum, ycum: prefix(y), sty, yperp }
+        StretchDesign { range, y: y.to_vec(), cols, cum, ycum: prefix(y), sty, yperp }
     }
 }
 
@@ -185,7 +178,6 @@ pub(crate) struct Eval {
 #[derive(Default)]
 pub(crate) struct Scratch {
     z: Vec<f64>,
-    proj: Vec<f64>,
     c0: Vec<f64>,
     c1: Vec<f64>,
 }
@@ -221,7 +213,6 @@ fn gram_delays(s: &StretchDesign, w: &[f64], dy: Dynamics, delays: &[usize], scr
         acc[2] += f1 * f1;
         own.push(acc);
     }
-    let m = s.width;
     delays
         .iter()
         .map(|&d| {
@@ -232,7 +223,7 @@ fn gram_delays(s: &StretchDesign, w: &[f64], dy: Dynamics, delays: &[usize], scr
             let o = own[len];
             let (y_pre, y_post) = (s.ycum[pre], &s.y[pre..]);
             let mut g = [held + o[0], held + o[1], held + o[2], z0 * y_pre + dot(&c0[..len], y_post), z0 * y_pre + dot(&c1[..len], y_post)];
-            for j in 0..m {
+            for j in 0..s.cols.len() {
                 let col = &s.cols[j][pre..];
                 let q0 = z0 * s.cum[j][pre] + dot(&c0[..len], col);
                 let q1 = z0 * s.cum[j][pre] + dot(&c1[..len], col);
@@ -265,25 +256,20 @@ fn input(w: &[f64], family: Family, z: &mut Vec<f64>) {
     }
 }
 
-/// The projected normal equations of one stretch for input `w`: the
-/// Laguerre filters and every inner product in one pass (the filters into
-/// `keep` when given).
-fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch, mut keep: Option<(&mut Vec<f64>, &mut Vec<f64>)>) -> [f64; 5] {
+/// The projected normal equations of one stretch for input `w` at one
+/// delay: the Laguerre filters and every inner product in one pass, the
+/// reference of [`gram_delays`].
+#[cfg(test)]
+fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch) -> [f64; 5] {
     let n = w.len();
     let z = &mut scratch.z;
     input(w, dy.family, z);
     let a = (-1.0 / dy.tau).exp();
-    let m = s.width;
-    let proj = &mut scratch.proj;
-    proj.clear();
-    proj.resize(2 * m, 0.0);
+    let m = s.cols.len();
+    let mut proj = vec![0.0; 2 * m];
     let (mut g00, mut g01, mut g11, mut g0y, mut g1y) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let z0 = z[0];
     let (mut p0, mut p1) = (z0, z0);
-    if let Some((f0, f1)) = keep.as_mut() {
-        f0.clear();
-        f1.clear();
-    }
     for k in 0..n {
         let zin = if k >= dy.delay { z[k - dy.delay] } else { z0 };
         let c0 = a * p0 + (1.0 - a) * zin;
@@ -296,14 +282,9 @@ fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch, mut k
         g11 += c1 * c1;
         g0y += c0 * y;
         g1y += c1 * y;
-        let row = &s.basis[k * m..(k + 1) * m];
-        for (j, &b) in row.iter().enumerate() {
-            proj[j] += b * c0;
-            proj[m + j] += b * c1;
-        }
-        if let Some((f0, f1)) = keep.as_mut() {
-            f0.push(c0);
-            f1.push(c1);
+        for (j, col) in s.cols.iter().enumerate() {
+            proj[j] += col[k] * c0;
+            proj[m + j] += col[k] * c1;
         }
     }
     let mut g = [g00, g01, g11, g0y, g1y];
@@ -325,7 +306,7 @@ fn gram(s: &StretchDesign, w: &[f64], dy: Dynamics, scratch: &mut Scratch, mut k
 pub(crate) fn evaluate(design: &Design, w: &[f64], dy: Dynamics, scratch: &mut Scratch) -> Eval {
     let mut g = [0.0f64; 5];
     for s in &design.stretches {
-        let gs = gram(s, &w[s.range.clone()], dy, scratch, None);
+        let gs = gram(s, &w[s.range.clone()], dy, scratch);
         for (a, b) in g.iter_mut().zip(gs) {
             *a += b;
         }
@@ -345,26 +326,23 @@ pub(crate) fn fitted(design: &Design, w: &[f64], dy: Dynamics, out: &mut [f64]) 
     let mut g = [0.0f64; 5];
     let mut per: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
     for s in &design.stretches {
-        let (mut f0, mut f1) = (Vec::new(), Vec::new());
-        let gs = gram(s, &w[s.range.clone()], dy, &mut scratch, Some((&mut f0, &mut f1)));
-        for (a, b) in g.iter_mut().zip(gs) {
+        let gs = gram_delays(s, &w[s.range.clone()], dy, &[dy.delay], &mut scratch);
+        for (a, b) in g.iter_mut().zip(gs[0]) {
             *a += b;
         }
-        per.push((f0, f1));
+        // The filters at the delay: held at the first input, then the
+        // delay-0 filters shifted.
+        let z0 = scratch.z[0];
+        let shifted = |c: &[f64]| -> Vec<f64> { (0..c.len()).map(|k| if k >= dy.delay { c[k - dy.delay] } else { z0 }).collect() };
+        per.push((shifted(&scratch.c0), shifted(&scratch.c1)));
     }
     let (b0, b1) = solve2(g);
     for (s, (f0, f1)) in design.stretches.iter().zip(per) {
         let r: Vec<f64> = s.y.iter().zip(f0.iter().zip(&f1)).map(|(y, (a, b))| y - b0 * a - b1 * b).collect();
         // The slow part is the projection of the rest onto the basis.
-        let m = s.width;
-        let mut c = vec![0.0; m];
-        for (t, rt) in r.iter().enumerate() {
-            for (j, cj) in c.iter_mut().enumerate() {
-                *cj += s.basis[t * m + j] * rt;
-            }
-        }
+        let c: Vec<f64> = s.cols.iter().map(|col| dot(col, &r)).collect();
         for (t, k) in s.range.clone().enumerate() {
-            let slow: f64 = (0..m).map(|j| s.basis[t * m + j] * c[j]).sum();
+            let slow: f64 = s.cols.iter().zip(&c).map(|(col, cj)| col[t] * cj).sum();
             out[k] = b0 * f0[t] + b1 * f1[t] + slow;
         }
     }
@@ -460,7 +438,7 @@ mod tests {
                     let w = &u[s.range.clone()];
                     let all = gram_delays(s, w, Dynamics { tau, delay: 0, family }, &delays, &mut scratch);
                     for (&delay, g) in delays.iter().zip(all) {
-                        let one = gram(s, w, Dynamics { tau, delay, family }, &mut scratch, None);
+                        let one = gram(s, w, Dynamics { tau, delay, family }, &mut scratch);
                         for (a, b) in g.iter().zip(one) {
                             assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{family:?} τ {tau} d {delay}: {a} against {b}");
                         }

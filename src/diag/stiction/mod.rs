@@ -483,11 +483,10 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         let s_min = (s_max / 200.0).max(0.02 * s_max.min(1.0));
         let fam_given = input.integrating.map(|i| if i { Family::Integrating } else { Family::SelfRegulating });
         let family = fam_given.unwrap_or_else(|| infer_family(&uc, &p, kind));
-        let sp_abs: Option<Vec<f64>> = input.sp.map(|_| p.y.iter().zip(&p.e).map(|(y, e)| y + e).collect());
         let problem = hammerstein::Problem {
             u: &uc,
             y: &p.y,
-            sp: sp_abs.as_deref(),
+            sp: input.sp,
             stretches: &p.stretches,
             family,
             s_max,
