@@ -17,7 +17,8 @@ pub enum Exclusion {
     /// op at the end of its travel (within 0.5 %).
     Saturated,
     /// pv repeats the same value longer than its own repeat rate allows: a
-    /// frozen transmitter or historian compression.
+    /// frozen transmitter or historian compression (on a coarse pv, only
+    /// while op travels more than 20 % of its range: see `frozen_travel`).
     PvHeld,
     /// A usable run too short to analyse.
     Short,
@@ -97,7 +98,7 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
         while j < n && reason[j].is_none() && reason[k].is_none() && pv[j] == pv[k] {
             j += 1;
         }
-        if j - k >= crit {
+        if j - k >= crit && (!pvq.coarse || frozen_travel(&u[k..j], percent)) {
             for r in &mut reason[k..j] {
                 *r = Some(Exclusion::PvHeld);
             }
@@ -140,6 +141,20 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
 
 /// op in % of its range when it lies in the range (98 % of samples within
 /// 2 % of it), else op as it is.
+/// A held pv on a coarse record (quantised or stored on change) is the
+/// historian's: a stuck valve's pv holds still too, and that is the
+/// evidence. It is a frozen transmitter only when op travels further
+/// during it than any stick band of the fit (`FROZEN_TRAVEL_PCT`), as the
+/// controller winds up against a reading that never moves.
+fn frozen_travel(u: &[f64], percent: bool) -> bool {
+    let (lo, hi) = u.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    percent && hi - lo > FROZEN_TRAVEL_PCT
+}
+
+/// op travel (% of travel) over a held pv beyond which a coarse record's
+/// hold is a frozen transmitter: the Hammerstein grid's largest S.
+const FROZEN_TRAVEL_PCT: f64 = 20.0;
+
 fn travel_scale(op: &[f64], range: Option<[f64; 2]>) -> (bool, Vec<f64>) {
     let [lo, hi] = range.unwrap_or([0.0, 100.0]);
     let span = hi - lo;
@@ -209,5 +224,33 @@ mod tests {
         // op outside its range is used as it is.
         let big: Vec<f64> = op.iter().map(|v| v * 4.0).collect();
         assert!(!prepare(&pv, &big, None, None, None).percent);
+    }
+
+    /// On a quantised pv the holds of a stuck valve stay in (they are the
+    /// evidence); a hold while op winds up across a fifth of its travel is
+    /// a frozen transmitter and goes.
+    #[test]
+    fn coarse_pv_keeps_stick_holds_and_drops_a_frozen_transmitter() {
+        let n = 900;
+        let noise = crate::testing::noise(n, 2);
+        // Stick-slip: pv holds for 40 samples while op ramps 3 %, then jumps.
+        let mut pv = vec![0.0; n];
+        let mut op = vec![0.0; n];
+        for k in 0..n {
+            let cycle = (k / 40) % 2;
+            op[k] = 50.0 + if cycle == 0 { 0.075 * (k % 40) as f64 } else { 3.0 - 0.075 * (k % 40) as f64 };
+            pv[k] = (10.0 + if cycle == 0 { 0.5 } else { -0.5 } + 0.02 * noise[k]).round();
+        }
+        // Then the transmitter freezes while op winds up by 30 %.
+        for k in 700..800 {
+            pv[k] = pv[699];
+            op[k] = 50.0 + 0.3 * (k - 700) as f64;
+        }
+        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]));
+        assert!(p.pv.coarse);
+        let held: Vec<(usize, usize)> = p.excluded.iter().filter(|e| e.reason == Exclusion::PvHeld).map(|e| (e.start, e.end)).collect();
+        assert_eq!(held.len(), 1, "{held:?}");
+        assert!(held[0].0 <= 700 && (800..840).contains(&held[0].1), "{held:?}");
+        assert!(p.stretches.iter().any(|r| r.start == 0 && r.end >= 680), "{:?}", p.stretches);
     }
 }
