@@ -797,6 +797,52 @@ fn flat_pv(input: &StictionInput) -> Option<f64> {
     Some(hi - lo)
 }
 
+/// The process gain's sign read off the controller: op's increments
+/// regressed on the control error e and its increment, Δop(k) = a e(k) +
+/// b Δe(k) + c (a PI law at the logged rate), and the sign of the summed t
+/// statistics of a and b, when it is clear (|t| ≥ 3). A loop under control
+/// acts against its error, so the controller's sign is the process gain's.
+/// Unlike the output-error fit's gain, it cannot be turned round by the
+/// controller's inverse (a linear filter of op that rebuilds pv through
+/// the controller fits with either sign).
+fn controller_sign(p: &prepare::Prepared) -> Option<f64> {
+    let mut g = [[0.0f64; 3]; 3];
+    let mut b = [0.0f64; 3];
+    let (mut tt, mut n) = (0.0, 0usize);
+    for r in &p.stretches {
+        for k in r.start + 1..r.end {
+            let (e, e1) = (p.e[k], p.e[k - 1]);
+            if !(e.is_finite() && e1.is_finite()) {
+                continue;
+            }
+            let x = [e, e - e1, 1.0];
+            let t = p.u[k] - p.u[k - 1];
+            for i in 0..3 {
+                b[i] += x[i] * t;
+                for j in 0..3 {
+                    g[i][j] += x[i] * x[j];
+                }
+            }
+            tt += t * t;
+            n += 1;
+        }
+    }
+    if n < 50 {
+        return None;
+    }
+    let gm = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[i][j] + if i == j { 1e-12 * g[i][i].max(1e-300) } else { 0.0 });
+    let inv = {
+        use faer::linalg::solvers::Solve;
+        gm.llt(faer::Side::Lower).ok()?.solve(faer::Mat::<f64>::identity(3, 3))
+    };
+    let coef: Vec<f64> = (0..3).map(|i| (0..3).map(|j| inv[(i, j)] * b[j]).sum()).collect();
+    let explained: f64 = (0..3).map(|i| coef[i] * b[i]).sum();
+    let s2 = (tt - explained).max(0.0) / (n - 3) as f64;
+    let t = |i: usize| coef[i] / (s2 * inv[(i, i)]).sqrt().max(1e-300);
+    let sum = t(0) + t(1);
+    (sum.abs() >= 3.0).then_some(sum.signum())
+}
+
 fn stuck_report(
     p: &prepare::Prepared,
     fit: Option<&hammerstein::Fit>,
@@ -853,7 +899,7 @@ fn stuck_report(
             format!("pv does not follow the valve within a few samples (fitted τ + delay ≈ {:.1} samples)", tau + delay),
         );
     }
-    let gain_sign = fit.map_or(1.0, |f| if f.linear.1.gain < 0.0 { -1.0 } else { 1.0 });
+    let gain_sign = controller_sign(p).unwrap_or_else(|| fit.map_or(1.0, |f| if f.linear.1.gain < 0.0 { -1.0 } else { 1.0 }));
     let w = if tau.is_finite() { (tau + delay).round().clamp(2.0, 10.0) as usize } else { 2 };
     let s = stuck::search(&p.y, &p.u, &p.sp_moves, &p.stretches, gain_sign, w, p.pv.resolution);
     let share = (s.consistent as f64 + 0.5) / ((s.consistent + s.inconsistent) as f64 + 1.0);
@@ -1108,5 +1154,25 @@ mod tests {
         assert_eq!(LoopKind::from_name("XC1"), Some(LoopKind::Other));
         assert_eq!(LoopKind::from_name("L"), None);
         assert_eq!(LoopKind::from_name("pump"), None);
+    }
+
+    /// The process gain's sign comes from the controller, which the output-
+    /// error fit's gain cannot be trusted for under feedback: on benchmark
+    /// case 576 (a sticky pressure valve, gain +1.35, in a limit cycle) that
+    /// fit's sign was the wrong way round, and every stick-slip event read
+    /// as going against op. Case 361 is a sticky flow valve of gain −1.49.
+    #[test]
+    fn gain_sign_from_the_controller() {
+        use crate::sim::stiction_bench::{Case, simulate};
+        for id in [576, 361] {
+            let case = Case::generate(id);
+            let rec = simulate(&case);
+            let input = rec.input();
+            let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range);
+            assert_eq!(controller_sign(&p), Some(case.gain.signum()), "case {id}");
+            let a = assess(&input, &StictionOptions::default());
+            let stuck = a.method(Method::StuckSegments).and_then(|m| m.level);
+            assert!(stuck.is_some_and(|l| l >= Level::Yes), "case {id}: {stuck:?}");
+        }
     }
 }

@@ -18,7 +18,8 @@
 //!    `TRAVEL_SIGMAS` σ_u (and 0.05 % of travel): the valve was asked to
 //!    move;
 //! 4. the event is *consistent* when the jump has the sign of the process
-//!    gain times op's travel (the valve slipped the way it was pushed),
+//!    gain (the caller reads it off the controller's law) times op's
+//!    travel (the valve slipped the way it was pushed),
 //!    *inconsistent* otherwise. Jumps within two samples of a set-point
 //!    move are not counted.
 //!
