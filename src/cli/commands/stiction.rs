@@ -8,7 +8,7 @@ use serde::Serialize;
 use crate::cli::args::{Global, StictionArgs};
 use crate::cli::load::{load_frame, load_plant};
 use crate::cli::output::{clock, print_json, report_document, spinner};
-use crate::diag::stiction::{LoopSeries, MethodVerdict, StictionAssessment, StictionOptions, assess};
+use crate::diag::stiction::{LoopSeries, MethodVerdict, SharedCycle, StictionAssessment, StictionOptions, assess, shared_cycles};
 use crate::error::Error;
 use crate::frame::{TagFrame, human_duration};
 use crate::segment::parse_span;
@@ -26,6 +26,9 @@ struct Entry {
     name: String,
     assessment: Option<StictionAssessment>,
     reason: Option<String>,
+    /// The cycle of a loop reading stiction likely that this loop's lead
+    /// shares (docs/stiction.md, Limits).
+    shared_cycle: Option<SharedCycle>,
 }
 
 pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
@@ -53,10 +56,15 @@ pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
     let loops: Vec<Entry> = chosen
         .iter()
         .map(|l| match LoopSeries::from_frame(&frame, &plant, l, 0..frame.len) {
-            Ok(s) => Entry { name: l.name.clone(), assessment: Some(assess(&s.input(), &o)), reason: None },
-            Err(why) => Entry { name: l.name.clone(), assessment: None, reason: Some(why) },
+            Ok(s) => Entry { name: l.name.clone(), assessment: Some(assess(&s.input(), &o)), reason: None, shared_cycle: None },
+            Err(why) => Entry { name: l.name.clone(), assessment: None, reason: Some(why), shared_cycle: None },
         })
         .collect();
+    let mut loops = loops;
+    let shared = shared_cycles(&loops.iter().map(|e| (e.name.as_str(), e.assessment.as_ref())).collect::<Vec<_>>());
+    for (e, c) in loops.iter_mut().zip(shared) {
+        e.shared_cycle = c;
+    }
     sp.finish_and_clear();
     let doc = Document { first_sample: first, loops };
     if a.json {
@@ -78,6 +86,9 @@ fn print_text(file: &str, frame: &TagFrame, d: &Document) -> Result<()> {
         writeln!(out, "\n{}: {} (P = {:.2}, confidence {:.2})", e.name, a.verdict.words(), a.probability, a.confidence)?;
         for r in &a.reasoning {
             writeln!(out, "  {r}")?;
+        }
+        if let Some(c) = &e.shared_cycle {
+            writeln!(out, "  {}", c.words())?;
         }
         for m in &a.methods {
             let v = match m.verdict {

@@ -42,6 +42,7 @@ mod linear;
 pub mod prepare;
 mod series;
 pub mod shape;
+pub mod shared;
 pub mod stuck;
 
 pub use combine::{LIKELY, LN_LR, Level, Likelihood, Method, POSSIBLE, SHRINK, UNLIKELY};
@@ -49,6 +50,7 @@ pub use hammerstein::FittedSeries;
 pub use prepare::{Excluded, Exclusion, PvQuality};
 pub use series::LoopSeries;
 pub use shape::Oscillation;
+pub use shared::{SharedCycle, shared_cycles};
 
 use serde::{Deserialize, Serialize};
 

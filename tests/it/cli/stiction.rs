@@ -39,6 +39,42 @@ fn plant_oscillation_fc1_is_sticky_and_lc2_pc1_are_not() {
     }
 }
 
+/// TC1 is downstream of FC1 (FC1 → LC1 → TC1 in the truth) and reads a
+/// one-method lead at FC1's period: the command says it may be FC1's
+/// cycle passed on, and says nothing of the kind for FC1 itself.
+#[test]
+fn plant_oscillation_tc1_lead_is_tied_to_fc1s_cycle() {
+    let out = bin()
+        .args(["stiction", &sample("plant-oscillation.mcap"), "--plant", &sample("plant-oscillation.plant.toml"), "--json"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    validate("stiction.schema.json", &r);
+    let entry = |name: &str| r["loops"].as_array().unwrap().iter().find(|l| l["loop"] == name).unwrap().clone();
+    assert!(entry("FC1")["shared_cycle"].is_null(), "{}", entry("FC1")["shared_cycle"]);
+    let tc1 = entry("TC1");
+    // TC1's free valve reads a lead today (docs/stiction.md, Limits); should
+    // it stop, this test's premise is gone and it must be rewritten.
+    assert!(flagged(&tc1["assessment"]), "TC1 no longer reads a lead: {}", tc1["assessment"]["reasoning"]);
+    assert_eq!(tc1["shared_cycle"]["with"], "FC1", "{}", tc1["shared_cycle"]);
+    let text = bin()
+        .args([
+            "stiction",
+            &sample("plant-oscillation.mcap"),
+            "--plant",
+            &sample("plant-oscillation.plant.toml"),
+            "--loop",
+            "FC1",
+            "--loop",
+            "TC1",
+        ])
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert_eq!(text.contains("FC1's cycle passed on"), !tc1["shared_cycle"].is_null(), "{text}");
+}
+
 #[test]
 fn mpc_audit_lc202_is_sticky() {
     let v = verdicts("mpc-audit.parquet", "mpc-audit.plant.toml", &["--loop", "LC202"]);
