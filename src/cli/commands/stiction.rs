@@ -53,14 +53,14 @@ pub fn run(a: &StictionArgs, g: &Global) -> Result<u8> {
         plant.file.loops.iter().filter(|l| if a.loops.is_empty() { l.op.is_some() } else { a.loops.contains(&l.name) }).collect();
     let sp = spinner(g, format!("stiction assessment of {} loops over {} samples", chosen.len(), frame.len));
     let o = StictionOptions::default();
-    let loops: Vec<Entry> = chosen
+    let mut loops: Vec<Entry> = chosen
         .iter()
         .map(|l| match LoopSeries::from_frame(&frame, &plant, l, 0..frame.len) {
             Ok(s) => Entry { name: l.name.clone(), assessment: Some(assess(&s.input(), &o)), reason: None, shared_cycle: None },
             Err(why) => Entry { name: l.name.clone(), assessment: None, reason: Some(why), shared_cycle: None },
         })
         .collect();
-    let mut loops = loops;
+    // Leads that may be another loop's cycle passed on (across the loops).
     let shared = shared_cycles(&loops.iter().map(|e| (e.name.as_str(), e.assessment.as_ref())).collect::<Vec<_>>());
     for (e, c) in loops.iter_mut().zip(shared) {
         e.shared_cycle = c;

@@ -139,8 +139,6 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
     Prepared { u, percent, y: pv.to_vec(), e, sp_moves, sp_move_share, stretches, excluded, pv: pvq }
 }
 
-/// op in % of its range when it lies in the range (98 % of samples within
-/// 2 % of it), else op as it is.
 /// A held pv on a coarse record (quantised or stored on change) is the
 /// historian's: a stuck valve's pv holds still too, and that is the
 /// evidence. It is a frozen transmitter only when op travels further
@@ -155,6 +153,8 @@ fn frozen_travel(u: &[f64], percent: bool) -> bool {
 /// hold is a frozen transmitter: the Hammerstein grid's largest S.
 const FROZEN_TRAVEL_PCT: f64 = 20.0;
 
+/// op in % of its range when it lies in the range (98 % of samples within
+/// 2 % of it), else op as it is.
 fn travel_scale(op: &[f64], range: Option<[f64; 2]>) -> (bool, Vec<f64>) {
     let [lo, hi] = range.unwrap_or([0.0, 100.0]);
     let span = hi - lo;
