@@ -216,7 +216,10 @@ pub enum Command {
     ///
     /// Only auto-mode, unsaturated stretches are used (the mode tag and the
     /// op tag's range from the plant file); `kind` and `integrating` of a
-    /// loop come from the plant file, else from its name and the data.
+    /// loop come from the plant file, else from its name and the data. A
+    /// loop whose stiction lead oscillates at the period of another loop
+    /// reading "likely" is told it may be that loop's cycle passed on
+    /// (`forensics oscillation` traces the source).
     #[command(after_help = "Examples:\n  \
         forensics stiction sample-logs/plant-oscillation.mcap --plant sample-logs/plant-oscillation.plant.toml\n  \
         forensics stiction sample-logs/mpc-audit.parquet --plant sample-logs/mpc-audit.plant.toml --loop LC202 --json")]
