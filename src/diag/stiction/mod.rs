@@ -808,39 +808,26 @@ fn flat_pv(input: &StictionInput) -> Option<f64> {
 /// controller's inverse (a linear filter of op that rebuilds pv through
 /// the controller fits with either sign).
 fn controller_sign(p: &prepare::Prepared) -> Option<f64> {
-    let mut g = [[0.0f64; 3]; 3];
-    let mut b = [0.0f64; 3];
-    let (mut tt, mut n) = (0.0, 0usize);
-    for r in &p.stretches {
-        for k in r.start + 1..r.end {
-            let (e, e1) = (p.e[k], p.e[k - 1]);
-            if !(e.is_finite() && e1.is_finite()) {
-                continue;
-            }
-            let x = [e, e - e1, 1.0];
-            let t = p.u[k] - p.u[k - 1];
-            for i in 0..3 {
-                b[i] += x[i] * t;
-                for j in 0..3 {
-                    g[i][j] += x[i] * x[j];
-                }
-            }
-            tt += t * t;
-            n += 1;
-        }
-    }
-    if n < 50 {
+    use crate::model::ident::la::{MAX_CONDITION, lstsq};
+    let rows: Vec<usize> =
+        p.stretches.iter().flat_map(|r| r.start + 1..r.end).filter(|&k| p.e[k].is_finite() && p.e[k - 1].is_finite()).collect();
+    if rows.len() < 50 {
         return None;
     }
-    let gm = faer::Mat::<f64>::from_fn(3, 3, |i, j| g[i][j] + if i == j { 1e-12 * g[i][i].max(1e-300) } else { 0.0 });
-    let inv = {
-        use faer::linalg::solvers::Solve;
-        gm.llt(faer::Side::Lower).ok()?.solve(faer::Mat::<f64>::identity(3, 3))
-    };
-    let coef: Vec<f64> = (0..3).map(|i| (0..3).map(|j| inv[(i, j)] * b[j]).sum()).collect();
-    let explained: f64 = (0..3).map(|i| coef[i] * b[i]).sum();
-    let s2 = (tt - explained).max(0.0) / (n - 3) as f64;
-    let t = |i: usize| coef[i] / (s2 * inv[(i, i)]).sqrt().max(1e-300);
+    let x = faer::Mat::<f64>::from_fn(rows.len(), 3, |i, j| {
+        let k = rows[i];
+        [p.e[k], p.e[k] - p.e[k - 1], 1.0][j]
+    });
+    let du = faer::Mat::<f64>::from_fn(rows.len(), 1, |i, _| p.u[rows[i]] - p.u[rows[i] - 1]);
+    let fit = lstsq(x.as_ref(), du.as_ref(), MAX_CONDITION, String::new).ok()?;
+    let rss: f64 = (0..rows.len())
+        .map(|i| {
+            let r = du[(i, 0)] - (0..3).map(|j| x[(i, j)] * fit.x[(j, 0)]).sum::<f64>();
+            r * r
+        })
+        .sum();
+    let sigma = (rss / (rows.len() - 3) as f64).sqrt();
+    let t = |j: usize| fit.x[(j, 0)] / (sigma * fit.unit_std[j]).max(1e-300);
     let sum = t(0) + t(1);
     (sum.abs() >= 3.0).then_some(sum.signum())
 }

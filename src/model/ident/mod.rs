@@ -44,7 +44,7 @@
 
 pub mod arx;
 pub mod closed_loop;
-mod la;
+pub(crate) mod la;
 pub mod n4sid;
 pub mod order;
 pub mod pem;
