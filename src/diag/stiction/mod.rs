@@ -274,6 +274,10 @@ pub struct StictionAssessment {
     pub excluded: Vec<Excluded>,
     /// pv's resolution and repeats.
     pub pv_quality: PvQuality,
+    /// Samples where pv was a single-sample spike (out and back by more
+    /// than 8 typical increments), replaced by its neighbours' mean before
+    /// any method ran.
+    pub pv_spikes: Vec<usize>,
     /// Share of samples with a set-point move.
     pub sp_move_share: f64,
     /// The regular oscillation of the longest stretch, if any (periods in
@@ -637,6 +641,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         stretches: p.stretches.iter().map(|r| Stretch { start: r.start, end: r.end }).collect(),
         excluded: p.excluded.clone(),
         pv_quality: p.pv,
+        pv_spikes: p.spikes.clone(),
         sp_move_share: p.sp_move_share,
         oscillation,
         only_method,
@@ -1041,6 +1046,16 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     }
     if period_s > 0.0 {
         s.push_str(&format!(" (sampling {})", crate::frame::human_duration(period_s)));
+    }
+    if !p.spikes.is_empty() {
+        let at: Vec<String> = p.spikes.iter().take(4).map(|k| k.to_string()).collect();
+        s.push_str(&format!(
+            "; pv spike{} at sample{} {}{} replaced by the neighbours' mean (a glitch, not the process)",
+            if p.spikes.len() == 1 { "" } else { "s" },
+            if p.spikes.len() == 1 { "" } else { "s" },
+            at.join(", "),
+            if p.spikes.len() > 4 { ", …" } else { "" }
+        ));
     }
     if p.pv.coarse {
         s.push_str(&format!("; pv repeats in {:.0} % of samples (quantised or compressed)", 100.0 * p.pv.repeat_share));

@@ -1,6 +1,6 @@
 //! What of a record the methods may use: auto-mode, valid, unsaturated
 //! stretches with a pv that is not held, op on its travel scale, the set
-//! point's moves, pv's resolution.
+//! point's moves, pv's resolution, pv's single-sample spikes mended.
 
 use std::ops::Range;
 
@@ -65,6 +65,9 @@ pub(crate) struct Prepared {
     pub stretches: Vec<Range<usize>>,
     pub excluded: Vec<Excluded>,
     pub pv: PvQuality,
+    /// Samples where pv was a single-sample spike, replaced in `y` by the
+    /// mean of its neighbours (see `mend_spikes`).
+    pub spikes: Vec<usize>,
 }
 
 /// Shortest usable stretch, samples.
@@ -87,6 +90,9 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
             }
         })
         .collect();
+    let mut y = pv.to_vec();
+    let spikes = mend_spikes(&mut y, &reason);
+    let pv = &y[..];
     let pvq = pv_quality(pv, &reason);
     // Runs of exactly repeated pv longer than the record's own repeat rate
     // makes plausible (a geometric run length, P(run ≥ L) · n < 1 %).
@@ -136,7 +142,70 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
         None => vec![false; n],
     };
     let sp_move_share = sp_moves.iter().filter(|&&m| m).count() as f64 / n.max(1) as f64;
-    Prepared { u, percent, y: pv.to_vec(), e, sp_moves, sp_move_share, stretches, excluded, pv: pvq }
+    Prepared { u, percent, y, e, sp_moves, sp_move_share, stretches, excluded, pv: pvq, spikes }
+}
+
+/// How far beyond pv's typical increment a single-sample excursion must go,
+/// both ways, to be a spike.
+const SPIKE_SCALE: f64 = 8.0;
+
+/// Mends pv's single-sample spikes: a sample that leaves both neighbours by
+/// more than `SPIKE_SCALE` typical increments, one way then back, while the
+/// neighbours agree with each other (within a tenth of the excursion: a
+/// fast process decays back over samples, a glitch is gone at once)
+/// and it leaves its neighbourhood by twice the neighbourhood's range.
+/// A transmitter glitch or a historian's bad value; no valve moves pv out
+/// and back within one sample, a stick-slip jump stays. Left in, one spike
+/// outweighs a record's residuals: a free valve's Hammerstein fit read
+/// LR 2 237 on a benchmark loop with one. The sample is replaced by its
+/// neighbours' mean rather than dropped, so that a stretch is not cut in two.
+/// The typical increment is the robust s.d. of Δpv (1.4826 × median |Δpv|),
+/// or on a coarse pv whose increments are mostly zero, the median non-zero
+/// |Δpv|. Returns the mended samples.
+fn mend_spikes(y: &mut [f64], reason: &[Option<Exclusion>]) -> Vec<usize> {
+    let n = y.len();
+    let ok = |k: usize| reason[k].is_none();
+    let mut steps: Vec<f64> = (1..n).filter(|&k| ok(k) && ok(k - 1)).map(|k| (y[k] - y[k - 1]).abs()).collect();
+    if steps.len() < 20 {
+        return Vec::new();
+    }
+    let median = |v: &mut Vec<f64>| {
+        let i = v.len() / 2;
+        v.select_nth_unstable_by(i, f64::total_cmp);
+        v[i]
+    };
+    let mut typical = 1.4826 * median(&mut steps);
+    if typical == 0.0 {
+        let mut moves: Vec<f64> = steps.into_iter().filter(|&d| d > 0.0).collect();
+        if moves.is_empty() {
+            return Vec::new();
+        }
+        typical = median(&mut moves);
+    }
+    let bar = SPIKE_SCALE * typical;
+    let mut mended = Vec::new();
+    for k in 1..n.saturating_sub(1) {
+        if !(ok(k - 1) && ok(k) && ok(k + 1)) {
+            continue;
+        }
+        let (up, down) = (y[k] - y[k - 1], y[k + 1] - y[k]);
+        let across = (y[k + 1] - y[k - 1]).abs();
+        if !(up.abs() > bar && down.abs() > bar && up.signum() != down.signum() && across < 0.1 * up.abs().min(down.abs())) {
+            continue;
+        }
+        // Out of its neighbourhood too: twice the range of the three valid
+        // samples either side. A compressed pv's straight segments make the
+        // typical increment small, and a noisy point the historian kept
+        // between two of them is a measurement, not a glitch.
+        let near = (k.saturating_sub(3)..(k + 4).min(n)).filter(|&j| j != k && ok(j));
+        let (lo, hi) = near.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), j| (l.min(y[j]), h.max(y[j])));
+        let mid = 0.5 * (y[k - 1] + y[k + 1]);
+        if (y[k] - mid).abs() > 2.0 * (hi - lo) {
+            y[k] = mid;
+            mended.push(k);
+        }
+    }
+    mended
 }
 
 /// A held pv on a coarse record (quantised or stored on change) is the
@@ -252,5 +321,32 @@ mod tests {
         assert_eq!(held.len(), 1, "{held:?}");
         assert!(held[0].0 <= 700 && (800..840).contains(&held[0].1), "{held:?}");
         assert!(p.stretches.iter().any(|r| r.start == 0 && r.end >= 680), "{:?}", p.stretches);
+    }
+
+    /// A glitch of one sample is mended; a stick-slip jump of the same size
+    /// stays, and so does a noisy point a compressing historian kept
+    /// between two straight segments.
+    #[test]
+    fn single_sample_spikes_are_mended_and_jumps_kept() {
+        let n = 600;
+        let noise = crate::testing::noise(n, 3);
+        let mut pv: Vec<f64> = (0..n).map(|k| 10.0 + 0.05 * noise[k] + if k >= 300 { 2.0 } else { 0.0 }).collect();
+        let op: Vec<f64> = (0..n).map(|k| 40.0 + 0.01 * k as f64).collect();
+        pv[150] += 3.0;
+        pv[451] -= 4.0;
+        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]));
+        assert_eq!(p.spikes, vec![150, 451]);
+        assert!((p.y[150] - 10.0).abs() < 0.3 && (p.y[451] - 12.0).abs() < 0.3, "{} {}", p.y[150], p.y[451]);
+        assert!((p.y[300] - pv[300]).abs() < 1e-12 && (p.e[150] + p.y[150]).abs() < 1e-12);
+        // Straight segments between kept points, one of them a lone noisy
+        // sample: the typical increment is tiny, but the point is within its
+        // neighbourhood's swing.
+        // (As on a benchmark loop: … 49.935 50.003 50.071 50.139 49.858
+        // 50.085 50.019 49.952 …)
+        let mut saw: Vec<f64> = (0..200).map(|k| 50.0 + 0.01 * (k % 20) as f64).collect();
+        let kept = [50.006, 49.971, 49.935, 50.003, 50.071, 50.139, 49.858, 50.085, 50.019, 49.952, 49.886, 49.819, 49.893];
+        saw[94..107].copy_from_slice(&kept);
+        let p = prepare(&saw, &op[..200], None, None, Some([0.0, 100.0]));
+        assert!(p.spikes.is_empty(), "{:?}", p.spikes);
     }
 }
