@@ -2,14 +2,16 @@
 //! from its own past, the set point's and the valve's (ARX form, Ljung 1999
 //! §4.2),
 //!
-//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + h s(k−1) + r₀ Δr(k) + r₁ Δr(k−1)
+//!   Δy(k) = a₁ Δy(k−1) + a₂ Δy(k−2) + h s(k−1) + g (y(k−1) − ȳ)
+//!           + r₀ Δr(k) + r₁ Δr(k−1)
 //!           + Σ_{i=0..2} bᵢ Δw(k−d−i) + c (w(k−d) − w̄) + e₀ + ε(k),
 //!
 //! w the input (op for the linear model, the stiction model's valve
 //! position for the Hammerstein one), d ≥ 1, r the set point (its columns
 //! are 0 without one), s = EWMA(y) − y pv's smoothed state (for slow loops
-//! only, [`STATE_ALPHA`]). The Δw terms carry a self-regulating process, the
-//! level term an integrating one.
+//! only, [`STATE_ALPHA`]), y(k−1) − ȳ pv's level (for slow self-regulating
+//! loops without a regular oscillation only; ȳ the stretch's mean). The Δw terms carry a self-regulating
+//! process, the level term an integrating one.
 //!
 //! Why not the output error of op → pv: in closed loop op is computed from
 //! pv (op = C(sp − pv)), so a flexible linear filter of past op rebuilds
@@ -51,6 +53,25 @@
 //! calibration half (0.773), and the second moves plant-oscillation's free
 //! LC1 to possible (and its TC1 to unlikely) where the first leaves every
 //! sample-log verdict as it was.
+//!
+//! Why pv's level, for a slow self-regulating loop: such a process settles
+//! towards its input's level, Δy(k) = −(1 − a)(y(k−1) − K w(k−d)) + …, so
+//! that a valve stuck at the wrong position shows as pv drifting to the
+//! wrong level until the valve slips, not in one sample's increment. With
+//! the input's level but not pv's the criterion could not form that
+//! relation. On 12 slow sticky benchmark loops the fit missed, the true
+//! valve position (known to the simulator) then predicted pv better than op
+//! on 9 (LR up to 212), against 4 without it. Not for an integrating loop:
+//! there pv's level and op's together rebuild the controller's integral of
+//! the error, an estimate of the load, which the valve's position cannot
+//! give (sticky levels went from LR 379 to 0). Not for a fast loop, for the
+//! state column's reason. Not for a loop in a regular oscillation: there
+//! the two levels predict the cycle's phase, whatever drives it, and the
+//! shape methods judge the loop; plant-oscillation's free LC1, whose tank
+//! FC1's stick-slip flow fills, read possible at LR 170 with them. Benchmark
+//! (calibration / held out) 0.787 / 0.797 → 0.800 / 0.803, the same with
+//! oscillating loops included (but LC1 flagged); on fast loops too 0.803 /
+//! 0.790, on integrating ones too 0.790 / 0.780.
 
 use std::ops::Range;
 
@@ -61,9 +82,11 @@ use faer::{Mat, Side};
 pub(crate) const STATE_ALPHA: f64 = 0.2;
 /// Lags of the set point's increments among the columns: Δr(k), …, Δr(k − NR + 1).
 const NR: usize = 2;
-/// Extra columns: pv's state, then the set point's increments.
-const NX: usize = 1 + NR;
-/// pv's and the set point's columns: Δy(k−1), Δy(k−2), s(k−1), Δr(k), Δr(k−1).
+/// Extra columns: pv's state, pv's level, then the set point's increments.
+const NX: usize = 2 + NR;
+/// First extra column of the set point's.
+const XR: usize = NX - NR;
+/// pv's and the set point's columns: Δy(k−1), Δy(k−2), s(k−1), y(k−1) − ȳ, Δr(k), Δr(k−1).
 const NF: usize = 2 + NX;
 /// First column of the input's increments Δw(k−d), Δw(k−d−1), Δw(k−d−2).
 const D0: usize = NF;
@@ -153,8 +176,9 @@ impl Normal {
 pub(crate) struct Criterion<'a> {
     y: &'a [f64],
     stretches: &'a [Range<usize>],
-    /// The extra columns at each row: pv's state s(k − 1) (0 when not
-    /// asked for), the set point's Δr(k), Δr(k − 1) (0 where r is not
+    /// The extra columns at each row: pv's state s(k − 1) and its level
+    /// y(k − 1) − ȳ (each 0 when not asked for), the set point's Δr(k),
+    /// Δr(k − 1) (0 where r is not
     /// finite, and without a set point); all 0 outside the stretches.
     extra: [Vec<f64>; NX],
     /// `pre[k]`: the sums of [`NQ`] over the rows j < k.
@@ -167,11 +191,24 @@ const SPARSE_SHARE: f64 = 0.1;
 
 impl<'a> Criterion<'a> {
     /// The criterion for `y` over `stretches`, with the set point's columns
-    /// when `sp` is given and pv's state column when `state`.
-    pub(crate) fn new(y: &'a [f64], sp: Option<&[f64]>, stretches: &'a [Range<usize>], state: bool) -> Criterion<'a> {
+    /// when `sp` is given, pv's state column when `state` and pv's level
+    /// when `level`.
+    pub(crate) fn new(y: &'a [f64], sp: Option<&[f64]>, stretches: &'a [Range<usize>], state: bool, level: bool) -> Criterion<'a> {
         let extra: [Vec<f64>; NX] = std::array::from_fn(|j| {
             let mut c = vec![0.0; y.len()];
-            if j == 0 {
+            if j == 1 {
+                if level {
+                    for r in stretches {
+                        if r.len() < 2 {
+                            continue;
+                        }
+                        let m = y[r.clone()].iter().sum::<f64>() / r.len() as f64;
+                        for k in r.start + 1..r.end {
+                            c[k] = y[k - 1] - m;
+                        }
+                    }
+                }
+            } else if j == 0 {
                 if state {
                     // s(k − 1) at row k; the average starts at the stretch's first pv.
                     for r in stretches {
@@ -184,7 +221,7 @@ impl<'a> Criterion<'a> {
                     }
                 }
             } else if let Some(sp) = sp {
-                let lag = j - 1;
+                let lag = j - XR;
                 for r in stretches {
                     for k in r.start + 1 + lag..r.end {
                         let v = sp[k - lag] - sp[k - lag - 1];
@@ -225,7 +262,7 @@ impl<'a> Criterion<'a> {
     /// The set point's columns are not all 0: a set point was given and
     /// moved in the stretches.
     pub(crate) fn has_setpoint_moves(&self) -> bool {
-        self.extra[1..].iter().any(|c| c.iter().any(|v| *v != 0.0))
+        self.extra[XR..].iter().any(|c| c.iter().any(|v| *v != 0.0))
     }
 
     fn sum(&self, a: usize, b: usize) -> [f64; NQ] {
@@ -541,7 +578,7 @@ fn dot(x: &[f64], y: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// pv's and the set point's columns of row `k`: Δy(k−1), Δy(k−2), s(k−1), Δr(k), Δr(k−1).
+/// pv's and the set point's columns of row `k`: Δy(k−1), Δy(k−2), s(k−1), y(k−1) − ȳ, Δr(k), Δr(k−1).
 fn fixed(y: &[f64], extra: &[Vec<f64>; NX], k: usize) -> [f64; NF] {
     let mut x = [0.0; NF];
     x[0] = y[k - 1] - y[k - 2];
@@ -569,7 +606,7 @@ mod tests {
             y[k] = 0.8 * y[k - 1] + 0.2 * 1.5 * w[k - 2] + 0.01 * noise[k];
         }
         let r = [0..n];
-        let (d, rss, rows) = Criterion::new(&y, None, &r, true).best_delay(&w, 1..=5).unwrap();
+        let (d, rss, rows) = Criterion::new(&y, None, &r, true, false).best_delay(&w, 1..=5).unwrap();
         assert_eq!(d, 2);
         let sigma2 = rss / rows as f64;
         assert!(sigma2 < 2.0 * 2.0 * 1e-4, "{sigma2}");
@@ -579,7 +616,30 @@ mod tests {
     }
 
     fn rss_or(y: &[f64], w: &[f64], r: &[Range<usize>]) -> (f64, usize) {
-        Criterion::new(y, None, r, true).plain(w, 2).unwrap()
+        Criterion::new(y, None, r, true, false).plain(w, 2).unwrap()
+    }
+
+    /// Slow sticky benchmark loops (temperature, τ 16–18 samples, logged
+    /// once per 2–10 controller steps): with pv's level, the true valve
+    /// position (the simulator's) predicts pv better than op, and by far
+    /// more than without it (`arx` module docs).
+    #[test]
+    fn pv_level_lets_the_true_valve_of_a_slow_loop_win() {
+        for id in [37, 137] {
+            let case = crate::sim::stiction_bench::Case::generate(id);
+            assert!(case.sticky && !case.integrating);
+            let rec = crate::sim::stiction_bench::simulate(&case);
+            let r = [0..rec.pv.len()];
+            let lr = |level: bool| {
+                let c = Criterion::new(&rec.pv, Some(&rec.sp), &r, true, level);
+                let (_, op, rows) = c.best_delay(&rec.op, 1..=10).unwrap();
+                let (_, valve, _) = c.best_delay(&rec.valve, 1..=10).unwrap();
+                rows as f64 * (op / valve).ln()
+            };
+            let (without, with) = (lr(false), lr(true));
+            eprintln!("case {id}: LR of the true valve {without:.1} without pv's level, {with:.1} with it");
+            assert!(with > 22.0 && with > without + 20.0, "case {id}: {without} → {with}");
+        }
     }
 
     /// A pv that follows its set point within the sample: the set point's
@@ -593,8 +653,8 @@ mod tests {
         let y: Vec<f64> = (0..n).map(|k| 0.7 * sp[k] + 0.3 * sp[k.saturating_sub(1)] + 0.01 * noise[k]).collect();
         let w: Vec<f64> = (0..n).map(|k| (k as f64 / 7.0).sin()).collect();
         let r = [0..n];
-        let (_, with, rows) = Criterion::new(&y, Some(&sp), &r, false).best_delay(&w, 1..=3).unwrap();
-        let (_, without, _) = Criterion::new(&y, None, &r, false).best_delay(&w, 1..=3).unwrap();
+        let (_, with, rows) = Criterion::new(&y, Some(&sp), &r, false, false).best_delay(&w, 1..=3).unwrap();
+        let (_, without, _) = Criterion::new(&y, None, &r, false, false).best_delay(&w, 1..=3).unwrap();
         assert!(with / (rows as f64) < 4.0 * 1e-4, "{}", with / rows as f64);
         assert!(without > 100.0 * with, "{without} against {with}");
     }
@@ -628,7 +688,7 @@ mod tests {
         for k in 1..n {
             y[k] += 0.3 * (sp[k] - 50.0).max(0.0) * (k % 2) as f64;
         }
-        let c = Criterion::new(&y, Some(&sp), &stretches, true);
+        let c = Criterion::new(&y, Some(&sp), &stretches, true, true);
         let changes = c.changes(&w).expect("a sticky valve changes rarely");
         assert!(changes.iter().map(Vec::len).sum::<usize>() > 20);
         for d in 1..=8 {

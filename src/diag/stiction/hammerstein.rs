@@ -78,6 +78,9 @@ pub(crate) struct Fit {
     pub r2_linear: f64,
     /// Same for the stiction model.
     pub r2_stiction: f64,
+    /// Delays of the one-step models (criterion rows, after decimation):
+    /// linear, stiction.
+    pub one_step_delay: [usize; 2],
     /// Decimation applied before fitting (1: none).
     pub decimation: usize,
     /// The fitted first break-away, × S.
@@ -258,7 +261,10 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     // samples has no state beyond its last increments, and the column then
     // only gives a valve model room to fit op's snapshot noise.
     let slow = lin.0.tau + lin.0.delay as f64 > thresholds::FAST_SAMPLES;
-    let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches, slow);
+    // pv's level too for a slow self-regulating loop without a regular
+    // oscillation (`arx` module docs).
+    let level = slow && p.family == Family::SelfRegulating && p.period.is_none();
+    let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches, slow, level);
     let (d_lin, rss_lin, rows) = criterion.best_delay(&u, 1..=d_max)?;
     let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
@@ -342,7 +348,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         }
     }
     stage(&fine, &all, &mut table, &mut best);
-    let (mut s, mut j, first, _, rss_st) = best?;
+    let (mut s, mut j, first, d_st, rss_st) = best?;
     // No valve of the grid predicts better than op itself: the best model
     // is the linear one, S = 0 (the grid's cells all lie outside the
     // profile set, so the intervals are [0, the grid's floor]).
@@ -381,6 +387,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         ratio: rss_lin / rss_st,
         r2_linear: r2(lin.1.rss),
         r2_stiction: r2(eval.rss),
+        one_step_delay: [d_lin, d_st],
         decimation: q,
         first,
         state: slow,

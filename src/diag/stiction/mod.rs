@@ -783,6 +783,8 @@ fn hammerstein_report(f: &hammerstein::Fit, percent: bool) -> MethodReport {
         ("delay_samples".into(), (f.dynamics.delay * f.decimation) as f64),
         ("linear_tau_samples".into(), f.linear.0.tau * f.decimation as f64),
         ("linear_delay_samples".into(), (f.linear.0.delay * f.decimation) as f64),
+        ("one_step_delay_samples".into(), (f.one_step_delay[1] * f.decimation) as f64),
+        ("linear_one_step_delay_samples".into(), (f.one_step_delay[0] * f.decimation) as f64),
     ];
     graded(Method::Hammerstein, level, f.lr, "LR", [HAMMERSTEIN_LR[1], HAMMERSTEIN_LR[2]], values, reason)
 }
