@@ -61,7 +61,7 @@ fn simulated_benchmark_combined_balanced_accuracy_floor() {
         .collect();
     println!("combined balanced accuracy {ba:.3} on {} cases; wrong:\n  {}", rows.len(), wrong.join("\n  "));
     // The target is 0.95; this floor guards the figure measured today (docs/stiction.md).
-    assert!(ba >= 0.73, "combined balanced accuracy {ba:.3} < 0.73");
+    assert!(ba >= 0.77, "combined balanced accuracy {ba:.3} < 0.77");
     for (_, a) in &rows {
         assert!(a.probability.is_finite() && (0.0..=1.0).contains(&a.probability));
         assert!(!a.reasoning.is_empty());
