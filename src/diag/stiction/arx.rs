@@ -10,8 +10,8 @@
 //! position for the Hammerstein one), d ≥ 1, r the set point (its columns
 //! are 0 without one), s = EWMA(y) − y pv's smoothed state (for slow loops
 //! only, [`STATE_ALPHA`]), y(k−1) − ȳ pv's level (for slow self-regulating
-//! loops without a regular oscillation only; ȳ the stretch's mean). The Δw terms carry a self-regulating
-//! process, the level term an integrating one.
+//! loops without a regular oscillation only; ȳ the stretch's mean). The Δw
+//! terms carry a self-regulating process, the level term an integrating one.
 //!
 //! Why not the output error of op → pv: in closed loop op is computed from
 //! pv (op = C(sp − pv)), so a flexible linear filter of past op rebuilds
@@ -178,8 +178,8 @@ pub(crate) struct Criterion<'a> {
     stretches: &'a [Range<usize>],
     /// The extra columns at each row: pv's state s(k − 1) and its level
     /// y(k − 1) − ȳ (each 0 when not asked for), the set point's Δr(k),
-    /// Δr(k − 1) (0 where r is not
-    /// finite, and without a set point); all 0 outside the stretches.
+    /// Δr(k − 1) (0 where r is not finite, and without a set point); all 0
+    /// outside the stretches.
     extra: [Vec<f64>; NX],
     /// `pre[k]`: the sums of [`NQ`] over the rows j < k.
     pre: Vec<[f64; NQ]>,

@@ -152,8 +152,8 @@ const SPIKE_SCALE: f64 = 8.0;
 /// Mends pv's single-sample spikes: a sample that leaves both neighbours by
 /// more than `SPIKE_SCALE` typical increments, one way then back, while the
 /// neighbours agree with each other (within a tenth of the excursion: a
-/// fast process decays back over samples, a glitch is gone at once)
-/// and it leaves its neighbourhood by twice the neighbourhood's range.
+/// fast process decays back over samples, a glitch is gone at once), and
+/// it leaves its neighbourhood by twice the neighbourhood's range.
 /// A transmitter glitch or a historian's bad value; no valve moves pv out
 /// and back within one sample, a stick-slip jump stays. Left in, one spike
 /// outweighs a record's residuals: a free valve's Hammerstein fit read
@@ -330,19 +330,18 @@ mod tests {
     fn single_sample_spikes_are_mended_and_jumps_kept() {
         let n = 600;
         let noise = crate::testing::noise(n, 3);
-        let mut pv: Vec<f64> = (0..n).map(|k| 10.0 + 0.05 * noise[k] + if k >= 300 { 2.0 } else { 0.0 }).collect();
+        let mut pv: Vec<f64> = (0..n).map(|k| 10.0 + 0.05 * noise[k] + if k >= 300 { 3.0 } else { 0.0 }).collect();
         let op: Vec<f64> = (0..n).map(|k| 40.0 + 0.01 * k as f64).collect();
         pv[150] += 3.0;
         pv[451] -= 4.0;
         let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]));
         assert_eq!(p.spikes, vec![150, 451]);
-        assert!((p.y[150] - 10.0).abs() < 0.3 && (p.y[451] - 12.0).abs() < 0.3, "{} {}", p.y[150], p.y[451]);
+        assert!((p.y[150] - 10.0).abs() < 0.3 && (p.y[451] - 13.0).abs() < 0.3, "{} {}", p.y[150], p.y[451]);
         assert!((p.y[300] - pv[300]).abs() < 1e-12 && (p.e[150] + p.y[150]).abs() < 1e-12);
         // Straight segments between kept points, one of them a lone noisy
-        // sample: the typical increment is tiny, but the point is within its
-        // neighbourhood's swing.
-        // (As on a benchmark loop: … 49.935 50.003 50.071 50.139 49.858
-        // 50.085 50.019 49.952 …)
+        // sample (as on a benchmark loop: … 50.071 50.139 49.858 50.085
+        // 50.019 …): the typical increment is tiny, but the point is within
+        // its neighbourhood's swing.
         let mut saw: Vec<f64> = (0..200).map(|k| 50.0 + 0.01 * (k % 20) as f64).collect();
         let kept = [50.006, 49.971, 49.935, 50.003, 50.071, 50.139, 49.858, 50.085, 50.019, 49.952, 49.886, 49.819, 49.893];
         saw[94..107].copy_from_slice(&kept);
