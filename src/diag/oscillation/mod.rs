@@ -34,6 +34,7 @@ mod spca;
 pub use categorise::{Categorisation, CategoriseOptions, FrequencyCategory, MultiFrequencyTag, NuReading, TagStatistic, categorise};
 pub use envelope::{Convention, EnvelopeOptions, Form, Solver, SpectralEnvelope, spectral_envelope};
 pub use oci::{OciEntry, OciOptions, OciRanking, OciRule, oci, oci_at_peak};
+pub(crate) use peaks::median;
 pub use peaks::{Peak, PeakOptions, PeakScan, find_peaks, find_peaks_in, scan_peaks_in};
 pub use spca::{SpcaOptions, SpectralPca, spectral_pca};
 

@@ -312,7 +312,7 @@ fn robust_sd(v: &mut [f64]) -> f64 {
 }
 
 /// The median by selection (O(n); the same value as sorting).
-pub(super) fn median(v: &mut [f64]) -> f64 {
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return 0.0;
     }

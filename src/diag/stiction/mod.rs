@@ -815,7 +815,7 @@ fn flat_pv(input: &StictionInput) -> Option<f64> {
 /// controller's inverse (a linear filter of op that rebuilds pv through
 /// the controller fits with either sign).
 fn controller_sign(p: &prepare::Prepared) -> Option<f64> {
-    use crate::model::ident::la::{MAX_CONDITION, lstsq};
+    use crate::model::ident::la::{MAX_CONDITION, lstsq, mul};
     let rows: Vec<usize> =
         p.stretches.iter().flat_map(|r| r.start + 1..r.end).filter(|&k| p.e[k].is_finite() && p.e[k - 1].is_finite()).collect();
     if rows.len() < 50 {
@@ -827,12 +827,8 @@ fn controller_sign(p: &prepare::Prepared) -> Option<f64> {
     });
     let du = faer::Mat::<f64>::from_fn(rows.len(), 1, |i, _| p.u[rows[i]] - p.u[rows[i] - 1]);
     let fit = lstsq(x.as_ref(), du.as_ref(), MAX_CONDITION, String::new).ok()?;
-    let rss: f64 = (0..rows.len())
-        .map(|i| {
-            let r = du[(i, 0)] - (0..3).map(|j| x[(i, j)] * fit.x[(j, 0)]).sum::<f64>();
-            r * r
-        })
-        .sum();
+    let fitted = mul(x.as_ref(), fit.x.as_ref());
+    let rss: f64 = (0..rows.len()).map(|i| (du[(i, 0)] - fitted[(i, 0)]).powi(2)).sum();
     let sigma = (rss / (rows.len() - 3) as f64).sqrt();
     let t = |j: usize| fit.x[(j, 0)] / (sigma * fit.unit_std[j]).max(1e-300);
     let sum = t(0) + t(1);

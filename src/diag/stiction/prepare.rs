@@ -6,6 +6,8 @@ use std::ops::Range;
 
 use serde::Serialize;
 
+use crate::diag::oscillation::median;
+
 /// Why samples were left out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -169,11 +171,6 @@ fn mend_spikes(y: &mut [f64], reason: &[Option<Exclusion>]) -> Vec<usize> {
     if steps.len() < 20 {
         return Vec::new();
     }
-    let median = |v: &mut Vec<f64>| {
-        let i = v.len() / 2;
-        v.select_nth_unstable_by(i, f64::total_cmp);
-        v[i]
-    };
     let mut typical = 1.4826 * median(&mut steps);
     if typical == 0.0 {
         let mut moves: Vec<f64> = steps.into_iter().filter(|&d| d > 0.0).collect();

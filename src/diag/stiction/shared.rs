@@ -56,7 +56,7 @@ pub fn shared_cycles(loops: &[(&str, Option<&StictionAssessment>)]) -> Vec<Optio
                 .filter_map(|(other, b)| {
                     let p = b.oscillation.as_ref()?.period;
                     let ratio = own.period / p;
-                    (ratio <= SAME_PERIOD && ratio >= 1.0 / SAME_PERIOD).then_some((other, b.probability, p))
+                    (1.0 / SAME_PERIOD..=SAME_PERIOD).contains(&ratio).then_some((other, b.probability, p))
                 })
                 .max_by(|x, y| x.1.total_cmp(&y.1))
                 .map(|(other, _, p)| SharedCycle { with: other.to_string(), period: own.period, other_period: p })
