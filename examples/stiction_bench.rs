@@ -3,17 +3,19 @@
 //! balanced accuracy of each method and of the combined verdict on the
 //! calibration (even) and held-out (odd) halves, per confounder, and the
 //! likelihood-ratio table the combination rule would take from the
-//! calibration half.
+//! calibration half. With `--twins`, each sticky case's free twin too (the
+//! same loop, noise and confounders with a linear valve): a specificity
+//! figure under exactly the sticky cases' conditions.
 //!
 //! ```text
-//! cargo run --release --example stiction_bench [-- --cases 0..600] [--with-kind] [--jsonl FILE]
+//! cargo run --release --example stiction_bench [-- --cases 0..600] [--with-kind] [--twins] [--jsonl FILE]
 //! ```
 
 use std::io::Write;
 use std::time::Instant;
 
 use forensics::diag::stiction::{Level, Likelihood, Method, MethodVerdict, StictionOptions, assess};
-use forensics::sim::stiction_bench::{Case, SIZE, simulate};
+use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate};
 use rayon::prelude::*;
 
 struct Row {
@@ -30,6 +32,7 @@ fn main() {
     let mut range = 0..SIZE;
     let mut with_kind = false;
     let mut jsonl = None;
+    let mut twins = false;
     let mut i = 1;
     while i < args.len() {
         match args[i].as_str() {
@@ -39,6 +42,7 @@ fn main() {
                 i += 1;
             }
             "--with-kind" => with_kind = true,
+            "--twins" => twins = true,
             "--dump" => {
                 // --dump A..B DIR: each case's record as DIR/caseN.csv and its parameters as DIR/caseN.json.
                 let (a, b) = args[i + 1].split_once("..").expect("--dump A..B DIR");
@@ -86,9 +90,29 @@ fn main() {
         }
         eprintln!("wrote {path}");
     }
+    // Each sticky case's free twin: whether it is flagged.
+    let twin_flags: Vec<(usize, bool, bool)> = if twins {
+        rows.par_iter()
+            .filter(|r| r.case.sticky)
+            .map(|r| {
+                let free = Case { sticky: false, valve: Valve::Linear, ..r.case.clone() };
+                let rec = simulate(&free);
+                let input = if with_kind { rec.input_with_kind() } else { rec.input() };
+                (r.case.id, r.verdict.flags_stiction(), assess(&input, &o).verdict.flags_stiction())
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     for (name, split) in [("calibration (even)", 0), ("held-out (odd)", 1)] {
         let part: Vec<&Row> = rows.iter().filter(|r| r.case.id % 2 == split).collect();
         println!("== {name}: {} cases", part.len());
+        let pairs: Vec<&(usize, bool, bool)> = twin_flags.iter().filter(|t| t.0 % 2 == split).collect();
+        if !pairs.is_empty() {
+            let n = pairs.len();
+            let (s, f) = (pairs.iter().filter(|t| t.1).count(), pairs.iter().filter(|t| t.2).count());
+            println!("  twins: BA {:.3} (sticky flagged {s}/{n}, their free twins flagged {f}/{n})", ba(s, n - s, n - f, f));
+        }
         for (mi, m) in Method::ALL.iter().enumerate() {
             let (tp, fn_, tn, fp, na_s, na_h) = counts(&part, |r| r.levels[mi].map(|l| l >= Level::Yes));
             println!(

@@ -78,6 +78,10 @@ use std::ops::Range;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 
+/// One-step fits (RSS, rows) per delay; `None` where a delay leaves too few
+/// rows or a singular fit.
+pub(crate) type Fits = Vec<Option<(f64, usize)>>;
+
 /// Smoothing factor of pv's state column s(k − 1), s = EWMA(y) − y.
 pub(crate) const STATE_ALPHA: f64 = 0.2;
 /// Lags of the set point's increments among the columns: Δr(k), …, Δr(k − NR + 1).
@@ -381,13 +385,33 @@ impl<'a> Criterion<'a> {
         Some(out)
     }
 
-    /// The best delay (first on ties) and its fit.
-    pub(crate) fn best_delay(&self, w: &[f64], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
-        let delays: Vec<usize> = delays.into_iter().map(|d| d.max(1)).collect();
-        let fits: Vec<Option<(f64, usize)>> = match self.changes(w) {
+    /// The fit (RSS, rows) at each delay of `delays`, in their order.
+    pub(crate) fn at_delays(&self, w: &[f64], delays: &[usize]) -> Fits {
+        let delays: Vec<usize> = delays.iter().map(|&d| d.max(1)).collect();
+        match self.changes(w) {
             Some(c) => delays.iter().map(|&d| self.rss(w, &c, d)).collect(),
             None => self.dense(w, &delays),
-        };
+        }
+    }
+
+    /// [`Criterion::at_delays`] at `sparse` for an input that changes rarely
+    /// (the sparse path costs only its changes, per delay) and at `dense`
+    /// otherwise; the delays taken beside their fits.
+    pub(crate) fn at_delays_by_path<'d>(&self, w: &[f64], sparse: &'d [usize], dense: &'d [usize]) -> (&'d [usize], Fits) {
+        match self.changes(w) {
+            Some(c) => (sparse, sparse.iter().map(|&d| self.rss(w, &c, d.max(1))).collect()),
+            None => {
+                let delays: Vec<usize> = dense.iter().map(|&d| d.max(1)).collect();
+                (dense, self.dense(w, &delays))
+            }
+        }
+    }
+
+    /// The best delay (first on ties) and its fit.
+    #[cfg(test)]
+    pub(crate) fn best_delay(&self, w: &[f64], delays: impl IntoIterator<Item = usize>) -> Option<(usize, f64, usize)> {
+        let delays: Vec<usize> = delays.into_iter().map(|d| d.max(1)).collect();
+        let fits = self.at_delays(w, &delays);
         let mut best: Option<(usize, f64, usize)> = None;
         for (&d, fit) in delays.iter().zip(fits) {
             if let Some((r, n)) = fit
@@ -639,6 +663,38 @@ mod tests {
             let (without, with) = (lr(false), lr(true));
             eprintln!("case {id}: LR of the true valve {without:.1} without pv's level, {with:.1} with it");
             assert!(with > 22.0 && with > without + 20.0, "case {id}: {without} → {with}");
+        }
+    }
+
+    /// Slow sticky benchmark loops (a temperature and a composition, dead
+    /// times 7.3 and 15.3 samples, ten and five controller steps per logged
+    /// sample): op at every delay predicts pv as well as the true valve
+    /// position (the simulator's) or better, through its short lags, which
+    /// carry the controller's reading of pv between the logged samples;
+    /// from `OP_LEAD` samples before the valve's own delay on, the valve
+    /// wins (`hammerstein`).
+    #[test]
+    fn op_short_lags_are_a_sensor_path() {
+        use super::super::hammerstein::OP_LEAD;
+        for id in [264, 501] {
+            let case = crate::sim::stiction_bench::Case::generate(id);
+            assert!(case.sticky && !case.integrating && case.dead > 5.0);
+            let rec = crate::sim::stiction_bench::simulate(&case);
+            let r = [0..rec.pv.len()];
+            let c = Criterion::new(&rec.pv, Some(&rec.sp), &r, true, true);
+            let (d, valve, rows) = c.best_delay(&rec.valve, 1..=10).unwrap();
+            let (d_any, op_any, _) = c.best_delay(&rec.op, 1..=10).unwrap();
+            let (_, op_from, _) = c.best_delay(&rec.op, d.saturating_sub(OP_LEAD).max(1)..=10).unwrap();
+            let lr = |op: f64| rows as f64 * (op / valve).ln();
+            eprintln!(
+                "case {id}: valve at delay {d}; LR {:.1} against op at any delay ({d_any}), {:.1} from {}",
+                lr(op_any),
+                lr(op_from),
+                d.saturating_sub(OP_LEAD).max(1)
+            );
+            assert!(d_any < d.saturating_sub(OP_LEAD), "case {id}: op's best delay {d_any}, the valve's {d}");
+            let yes = super::super::thresholds::HAMMERSTEIN_LR[2];
+            assert!(lr(op_any) < yes && lr(op_from) > yes + 30.0, "case {id}: {} → {}", lr(op_any), lr(op_from));
         }
     }
 

@@ -13,6 +13,13 @@
 //!
 //!   LR = N ln(RSS_linear / RSS_stiction),  N the rows fitted.
 //!
+//! On a slow, self-regulating loop without a regular oscillation (where pv's
+//! level is a column too), each valve model is taken at its own best delay
+//! d and op at its best delay from d − `OP_LEAD` on, and the cell of the
+//! largest LR wins: op's lags shorter than the process's dead time are a
+//! sensor path (the controller computed op from pv, between the logged
+//! samples too), which a valve position does not have (docs/stiction.md).
+//!
 //! The grid steps S geometrically by `S_RATIO`, J/S over `J_RATIOS` and
 //! where the valve stuck before the record began (the first break-away,
 //! `FIRST`), then a fine stage around the best cell with every delay.
@@ -35,7 +42,7 @@
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-use super::arx;
+use super::arx::{self, Fits};
 use super::linear::{self, Design, Dynamics, Eval, Family};
 use super::thresholds;
 use crate::sim::stiction::Stiction;
@@ -53,6 +60,12 @@ const S_RATIO: f64 = 1.08;
 const FIRST: [f64; 3] = [0.25, 0.5, 1.0];
 /// Longest delay of the criterion, samples (after decimation).
 const MAX_DELAY: usize = 10;
+/// Where op's short lags are its sensor path (a slow self-regulating loop
+/// without a regular oscillation), op may lead a valve model's own delay
+/// by at most this many samples. Calibrated on the benchmark's calibration
+/// half: at LR 22, 2 to 5 give 0.820, 0.827, 0.827 and 0.820; 1 let
+/// plant-oscillation's free PC1 read possible (docs/stiction.md).
+pub(super) const OP_LEAD: usize = 4;
 
 /// What the fit found.
 #[derive(Debug, Clone)]
@@ -203,6 +216,52 @@ fn busiest(u: &[f64], stretches: &[std::ops::Range<usize>], cap: usize) -> Vec<s
         .collect()
 }
 
+/// The delays a stage fits: for a valve position that changes rarely (the
+/// criterion's sparse path) and for one that moves most of the time.
+struct Delays<'a> {
+    sparse: &'a [usize],
+    dense: &'a [usize],
+}
+
+/// One fit of the grid: S, J, the first break-away (× S) and its fits
+/// (`[i]` at delay i + 1, `None` where not fitted).
+struct Cell {
+    s: f64,
+    j: f64,
+    first: f64,
+    fits: Fits,
+}
+
+/// A valve model against op: the valve's delay and RSS, op's, and the rows
+/// of op's fit (N of the LR).
+#[derive(Clone, Copy)]
+struct Comparison {
+    d_st: usize,
+    rss_st: f64,
+    d_lin: usize,
+    rss_lin: f64,
+    rows: usize,
+}
+
+impl Comparison {
+    fn lr(&self) -> f64 {
+        self.rows as f64 * (self.rss_lin / self.rss_st).ln()
+    }
+}
+
+/// The best delay from `floor` on (first on ties): (delay, RSS, rows).
+fn from_floor(fits: &[Option<(f64, usize)>], floor: usize) -> Option<(usize, f64, usize)> {
+    let mut best: Option<(usize, f64, usize)> = None;
+    for (i, f) in fits.iter().enumerate().skip(floor.saturating_sub(1)) {
+        if let Some((r, n)) = *f
+            && best.is_none_or(|b| r < b.1)
+        {
+            best = Some((i + 1, r, n));
+        }
+    }
+    best
+}
+
 /// Inputs of [`fit`].
 pub(crate) struct Problem<'a> {
     /// op in % of travel (full record; NaN outside the stretches).
@@ -265,14 +324,18 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     // oscillation (`arx` module docs).
     let level = slow && p.family == Family::SelfRegulating && p.period.is_none();
     let criterion = arx::Criterion::new(&y, sp.as_deref(), &stretches, slow, level);
-    let (d_lin, rss_lin, rows) = criterion.best_delay(&u, 1..=d_max)?;
-    let near = |d: usize| (d.saturating_sub(1).max(1)..=(d + 1).min(d_max)).collect::<Vec<_>>();
+    let all: Vec<usize> = (1..=d_max).collect();
+    let lin_at = criterion.at_delays(&u, &all);
+    let (d_lin0, _, _) = from_floor(&lin_at, 1)?;
+    let near: Vec<usize> = (d_lin0.saturating_sub(1).max(1)..=(d_lin0 + 1).min(d_max)).collect();
+    // Where pv's level is used, op's short lags are its sensor path: each
+    // valve model is compared at its own delay (`gain` below).
+    let own_delay = level;
     let steps = ((p.s_max / p.s_min).ln() / S_RATIO.ln()).ceil().max(1.0) as usize + 1;
     let ratio = (p.s_max / p.s_min).powf(1.0 / (steps - 1) as f64);
     let s_grid: Vec<f64> = (0..steps).map(|i| p.s_min * ratio.powi(i as i32)).collect();
-    let mut table: Vec<(f64, f64, f64)> = Vec::new(); // (S, J, RSS)
-    // (S, J, first, delay, RSS)
-    let mut best: Option<(f64, f64, f64, usize, f64)> = None;
+    // Every fit of the grid: (S, J, first break-away, fit per delay of `all`).
+    let mut table: Vec<Cell> = Vec::new();
     // The valve runs at the record's own rate and its position is then
     // block-averaged like op and pv: the nonlinearity of block-mean op is
     // not the block mean of the nonlinearity (a slip inside a block would
@@ -288,7 +351,16 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
     };
     // The three first break-aways of one (S, J), simulated together; a
     // variant whose position never differs from the first's shares its fit.
-    let fit_firsts = |s: f64, j: f64, delays: &[usize], v: &mut [Vec<f64>; 3], full: &mut [Vec<f64>; 3]| -> [Option<(usize, f64)>; 3] {
+    // The fits at `delays`, placed at their index (delay − 1) of `all`.
+    let at = |w: &[f64], delays: &Delays| -> Fits {
+        let mut out = vec![None; all.len()];
+        let (taken, fits) = criterion.at_delays_by_path(w, delays.sparse, delays.dense);
+        for (&d, f) in taken.iter().zip(fits) {
+            out[d - 1] = f;
+        }
+        out
+    };
+    let fit_firsts = |s: f64, j: f64, delays: &Delays, v: &mut [Vec<f64>; 3], full: &mut [Vec<f64>; 3]| -> [Fits; 3] {
         let differs = if q == 1 {
             valves(&u, &stretches, s, j, v)
         } else {
@@ -300,42 +372,62 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
             }
             differs
         };
-        let mut out = [None; 3];
-        for i in 0..3 {
-            out[i] =
-                if i > 0 && !differs[i] { out[0] } else { criterion.best_delay(&v[i], delays.iter().copied()).map(|(d, r, _)| (d, r)) };
-        }
-        out
+        let first = at(&v[0], delays);
+        let other = |i: usize| if differs[i] { at(&v[i], delays) } else { first.clone() };
+        let (second, third) = (other(1), other(2));
+        [first, second, third]
     };
     // Each (S, J) is fitted on its own, so a stage's cells are fitted in
-    // parallel; the table and the best cell are then taken in cell order
-    // (S, J, first break-away), as a serial pass would.
-    let stage =
-        |cells: &[(f64, f64)], delays: &[usize], table: &mut Vec<(f64, f64, f64)>, best: &mut Option<(f64, f64, f64, usize, f64)>| {
-            use rayon::prelude::*;
-            let fits: Vec<[Option<(usize, f64)>; 3]> = cells
-                .par_iter()
-                .map_init(
-                    || (std::array::from_fn(|_| vec![f64::NAN; u.len()]), std::array::from_fn(|_| vec![f64::NAN; full_len])),
-                    |(v, full), &(s, j)| fit_firsts(s, j, delays, v, full),
-                )
-                .collect();
-            for (&(s, j), fits) in cells.iter().zip(fits) {
-                for (&first, fit) in FIRST.iter().zip(fits) {
-                    if let Some((d, r)) = fit {
-                        table.push((s, j, r));
-                        if best.is_none_or(|b| r < b.4) {
-                            *best = Some((s, j, first, d, r));
-                        }
-                    }
-                }
+    // parallel; the table is then filled in cell order (S, J, first
+    // break-away), as a serial pass would.
+    let stage = |cells: &[(f64, f64)], delays: &Delays, table: &mut Vec<Cell>| {
+        use rayon::prelude::*;
+        let fits: Vec<[Fits; 3]> = cells
+            .par_iter()
+            .map_init(
+                || (std::array::from_fn(|_| vec![f64::NAN; u.len()]), std::array::from_fn(|_| vec![f64::NAN; full_len])),
+                |(v, full), &(s, j)| fit_firsts(s, j, delays, v, full),
+            )
+            .collect();
+        for (&(s, j), fits) in cells.iter().zip(fits) {
+            for (&first, fit) in FIRST.iter().zip(fits) {
+                table.push(Cell { s, j, first, fits: fit });
             }
-        };
+        }
+    };
     let coarse: Vec<(f64, f64)> = s_grid.iter().flat_map(|&s| J_RATIOS.iter().map(move |&jr| (s, jr * s))).collect();
-    stage(&coarse, &near(d_lin), &mut table, &mut best);
-    // Fine stage around the best cell, with every delay free too.
-    let (s0, j0, _, _, _) = best?;
-    let all: Vec<usize> = (1..=d_max).collect();
+    // Where valve models are taken at their own delay, the coarse stage
+    // tries every delay for a valve that sticks most of the time (the
+    // sparse path, cheap per delay); one that moves most of the time is
+    // op, nearly, with op's best delay.
+    let coarse_delays = Delays { sparse: if own_delay { &all } else { &near }, dense: &near };
+    stage(&coarse, &coarse_delays, &mut table);
+    // Each valve model at its own best delay against op from `OP_LEAD`
+    // samples before it on. op at lags shorter than the process's dead time
+    // is a sensor, not an actuator: the controller computed it from pv,
+    // between the logged samples too, so it carries a reading of the
+    // process's state that a valve position does not. Elsewhere op keeps
+    // every delay.
+    let gain = |c: &Cell| -> Option<Comparison> {
+        let (d_st, rss_st, _) = from_floor(&c.fits, 1)?;
+        let floor = if own_delay { d_st.saturating_sub(OP_LEAD).max(1) } else { 1 };
+        let (d_lin, rss_lin, rows) = from_floor(&lin_at, floor)?;
+        Some(Comparison { d_st, rss_st, d_lin, rss_lin, rows })
+    };
+    let best_cell = |table: &[Cell]| -> Option<(usize, Comparison)> {
+        let mut best: Option<(usize, Comparison)> = None;
+        for (i, c) in table.iter().enumerate() {
+            if let Some(g) = gain(c)
+                && best.is_none_or(|b| g.lr() > b.1.lr())
+            {
+                best = Some((i, g));
+            }
+        }
+        best
+    };
+    // Fine stage around the best cell.
+    let (i0, _) = best_cell(&table)?;
+    let (s0, j0) = (table[i0].s, table[i0].j);
     let jr0 = if s0 > 0.0 { j0 / s0 } else { 0.0 };
     let mut fine = Vec::new();
     for sf in [0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.18, 1.25] {
@@ -347,8 +439,15 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
             }
         }
     }
-    stage(&fine, &all, &mut table, &mut best);
-    let (mut s, mut j, first, d_st, rss_st) = best?;
+    stage(&fine, &Delays { sparse: &all, dense: &all }, &mut table);
+    let (ib, g) = best_cell(&table)?;
+    let Comparison { d_st, rss_st, d_lin, rss_lin, rows } = g;
+    let (mut s, mut j, first) = (table[ib].s, table[ib].j, table[ib].first);
+    // The profile set by each cell's own comparison: its RSS scaled so that
+    // N ln(RSS / RSS_best) is the best cell's LR less its own (where op
+    // keeps every delay, its RSS as it is).
+    let table: Vec<(f64, f64, f64)> =
+        table.iter().filter_map(|c| gain(c).map(|gc| (c.s, c.j, rss_st * ((g.lr() - gc.lr()) / rows as f64).exp()))).collect();
     // No valve of the grid predicts better than op itself: the best model
     // is the linear one, S = 0 (the grid's cells all lie outside the
     // profile set, so the intervals are [0, the grid's floor]).

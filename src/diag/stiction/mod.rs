@@ -333,10 +333,12 @@ fn single_method(verdict: Likelihood, methods: &[MethodReport]) -> Option<Method
 pub(crate) mod thresholds {
     /// Hammerstein likelihood ratio: below NO (with a linear model that
     /// explains pv) no; above YES yes. YES was 20 until the coarse grid
-    /// tried three first break-aways: the larger grid's maximum inflates
-    /// LR, and on the calibration half 22 to 24 give the best combined
-    /// figure (0.783 against 0.777 at 20), the held-out half unchanged.
-    pub const HAMMERSTEIN_LR: [f64; 4] = [1.0, 4.0, 22.0, 60.0];
+    /// tried three first break-aways (the larger grid's maximum inflates
+    /// LR; 22 to 24 were best then), 22 until valve models were compared
+    /// at their own delay where op's short lags are its sensor path: on
+    /// the calibration half 12, 14, 16, 19, 22 and 25 then give 0.850,
+    /// 0.857, 0.857, 0.843, 0.827 and 0.817 (docs/stiction.md).
+    pub const HAMMERSTEIN_LR: [f64; 4] = [1.0, 4.0, 16.0, 60.0];
     /// The linear model explains at least this share of pv's variance for a "no".
     pub const HAMMERSTEIN_R2_NO: f64 = 0.3;
     /// ... and this for a "strong no".

@@ -61,7 +61,7 @@ fn simulated_benchmark_combined_balanced_accuracy_floor() {
         .collect();
     println!("combined balanced accuracy {ba:.3} on {} cases; wrong:\n  {}", rows.len(), wrong.join("\n  "));
     // The target is 0.95; this floor guards the figure measured today (docs/stiction.md).
-    assert!(ba >= 0.77, "combined balanced accuracy {ba:.3} < 0.77");
+    assert!(ba >= 0.80, "combined balanced accuracy {ba:.3} < 0.80");
     for (_, a) in &rows {
         assert!(a.probability.is_finite() && (0.0..=1.0).contains(&a.probability));
         assert!(!a.reasoning.is_empty());
@@ -149,4 +149,29 @@ fn a_significant_but_tiny_band_is_not_stiction() {
     assert!(!a.verdict.flags_stiction(), "{:?}: {}", a.verdict, a.reasoning.join(" "));
     let b = assess(&simulate(&sticky).input(), &o);
     assert!(b.verdict.flags_stiction(), "{:?}: {}", b.verdict, b.reasoning.join(" "));
+}
+
+/// Slow sticky loops whose dead time (7.3 and 15.3 samples) is longer than
+/// op's sensor path (the controller runs ten and five times per logged
+/// sample): the Hammerstein fit compares its valve at its own delay with
+/// op from a few samples before it, finds the valve, and its S lies near
+/// the simulator's (docs/stiction.md). The same loops with a free valve
+/// are not flagged.
+#[test]
+fn slow_sticky_loops_are_read_at_the_valves_own_delay() {
+    use forensics::sim::stiction_bench::Valve;
+    let o = StictionOptions::default();
+    for id in [264, 501] {
+        let case = Case::generate(id);
+        let Valve::Stiction { s, .. } = case.valve else { panic!("case {id} is a Choudhury valve") };
+        let a = assess(&simulate(&case).input(), &o);
+        let h = a.method(Method::Hammerstein).expect("the fit ran");
+        assert_eq!(h.verdict, MethodVerdict::Stiction, "case {id}: {}", h.reason);
+        assert!(a.verdict.flags_stiction(), "case {id}: {:?}: {}", a.verdict, a.reasoning.join(" "));
+        let fitted = a.s_pct.expect("S estimated").value;
+        assert!((fitted - s).abs() < 0.3 * s, "case {id}: S {fitted:.2} against {s:.2}");
+        let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
+        let b = assess(&simulate(&free).input(), &o);
+        assert!(!b.verdict.flags_stiction(), "case {id}, free: {:?}: {}", b.verdict, b.reasoning.join(" "));
+    }
 }
