@@ -1057,7 +1057,15 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
             if p.spikes.len() > 4 { ", …" } else { "" }
         ));
     }
-    if p.pv.coarse {
+    // A pv that never changes is a dead tag, not a coarse one: say so, and
+    // what to do.
+    let mut valid = p.y.iter().filter(|v| v.is_finite());
+    let first = valid.next().copied();
+    if let Some(c) = first.filter(|&c| p.pv.coarse && valid.all(|&v| v == c)) {
+        s.push_str(&format!(
+            "; pv never changes (it reads {c:.4e} throughout): a dead or disconnected transmitter, or a tag the historian stopped storing, so no method can judge the valve (check the tag)"
+        ));
+    } else if p.pv.coarse {
         s.push_str(&format!("; pv repeats in {:.0} % of samples (quantised or compressed)", 100.0 * p.pv.repeat_share));
     }
     if p.sp_move_share > 0.3 {
@@ -1146,6 +1154,31 @@ fn words_verdict(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A pv that never changes (a dead tag; two real records log 3.5e-44
+    /// throughout): the reasoning says so and what to do, and no method
+    /// reads stiction.
+    #[test]
+    fn a_dead_pv_tag_is_named() {
+        let n = 751;
+        let pv = vec![3.5032e-44; n];
+        let op: Vec<f64> = (0..n).map(|k| 50.0 + 5.0 * ((k / 40) % 2) as f64).collect();
+        let input = StictionInput {
+            name: "L",
+            pv: &pv,
+            op: &op,
+            sp: None,
+            auto: None,
+            op_range: None,
+            period_s: 10.0,
+            kind: None,
+            integrating: None,
+        };
+        let a = assess(&input, &StictionOptions::default());
+        let words = a.reasoning.join(" ");
+        assert!(words.contains("pv never changes") && words.contains("check the tag"), "{words}");
+        assert!(!a.verdict.flags_stiction(), "{:?}: {words}", a.verdict);
+    }
 
     #[test]
     fn kind_from_isa_letters() {
