@@ -387,11 +387,7 @@ impl<'a> Criterion<'a> {
 
     /// The fit (RSS, rows) at each delay of `delays`, in their order.
     pub(crate) fn at_delays(&self, w: &[f64], delays: &[usize]) -> Fits {
-        let delays: Vec<usize> = delays.iter().map(|&d| d.max(1)).collect();
-        match self.changes(w) {
-            Some(c) => delays.iter().map(|&d| self.rss(w, &c, d)).collect(),
-            None => self.dense(w, &delays),
-        }
+        self.at_delays_by_path(w, delays, delays).1
     }
 
     /// [`Criterion::at_delays`] at `sparse` for an input that changes rarely
