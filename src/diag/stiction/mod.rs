@@ -719,6 +719,11 @@ fn hammerstein_report(f: &hammerstein::Fit, percent: bool) -> MethodReport {
             level = Level::Inconclusive;
             note = format!("; op explains only {:.0} % of pv's variance, too little to rule stiction out", 100.0 * f.r2_linear);
         }
+        // No valve of the grid beats op itself: said with the one reason a
+        // sticky valve can look so (docs/stiction.md, Limits).
+        if f.s == 0.0 && level != Level::Inconclusive {
+            note = "; no valve model driven by the logged op predicts pv better than op itself (a controller that runs faster than the historian logs decides its valve's break-aways between the samples, where this fit cannot see them)".into();
+        }
     }
     if level >= Level::Yes && at_floor {
         level = Level::Inconclusive;
@@ -1211,5 +1216,25 @@ mod tests {
             let stuck = a.method(Method::StuckSegments).and_then(|m| m.level);
             assert!(stuck.is_some_and(|l| l >= Level::Yes), "case {id}: {stuck:?}");
         }
+    }
+
+    /// Benchmark case 136: a sticky pressure valve (S 3.9 %, J 2.1 %) whose
+    /// controller runs ten times per logged sample. Its break-aways fall
+    /// between the samples, so no valve model driven by the logged op beats
+    /// op (Choudhury's at the true S and J: LR −98, the true valve: 323),
+    /// and the reason says why a "no" can be such a valve; the stuck
+    /// segments still read it.
+    #[test]
+    fn a_fit_without_gain_says_why() {
+        use crate::sim::stiction_bench::{Case, Valve, simulate};
+        let case = Case::generate(136);
+        assert!(matches!(case.valve, Valve::Stiction { s, .. } if s > 3.0) && case.substeps == 10);
+        let rec = simulate(&case);
+        let a = assess(&rec.input(), &StictionOptions::default());
+        let h = a.method(Method::Hammerstein).expect("the fit runs");
+        assert_eq!(h.level, Some(Level::StrongNo), "{}", h.reason);
+        assert!(h.reason.contains("between the samples"), "{}", h.reason);
+        let stuck = a.method(Method::StuckSegments).and_then(|m| m.level);
+        assert_eq!(stuck, Some(Level::StrongYes));
     }
 }
