@@ -13,7 +13,9 @@ of 1 to 10), prints per sticky case (Choudhury valve) the LR against op of
 
 - the true valve position (what any valve model could reach), and
 - Choudhury's model driven by the *logged* op at the true S and J (the
-  best of the fit's three first break-aways): what the fit can reach.
+  best of the fit's three first break-aways): what the fit can reach,
+
+and the correlation of the two valves' increments.
 
 Then it sums both by the number of controller steps per logged sample.
 Where the controller runs faster than the historian logs, the valve's
@@ -97,7 +99,7 @@ def main():
     ap.add_argument("dir", help="directory written by stiction_bench --dump")
     ap.add_argument("--max-samples", type=int, default=3000, help="skip longer records (the replica is slow)")
     args = ap.parse_args()
-    by_m = collections.defaultdict(lambda: [0, 0, 0])
+    by_m = collections.defaultdict(lambda: [0, 0, 0, []])
     ids = sorted(int(f[4:-5]) for f in os.listdir(args.dir) if f.startswith("case") and f.endswith(".json"))
     for i in ids:
         case = json.load(open(os.path.join(args.dir, f"case{i}.json")))["case"]
@@ -121,15 +123,19 @@ def main():
 
         s, j = case["valve"]["s"], case["valve"]["j"]
         true = lr(valve)
-        model = max(lr(choudhury(op, s, j, f * s)) for f in (0.25, 0.5, 1.0))
-        print(f"case {i:3d}  controller steps per sample {case['substeps']:2d}  LR true valve {true:8.1f}  model on logged op {model:8.1f}", flush=True)
+        model, w = max(((lr(w), w) for w in (choudhury(op, s, j, f * s) for f in (0.25, 0.5, 1.0))), key=lambda t: t[0])
+        dv, dw = np.diff(valve), np.diff(w)
+        corr = float(np.corrcoef(dv, dw)[0, 1]) if dv.std() > 0 and dw.std() > 0 else 0.0
+        print(f"case {i:3d}  controller steps per sample {case['substeps']:2d}  LR true valve {true:8.1f}  model on logged op {model:8.1f}  increments' correlation {corr:5.2f}", flush=True)
         t = by_m[case["substeps"]]
         t[0] += 1
         t[1] += true >= YES
         t[2] += true >= YES and model >= YES
-    print(f"\ncontroller steps per sample: cases, true valve at LR >= {YES:g}, of those the model on logged op too")
+        t[3].append(corr)
+    print(f"\ncontroller steps per sample: cases, true valve at LR >= {YES:g}, of those the model on logged op too, median correlation of the valves' increments")
     for m in sorted(by_m):
-        print(f"  {m:2d}: {by_m[m][0]:3d} {by_m[m][1]:3d} {by_m[m][2]:3d}")
+        t = by_m[m]
+        print(f"  {m:2d}: {t[0]:3d} {t[1]:3d} {t[2]:3d} {np.median(t[3]):5.2f}")
 
 
 if __name__ == "__main__":
