@@ -22,8 +22,9 @@ Where the controller runs faster than the historian logs, the valve's
 break-aways are decided by op between two samples, and the model on the
 logged op loses their timing.
 
-    cargo run --release --example stiction_bench -- --dump 0..600 /tmp/da
-    python3 scripts/stiction-oracle.py /tmp/da [--max-samples 3000]
+    mkdir -p DIR
+    cargo run --release --example stiction_bench -- --dump 0..600 DIR
+    python3 scripts/stiction-oracle.py DIR [--max-samples 3000]
 
 Needs NumPy. Records longer than 6000 samples are block-averaged to about
 3000 rows, as the fit does.
