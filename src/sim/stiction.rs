@@ -148,6 +148,41 @@ impl Stiction {
     }
 }
 
+impl Stiction {
+    /// [`Stiction::step`] over every sample of `u` into `out` (same
+    /// length), with the same result bit for bit; while the valve holds,
+    /// only the break-away test runs (a fit simulates many valves over a
+    /// whole record, and a sticky one holds most of the time).
+    pub fn run(&mut self, u: &[f64], out: &mut [f64]) {
+        assert_eq!(u.len(), out.len(), "one output per input");
+        let mut k = 0;
+        while k < u.len() {
+            if self.active && self.stuck {
+                // The break-away thresholds above and below the stick point.
+                let limit = |d: f64| self.first.unwrap_or(if self.d_stick != 0.0 && d == self.d_stick { self.j } else { self.s });
+                let (up, down, x_ss, y) = (limit(1.0), limit(-1.0), self.x_ss, self.y);
+                let start = k;
+                while k < u.len() {
+                    let disp = u[k].clamp(0.0, 100.0) - x_ss;
+                    if disp > up || -disp > down {
+                        break;
+                    }
+                    out[k] = y;
+                    k += 1;
+                }
+                if k > start {
+                    self.x_prev = u[k - 1].clamp(0.0, 100.0);
+                }
+                if k == u.len() {
+                    break;
+                }
+            }
+            out[k] = self.step(u[k]);
+            k += 1;
+        }
+    }
+}
+
 fn sign(v: f64) -> f64 {
     if v > 0.0 {
         1.0
@@ -184,6 +219,43 @@ mod tests {
         let hold = y[peak];
         let k = (peak + 1..y.len()).find(|&k| y[k] != hold).expect("valve moves again");
         ((x[k - 1] - x[peak]).abs(), (y[k] - hold).abs())
+    }
+
+    /// [`Stiction::run`] is [`Stiction::step`] sample by sample, bit for
+    /// bit: from rest and mid-record starts, with J below, at and above S
+    /// and J = 0, over an input that dwells, ramps, reverses and saturates.
+    #[test]
+    fn run_is_step_by_step() {
+        use rand::Rng;
+        let mut rng = crate::sim::signal::rng(8);
+        let mut x: f64 = 50.0;
+        let u: Vec<f64> = (0..20_000)
+            .map(|k| {
+                if k % 997 < 40 {
+                    return x; // dwell
+                }
+                x = (x + rng.random_range(-1.5..1.6)).clamp(-5.0, 105.0);
+                x
+            })
+            .collect();
+        for (s, j) in [(0.5, 0.0), (2.0, 1.0), (3.0, 3.0), (2.0, 4.0), (8.0, 0.5)] {
+            for start in [None, Some(0.0), Some(0.5 * s), Some(s)] {
+                let new = || match start {
+                    None => Stiction::new(s, j, u[0]),
+                    Some(f) => Stiction::mid_record(s, j, u[0], f),
+                };
+                let (mut a, mut b) = (new(), new());
+                let want: Vec<u64> = u.iter().map(|&x| a.step(x).to_bits()).collect();
+                let mut out = vec![f64::NAN; u.len()];
+                // In pieces, as a fit runs it over blocks.
+                for (c, o) in u.chunks(7).zip(out.chunks_mut(7)) {
+                    b.run(c, o);
+                }
+                let got: Vec<u64> = out.iter().map(|x| x.to_bits()).collect();
+                assert_eq!(got, want, "S {s}, J {j}, start {start:?}");
+                assert_eq!(a, b, "S {s}, J {j}, start {start:?}: final states");
+            }
+        }
     }
 
     #[test]

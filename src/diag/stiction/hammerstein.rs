@@ -127,10 +127,7 @@ pub struct FittedSeries {
 /// behaviour depends on it until the first slip).
 fn valve(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, first: f64, v: &mut [f64]) {
     for r in stretches {
-        let mut m = Stiction::mid_record(s, j, u[r.start], first * s);
-        for k in r.clone() {
-            v[k] = m.step(u[k]);
-        }
+        Stiction::mid_record(s, j, u[r.start], first * s).run(&u[r.clone()], &mut v[r.clone()]);
     }
 }
 
@@ -162,12 +159,74 @@ fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &m
             k += 1;
         }
         // Then they are one valve.
-        let valve = &mut m[0];
-        for (out, &x) in v0[k..r.end].iter_mut().zip(&u[k..r.end]) {
-            *out = valve.step(x);
-        }
+        m[0].run(&u[k..r.end], &mut v0[k..r.end]);
         v1[k..r.end].copy_from_slice(&v0[k..r.end]);
         v2[k..r.end].copy_from_slice(&v0[k..r.end]);
+    }
+    differs
+}
+
+/// [`valves`] then [`decimate`] by `q`, in one pass that never stores the
+/// positions at the record's rate: the same block means, summed in the
+/// same order. A stretch's samples past its last whole block fall in no
+/// block and are not simulated (each stretch starts its own valve).
+fn valves_decimated(u: &[f64], stretches: &[std::ops::Range<usize>], q: usize, s: f64, j: f64, v: &mut [Vec<f64>; 3]) -> [bool; 3] {
+    let mut differs = [false; 3];
+    for out in v.iter_mut() {
+        out.clear();
+    }
+    let qf = q as f64;
+    for r in stretches {
+        let end = r.start + r.len() / q * q;
+        let mut m = FIRST.map(|f| Stiction::mid_record(s, j, u[r.start], f * s));
+        let mut apart = [false, true, true];
+        let mut acc = [0.0f64; 3];
+        let mut fill = 0;
+        let mut k = r.start;
+        // Until the starts' states meet each runs on its own; then the
+        // block they met in is finished with the one valve.
+        while k < end && (apart[1] || apart[2] || fill != 0) {
+            let a = m[0].step(u[k]);
+            acc[0] += a;
+            for i in 1..3 {
+                if apart[i] {
+                    let b = m[i].step(u[k]);
+                    acc[i] += b;
+                    differs[i] |= b.to_bits() != a.to_bits();
+                    apart[i] = m[i] != m[0];
+                } else {
+                    acc[i] += a;
+                }
+            }
+            k += 1;
+            fill += 1;
+            if fill == q {
+                for (out, a) in v.iter_mut().zip(&mut acc) {
+                    out.push(*a / qf);
+                    *a = 0.0;
+                }
+                fill = 0;
+            }
+        }
+        // Then whole blocks of one valve, copied to the other two.
+        let [v0, v1, v2] = v;
+        let from = v0.len();
+        // (In pieces of whole blocks, so the positions need no record-long buffer.)
+        let piece = q * 256;
+        let mut buf = vec![0.0; piece.min(end - k)];
+        for c in u[k..end].chunks(piece) {
+            let buf = &mut buf[..c.len()];
+            m[0].run(c, buf);
+            v0.extend(buf.chunks_exact(q).map(|b| {
+                let mut a = 0.0;
+                for x in b {
+                    a += x;
+                }
+                a / qf
+            }));
+        }
+        v1.extend_from_slice(&v0[from..]);
+        v2.extend_from_slice(&v0[from..]);
     }
     differs
 }
@@ -360,18 +419,8 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         }
         out
     };
-    let fit_firsts = |s: f64, j: f64, delays: &Delays, v: &mut [Vec<f64>; 3], full: &mut [Vec<f64>; 3]| -> [Fits; 3] {
-        let differs = if q == 1 {
-            valves(&u, &stretches, s, j, v)
-        } else {
-            let differs = valves(p.u, &window, s, j, full);
-            for i in 0..3 {
-                if i == 0 || differs[i] {
-                    v[i] = decimate(&full[i], &window, q).0;
-                }
-            }
-            differs
-        };
+    let fit_firsts = |s: f64, j: f64, delays: &Delays, v: &mut [Vec<f64>; 3]| -> [Fits; 3] {
+        let differs = if q == 1 { valves(&u, &stretches, s, j, v) } else { valves_decimated(p.u, &window, q, s, j, v) };
         let first = at(&v[0], delays);
         let other = |i: usize| if differs[i] { at(&v[i], delays) } else { first.clone() };
         let (second, third) = (other(1), other(2));
@@ -384,10 +433,7 @@ pub(crate) fn fit(p: &Problem) -> Option<(Fit, FittedSeries)> {
         use rayon::prelude::*;
         let fits: Vec<[Fits; 3]> = cells
             .par_iter()
-            .map_init(
-                || (std::array::from_fn(|_| vec![f64::NAN; u.len()]), std::array::from_fn(|_| vec![f64::NAN; full_len])),
-                |(v, full), &(s, j)| fit_firsts(s, j, delays, v, full),
-            )
+            .map_init(|| std::array::from_fn(|_| vec![f64::NAN; u.len()]), |v, &(s, j)| fit_firsts(s, j, delays, v))
             .collect();
         for (&(s, j), fits) in cells.iter().zip(fits) {
             for (&first, fit) in FIRST.iter().zip(fits) {
@@ -520,6 +566,40 @@ fn full_series(p: &Problem, f: &Fit) -> FittedSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one-pass block means of the three starts' valves are those of
+    /// the record-rate positions, bit for bit, on stretches with and without
+    /// a remainder past their last block, and whether each start differs.
+    #[test]
+    fn decimated_valves_are_the_block_means_of_the_valves() {
+        use rand::Rng;
+        let mut rng = crate::sim::signal::rng(3);
+        let mut x: f64 = 50.0;
+        let u: Vec<f64> = (0..3000)
+            .map(|_| {
+                x = (x + rng.random_range(-0.6..0.6)).clamp(20.0, 80.0);
+                x
+            })
+            .collect();
+        let stretches = [0..1000, 1010..1999, 2000..2017, 2100..3000];
+        let mut apart = 0;
+        for q in [2, 3, 7] {
+            for (s, j) in [(0.3, 0.0), (1.5, 0.5), (4.0, 4.0)] {
+                let mut full: [Vec<f64>; 3] = std::array::from_fn(|_| vec![f64::NAN; u.len()]);
+                let differs = valves(&u, &stretches, s, j, &mut full);
+                let mut one: [Vec<f64>; 3] = Default::default();
+                let one_differs = valves_decimated(&u, &stretches, q, s, j, &mut one);
+                for i in 0..3 {
+                    let want = decimate(&full[i], &stretches, q).0;
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&one[i]), bits(&want), "q {q}, S {s}, J {j}, start {i}");
+                }
+                assert_eq!(one_differs, differs, "q {q}, S {s}, J {j}");
+                apart += differs.iter().filter(|d| **d).count();
+            }
+        }
+        assert!(apart > 0, "no start ever differed: the test would not see the merge");
+    }
 
     /// Open loop: a staircase op through a sticky valve into a first-order
     /// process. The fit recovers S and J and beats the linear model.
