@@ -365,21 +365,29 @@ fn solve2(g: [f64; 5]) -> (f64, f64) {
 /// The best linear part of `family` over the grids (τ ≤ `max_tau`, d ≤
 /// `max_delay`), and every evaluation's RSS.
 pub(crate) fn best(design: &Design, w: &[f64], family: Family, max_tau: f64, max_delay: usize) -> (Dynamics, Eval) {
-    let mut scratch = Scratch::default();
-    let mut best: Option<(Dynamics, Eval)> = None;
+    use rayon::prelude::*;
     let delays: Vec<usize> = DELAY_GRID.iter().copied().filter(|&d| d <= max_delay.max(DELAY_GRID[0])).collect();
-    for &tau in TAU_GRID.iter().filter(|&&t| t <= max_tau.max(TAU_GRID[0])) {
-        let dy = Dynamics { tau, delay: 0, family };
-        let mut sums = vec![[0.0f64; 5]; delays.len()];
-        for s in &design.stretches {
-            for (acc, g) in sums.iter_mut().zip(gram_delays(s, &w[s.range.clone()], dy, &delays, &mut scratch)) {
-                for (a, b) in acc.iter_mut().zip(g) {
-                    *a += b;
+    let taus: Vec<f64> = TAU_GRID.iter().copied().filter(|&t| t <= max_tau.max(TAU_GRID[0])).collect();
+    // Each τ's Grams on its own (in parallel), then the best in grid order,
+    // as a serial pass would pick it.
+    let evals: Vec<Vec<Eval>> = taus
+        .par_iter()
+        .map_init(Scratch::default, |scratch, &tau| {
+            let dy = Dynamics { tau, delay: 0, family };
+            let mut sums = vec![[0.0f64; 5]; delays.len()];
+            for s in &design.stretches {
+                for (acc, g) in sums.iter_mut().zip(gram_delays(s, &w[s.range.clone()], dy, &delays, scratch)) {
+                    for (a, b) in acc.iter_mut().zip(g) {
+                        *a += b;
+                    }
                 }
             }
-        }
-        for (&delay, g) in delays.iter().zip(sums) {
-            let e = eval(design, g);
+            sums.into_iter().map(|g| eval(design, g)).collect()
+        })
+        .collect();
+    let mut best: Option<(Dynamics, Eval)> = None;
+    for (&tau, es) in taus.iter().zip(evals) {
+        for (&delay, e) in delays.iter().zip(es) {
             if best.is_none_or(|b| e.rss < b.1.rss) {
                 best = Some((Dynamics { tau, delay, family }, e));
             }
