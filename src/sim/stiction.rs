@@ -234,6 +234,10 @@ mod tests {
                 if k % 997 < 40 {
                     return x; // dwell
                 }
+                if k % 1499 < 300 {
+                    x = (x + if k % 2998 < 1499 { 0.3 } else { -0.3 }).clamp(-5.0, 105.0);
+                    return x; // a long ramp, into saturation at times
+                }
                 x = (x + rng.random_range(-1.5..1.6)).clamp(-5.0, 105.0);
                 x
             })
