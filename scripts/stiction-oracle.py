@@ -15,7 +15,10 @@ of 1 to 10), prints per sticky case (Choudhury valve) the LR against op of
 - Choudhury's model driven by the *logged* op at the true S and J (the
   best of the fit's three first break-aways): what the fit can reach,
 
-and the correlation of the two valves' increments.
+and the correlation of the two valves' increments. With `--proportional`
+it also prints the LR of Choudhury's model (true S and J) driven by op less
+the controller's proportional answer, op − α K̂c e (K̂c from Δop on Δe and
+e, α ½ and 1): the driver with the controller's answer to a slip taken out.
 
 Then it sums both by the number of controller steps per logged sample.
 Where the controller runs faster than the historian logs, the valve's
@@ -24,7 +27,7 @@ logged op loses their timing.
 
     mkdir -p DIR
     cargo run --release --example stiction_bench -- --dump 0..600 DIR
-    python3 scripts/stiction-oracle.py DIR [--max-samples 3000]
+    python3 scripts/stiction-oracle.py DIR [--max-samples 3000] [--proportional]
 
 Needs NumPy. Records longer than 6000 samples are block-averaged to about
 3000 rows, as the fit does.
@@ -99,8 +102,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("dir", help="directory written by stiction_bench --dump")
     ap.add_argument("--max-samples", type=int, default=3000, help="skip longer records (the replica is slow)")
+    ap.add_argument("--proportional", action="store_true", help="also drive the model by op less the controller's proportional answer")
     args = ap.parse_args()
-    by_m = collections.defaultdict(lambda: [0, 0, 0, []])
+    alphas = (0.5, 1.0) if args.proportional else ()
+    by_m = collections.defaultdict(lambda: [0, 0, 0, [], 0, [0] * len(alphas)])
     ids = sorted(int(f[4:-5]) for f in os.listdir(args.dir) if f.startswith("case") and f.endswith(".json"))
     for i in ids:
         case = json.load(open(os.path.join(args.dir, f"case{i}.json")))["case"]
@@ -125,18 +130,33 @@ def main():
         s, j = case["valve"]["s"], case["valve"]["j"]
         true = lr(valve)
         model, w = max(((lr(w), w) for w in (choudhury(op, s, j, f * s) for f in (0.25, 0.5, 1.0))), key=lambda t: t[0])
+        if alphas:
+            # The controller's gain from its own moves: Δop = Kc Δe + Kc/Ti e + c.
+            e = sp - pv
+            k = np.arange(1, len(pv))
+            k = k[ok[k] & ok[k - 1]]
+            kc = np.linalg.lstsq(np.c_[e[k] - e[k - 1], e[k], np.ones(len(k))], op[k] - op[k - 1], rcond=None)[0][0]
+            prop = [max(lr(choudhury(op - a * kc * e, s, j, f * s)) for f in (0.25, 0.5, 1.0)) for a in alphas]
         dv, dw = np.diff(valve), np.diff(w)
         corr = float(np.corrcoef(dv, dw)[0, 1]) if dv.std() > 0 and dw.std() > 0 else 0.0
-        print(f"case {i:3d}  controller steps per sample {case['substeps']:2d}  LR true valve {true:8.1f}  model on logged op {model:8.1f}  increments' correlation {corr:5.2f}", flush=True)
+        extra = "".join(f"  op - {a:g} Kc e {x:8.1f}" for a, x in zip(alphas, prop)) if alphas else ""
+        print(f"case {i:3d}  controller steps per sample {case['substeps']:2d}  LR true valve {true:8.1f}  model on logged op {model:8.1f}  increments' correlation {corr:5.2f}{extra}", flush=True)
         t = by_m[case["substeps"]]
         t[0] += 1
         t[1] += true >= YES
         t[2] += true >= YES and model >= YES
         t[3].append(corr)
+        t[4] += model >= YES
+        for n, x in enumerate(prop if alphas else ()):
+            t[5][n] += x >= YES
     print(f"\ncontroller steps per sample: cases, true valve at LR >= {YES:g}, of those the model on logged op too, median correlation of the valves' increments")
     for m in sorted(by_m):
         t = by_m[m]
         print(f"  {m:2d}: {t[0]:3d} {t[1]:3d} {t[2]:3d} {np.median(t[3]):5.2f}")
+    if alphas:
+        print(f"\nmodel at LR >= {YES:g} (of all cases, true valve or not): on op, " + ", ".join(f"on op - {a:g} Kc e" for a in alphas))
+        tot = [sum(by_m[m][4] for m in by_m)] + [sum(by_m[m][5][n] for m in by_m) for n in range(len(alphas))]
+        print("  " + " ".join(f"{x:3d}" for x in tot))
 
 
 if __name__ == "__main__":
