@@ -146,9 +146,7 @@ impl Stiction {
         self.x_prev = x;
         self.y
     }
-}
 
-impl Stiction {
     /// [`Stiction::step`] over every sample of `u` into `out` (same
     /// length), with the same result bit for bit; while the valve holds,
     /// only the break-away test runs (a fit simulates many valves over a
