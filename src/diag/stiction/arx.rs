@@ -187,6 +187,9 @@ pub(crate) struct Criterion<'a> {
     extra: [Vec<f64>; NX],
     /// `pre[k]`: the sums of [`NQ`] over the rows j < k.
     pre: Vec<[f64; NQ]>,
+    /// pv's increments y(k) − y(k − 1) within each stretch (0 at its first
+    /// sample and outside), for the dense path's cross sums.
+    incr: Vec<f64>,
 }
 
 /// An input with fewer changes than this share of its samples takes the
@@ -260,7 +263,13 @@ impl<'a> Criterion<'a> {
             }
             pre.push(acc);
         }
-        Criterion { y, stretches, extra, pre }
+        let mut incr = vec![0.0; y.len()];
+        for r in stretches {
+            for k in r.start + 1..r.end {
+                incr[k] = y[k] - y[k - 1];
+            }
+        }
+        Criterion { y, stretches, extra, pre, incr }
     }
 
     /// The set point's columns are not all 0: a set point was given and
@@ -428,7 +437,6 @@ impl<'a> Criterion<'a> {
         let (Some(&dmin), Some(&dmax)) = (delays.iter().min(), delays.iter().max()) else {
             return Vec::new();
         };
-        let y = self.y;
         // Lags of δ and ℓ against pv's increment Δy(j) (for t, x₀ and x₁,
         // which are its lags 0, 1, 2: L = d + i − a) and against the extra
         // columns (L = d + i), as offsets from their smallest.
@@ -440,37 +448,43 @@ impl<'a> Criterion<'a> {
             let n = r.len();
             let (o, wr) = (r.start, &w[r.clone()]);
             let wm = wr.iter().sum::<f64>() / n as f64;
-            let dy = |p: usize| y[o + p] - y[o + p - 1];
             let dl = |m: usize| wr[m] - wr[m - 1];
             let lv = |m: usize| wr[m] - wm;
-            let stride = n + 1;
             // The input's own products, prefix over m (valid where every
-            // factor is).
-            let mut own = vec![0.0f64; 9 * stride];
+            // factor is). The rows' sums below read the prefix only at
+            // m + 1 ≤ 3 and at m + 1 ≥ n − dmax − 2, so only those are kept.
+            let first_tail = n.saturating_sub(dmax + 2);
+            let mut head = [[0.0f64; 9]; 4];
+            let mut tail = vec![[0.0f64; 9]; n + 1 - first_tail];
             let mut acc = [0.0f64; 9];
+            let (mut delta, mut level) = (Vec::with_capacity(n), Vec::with_capacity(n));
             for m in 0..n {
+                let l = lv(m);
                 if m >= 1 {
-                    let (d0, l) = (dl(m), lv(m));
+                    let d0 = dl(m);
                     let d1 = if m >= 2 { dl(m - 1) } else { 0.0 };
                     let d2 = if m >= 3 { dl(m - 2) } else { 0.0 };
                     for (a, v) in acc.iter_mut().zip([d0 * d0, d0 * d1, d0 * d2, l * d0, l * d1, l * d2, l * l, l, d0]) {
                         *a += v;
                     }
+                    delta.push(d0);
                 } else {
-                    let l = lv(0);
                     acc[6] += l * l;
                     acc[7] += l;
+                    delta.push(0.0);
                 }
-                for (c, &a) in acc.iter().enumerate() {
-                    own[c * stride + m + 1] = a;
+                level.push(l);
+                if m < 3 {
+                    head[m + 1] = acc;
+                }
+                if m + 1 >= first_tail {
+                    tail[m + 1 - first_tail] = acc;
                 }
             }
             // pv's columns against δ(p − L) and ℓ(p − L), prefix over p.
-            let delta: Vec<f64> = (0..n).map(|m| if m >= 1 { dl(m) } else { 0.0 }).collect();
-            let level: Vec<f64> = (0..n).map(lv).collect();
-            let incr: Vec<f64> = (0..n).map(|p| if p >= 1 { dy(p) } else { 0.0 }).collect();
-            let td = Cross::new(&incr, &delta, 1, lo_t, n_td);
-            let tl = Cross::new(&incr, &level, 0, lo_t, n_tl);
+            let incr = &self.incr[r.clone()];
+            let td = Cross::new(incr, &delta, 1, lo_t, n_td);
+            let tl = Cross::new(incr, &level, 0, lo_t, n_tl);
             let lo_s = dmin as isize;
             // (A column that is 0 over the stretch adds nothing: a set point
             // that holds still, the state when not asked for.)
@@ -484,7 +498,8 @@ impl<'a> Criterion<'a> {
                     (j, Cross::new(f, &delta, 1, lo_s, n_sd), Cross::new(f, &level, 0, lo_s, n_sl))
                 })
                 .collect();
-            let own_sum = |c: usize, a: usize, b: usize| own[c * stride + b] - own[c * stride + a];
+            let own_at = |i: usize| if i >= first_tail { &tail[i - first_tail] } else { &head[i] };
+            let own_sum = |c: usize, a: usize, b: usize| own_at(b)[c] - own_at(a)[c];
             for (&d, nm) in delays.iter().zip(&mut normals) {
                 let skip = d + 3;
                 if n <= skip + 2 {
