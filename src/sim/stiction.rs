@@ -134,8 +134,7 @@ impl Stiction {
         if self.stuck {
             let disp = x - self.x_ss;
             let sd = sign(disp);
-            let limit = self.first.unwrap_or(if self.d_stick != 0.0 && sd == self.d_stick { self.j } else { self.s });
-            if sd != 0.0 && disp.abs() > limit {
+            if sd != 0.0 && disp.abs() > self.limit(sd) {
                 self.first = None;
                 self.stuck = false;
                 self.d_move = sd;
@@ -145,6 +144,13 @@ impl Stiction {
         self.y = self.y.clamp(0.0, 100.0);
         self.x_prev = x;
         self.y
+    }
+
+    /// The displacement from the stick point a stuck valve needs to slip
+    /// towards `d` (±1): the first break-away's, else J where it keeps its
+    /// direction, S where it reverses.
+    fn limit(&self, d: f64) -> f64 {
+        self.first.unwrap_or(if self.d_stick != 0.0 && d == self.d_stick { self.j } else { self.s })
     }
 
     /// [`Stiction::step`] over every sample of `u` into `out` (same
@@ -157,8 +163,7 @@ impl Stiction {
         while k < u.len() {
             if self.active && self.stuck {
                 // The break-away thresholds above and below the stick point.
-                let limit = |d: f64| self.first.unwrap_or(if self.d_stick != 0.0 && d == self.d_stick { self.j } else { self.s });
-                let (up, down, x_ss, y) = (limit(1.0), limit(-1.0), self.x_ss, self.y);
+                let (up, down, x_ss, y) = (self.limit(1.0), self.limit(-1.0), self.x_ss, self.y);
                 let start = k;
                 while k < u.len() {
                     let disp = u[k].clamp(0.0, 100.0) - x_ss;

@@ -144,18 +144,7 @@ fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &m
         let mut k = r.start;
         // Until the starts' states meet, each runs on its own.
         while k < r.end && (apart[1] || apart[2]) {
-            let a = m[0].step(u[k]);
-            v0[k] = a;
-            for (i, out) in [(1, &mut *v1), (2, &mut *v2)] {
-                if apart[i] {
-                    let b = m[i].step(u[k]);
-                    out[k] = b;
-                    differs[i] |= b.to_bits() != a.to_bits();
-                    apart[i] = m[i] != m[0];
-                } else {
-                    out[k] = a;
-                }
-            }
+            [v0[k], v1[k], v2[k]] = step_apart(&mut m, &mut apart, &mut differs, u[k]);
             k += 1;
         }
         // Then they are one valve.
@@ -164,6 +153,22 @@ fn valves(u: &[f64], stretches: &[std::ops::Range<usize>], s: f64, j: f64, v: &m
         v2[k..r.end].copy_from_slice(&v0[k..r.end]);
     }
     differs
+}
+
+/// One sample of the three starts' valves while some are apart: a start
+/// still apart steps on its own, one that met the first gives the first's
+/// position. Updates which are apart and which ever differed from the first.
+fn step_apart(m: &mut [Stiction; 3], apart: &mut [bool; 3], differs: &mut [bool; 3], x: f64) -> [f64; 3] {
+    let a = m[0].step(x);
+    let mut out = [a; 3];
+    for i in 1..3 {
+        if apart[i] {
+            out[i] = m[i].step(x);
+            differs[i] |= out[i].to_bits() != a.to_bits();
+            apart[i] = m[i] != m[0];
+        }
+    }
+    out
 }
 
 /// [`valves`] then [`decimate`] by `q`, in one pass that never stores the
@@ -186,17 +191,8 @@ fn valves_decimated(u: &[f64], stretches: &[std::ops::Range<usize>], q: usize, s
         // Until the starts' states meet each runs on its own; then the
         // block they met in is finished with the one valve.
         while k < end && (apart[1] || apart[2] || fill != 0) {
-            let a = m[0].step(u[k]);
-            acc[0] += a;
-            for i in 1..3 {
-                if apart[i] {
-                    let b = m[i].step(u[k]);
-                    acc[i] += b;
-                    differs[i] |= b.to_bits() != a.to_bits();
-                    apart[i] = m[i] != m[0];
-                } else {
-                    acc[i] += a;
-                }
+            for (a, x) in acc.iter_mut().zip(step_apart(&mut m, &mut apart, &mut differs, u[k])) {
+                *a += x;
             }
             k += 1;
             fill += 1;
