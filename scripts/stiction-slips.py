@@ -21,6 +21,11 @@ four times at the given one. It starts from three points (Choudhury's model
 at S = J = 0.5, 1 and 4 % of travel), at op's best delay and one more. The
 statistic is N ln(RSS_op / RSS_slips) less the penalty per slip.
 
+With `--band`, a slip needs op to have travelled 0.5 S to 1.2 S since the
+last one, and must come before 1.2 S, for S on a grid of 0.5 % × 1.4ᵏ up to
+0.9 of op's travel; each S starts from Choudhury's model at S = J = S, and
+the best S and delay give the statistic.
+
 For each case it prints a JSON line: the statistic (`lr`), the same without
 the penalty (`raw`), the number of slips and, for sticky cases, `lr_true_slips`:
 the LR against op of the same kind of valve (holding, jumping to op) at the
@@ -33,6 +38,7 @@ sticky and free valves the statistic flags that the combined verdict does not.
     cargo run --release --example stiction_bench -- --dump 0..600 DIR
     cargo run --release --example stiction_bench -- --jsonl BENCH.jsonl
     python3 scripts/stiction-slips.py DIR --bench BENCH.jsonl [--max-samples 1500]
+    python3 scripts/stiction-slips.py DIR --bench BENCH.jsonl --band --penalty 2
 
 Needs NumPy. About 1.5 s per case of 1 500 samples.
 """
@@ -51,6 +57,7 @@ _spec.loader.exec_module(oracle)
 
 MIN_GAP = 3  # samples between slips: a row's window then spans at most one slip
 MIN_TRAVEL = 0.5  # op's travel between slips, % of range (the benchmark's smallest S)
+BAND = (0.5, 1.2)  # --band: op's travel at a slip, in S
 
 
 def design(pv, w, sp, state, ok, d, integrating):
@@ -79,12 +86,15 @@ def held(op, slips, start):
     return x
 
 
-def slip_times(k, d, a, g, h, op, penalty):
+def slip_times(k, d, a, g, h, op, penalty, band=None):
     """Slip times minimising Σ residual² + penalty per slip, coefficients held.
 
     Rows are indexed by m = k − d, the valve sample they read. A row whose
     window (m − 2 … m) holds no slip reads the segment's level only; the three
-    rows from a slip read its jump through g.
+    rows from a slip read its jump through g. With `band` (lo, hi,
+    horizon): a slip needs op's travel in [lo, hi] and must come by the
+    horizon (the first sample where op has travelled hi); the first slip
+    only needs lo. None when no slip sequence meets that.
     """
     n = len(op)
     row = np.zeros(n, dtype=bool)
@@ -107,7 +117,12 @@ def slip_times(k, d, a, g, h, op, penalty):
         tp = np.arange(m0, t - MIN_GAP + 1)
         tp = tp[np.isfinite(cost[tp])]
         jump = op[t] - op[tp]
-        keep = np.abs(jump) >= MIN_TRAVEL
+        if band is None:
+            keep = np.abs(jump) >= MIN_TRAVEL
+        else:
+            lo, hi, horizon = band
+            keep = (np.abs(jump) >= lo) & (np.abs(jump) <= hi) & ((horizon[tp] >= t) | (tp == m0))
+            keep |= (tp == m0) & (np.abs(jump) >= lo)
         if not keep.any():
             continue
         tp, jump = tp[keep], jump[keep]
@@ -120,6 +135,10 @@ def slip_times(k, d, a, g, h, op, penalty):
         cost[t], back[t] = c[j] + penalty, tp[j]
     last = np.arange(m0, m1)
     last = last[np.isfinite(cost[last])]
+    if band is not None:
+        last = last[(band[2][last] >= m1) | (last == m0)]
+        if len(last) == 0:
+            return None, 0
     end = cost[last] + inside(np.where(last == m0, last, np.minimum(last + MIN_GAP, m1)), np.full(len(last), m1), op[last])
     t = last[np.argmin(end)]
     slips = []
@@ -149,6 +168,44 @@ def fit(pv, op, sp, state, ok, integrating, d, penalty):
     return n * np.log(rss_op / best[0]) - penalty * best[1], best[1], n
 
 
+def horizon(op, travel):
+    """First sample after each t where op has travelled `travel` from op(t) (len(op) if never)."""
+    n = len(op)
+    out = np.full(n, n)
+    for t in range(n - 1):
+        far = np.abs(op[t + 1:] - op[t]) >= travel
+        j = np.argmax(far)
+        if far[j]:
+            out[t] = t + 1 + j
+    return out
+
+
+def fit_band(pv, op, sp, state, ok, integrating, d, s, penalty):
+    """(statistic, slips, rows) at delay d, slips at op travels of 0.5 S to 1.2 S.
+
+    Starts from Choudhury's model at S = J = s, which also stands as a
+    candidate of no slips.
+    """
+    k, z, x_op, t = design(pv, op, sp, state, ok, d, integrating)
+    _, rss_op = ols(np.hstack([z, x_op]), t)
+    n = len(t)
+    var = rss_op / n
+    nz = z.shape[1]
+    band = (BAND[0] * s, BAND[1] * s, horizon(op, BAND[1] * s))
+    _, z0, x0, t0 = design(pv, oracle.choudhury(op, s, s, 0.5 * s), sp, state, ok, d, integrating)
+    c, rss = ols(np.hstack([z0, x0]), t0)
+    best = (rss, 0)
+    for p in [0, 0] + [penalty] * 3:
+        x, m = slip_times(k, d, t - z @ c[:nz], c[nz:nz + 3], c[-1], op, p * var, band)
+        if x is None:
+            break
+        _, z1, x1, t1 = design(pv, x, sp, state, ok, d, integrating)
+        c, rss = ols(np.hstack([z1, x1]), t1)
+        if p == penalty and rss + penalty * var * m < best[0] + penalty * var * best[1]:
+            best = (rss, m)
+    return n * np.log(rss_op / best[0]) - penalty * best[1], best[1], n
+
+
 def load(directory, i):
     case = json.load(open(os.path.join(directory, f"case{i}.json")))["case"]
     rows = list(csv.DictReader(open(os.path.join(directory, f"case{i}.csv"))))
@@ -168,6 +225,7 @@ def main():
     ap.add_argument("dir", help="directory written by stiction_bench --dump")
     ap.add_argument("--penalty", type=float, default=6.0, help="cost of a slip, in residual variances")
     ap.add_argument("--max-samples", type=int, default=1500, help="skip longer records (the replica is slow)")
+    ap.add_argument("--band", action="store_true", help="slips only at op travels of 0.5 S to 1.2 S, S on a grid (with --penalty 2 in docs/stiction.md)")
     ap.add_argument("--bench", help="stiction_bench --jsonl output, for the summary against the combined verdict")
     args = ap.parse_args()
     ids = sorted(int(f[4:-5]) for f in os.listdir(args.dir) if f.startswith("case") and f.endswith(".json"))
@@ -179,7 +237,13 @@ def main():
         state = oracle.ewma(pv, 0.2, ok) - pv
         integ = case["integrating"]
         d = min((oracle.rss(pv, op, sp, state, ok, d, integ)[0], d) for d in range(1, 11))[1]
-        lr, slips, n = max(fit(pv, op, sp, state, ok, integ, dd, args.penalty) for dd in sorted({d, min(d + 1, 10)}))
+        delays = sorted({d, min(d + 1, 10)})
+        if args.band:
+            lo, hi = np.percentile(op[ok], [1, 99])
+            grid = [s for s in 0.5 * 1.4 ** np.arange(12) if s <= 0.9 * (hi - lo)] or [0.5]
+            lr, slips, n = max(fit_band(pv, op, sp, state, ok, integ, dd, s, args.penalty) for dd in delays for s in grid)
+        else:
+            lr, slips, n = max(fit(pv, op, sp, state, ok, integ, dd, args.penalty) for dd in delays)
         r = {"case": i, "sticky": case["sticky"], "substeps": case["substeps"], "lr": lr, "raw": lr + args.penalty * slips, "slips": slips, "rows": n}
         if case["sticky"]:
             lin = oracle.best(pv, op, sp, state, ok, integ)
