@@ -291,6 +291,7 @@ impl Record {
             sp: Some(&self.sp),
             auto: self.auto.as_deref(),
             op_range: Some([0.0, 100.0]),
+            op_unit: None,
             period_s: self.period_s,
             kind: None,
             integrating: None,

@@ -599,20 +599,27 @@ fn regulatory_layer(frame: &TagFrame, plant: &Plant, o: &AuditOptions, report: &
                 app.cv.iter().find(|c| c.pv == l.pv || Some(&c.pv) == l.op.as_ref()).map(|c| format!("{}/{}", app.name, c.name))
             })
         });
+        // The valve: the same assessment as `stiction` and `oscillation` give.
+        let valve =
+            l.op.as_ref()
+                .and_then(|_| crate::diag::stiction::LoopSeries::from_frame(frame, plant, l, 0..frame.len).ok())
+                .map(|series| crate::diag::stiction::assess(&series.input(), &crate::diag::stiction::StictionOptions::default()));
+        // op's range: the plant file's, else the one the assessment read op
+        // on (its unit's, or a fraction of travel), else 0–100.
+        let op_range =
+            l.op.as_deref()
+                .and_then(|t| tag_range(plant, t))
+                .or_else(|| valve.as_ref().and_then(|a| a.op_scale.range.filter(|_| a.percent_of_travel)));
         let signals = LoopSignals {
             pv,
             sp: l.sp.as_deref().and_then(sig),
             op: l.op.as_deref().and_then(sig),
             mode: l.mode.as_deref().and_then(sig).map(|m| (m, [l.mode_codes.manual, l.mode_codes.auto, l.mode_codes.cascade])),
             pv_range: tag_range(plant, &l.pv).map(|[a, b]| b - a).filter(|r| *r > 0.0),
-            op_range: l.op.as_deref().and_then(|t| tag_range(plant, t)).map_or(100.0, |[a, b]| b - a).max(f64::MIN_POSITIVE),
+            op_range: op_range.map_or(100.0, |[a, b]| b - a).max(f64::MIN_POSITIVE),
         };
         let mut k = regulatory::kpis(&l.name, l.unit.as_deref(), under, &signals, 0..frame.len, period_s, &o.regulatory);
-        // The valve: the same assessment as `stiction` and `oscillation` give.
-        if l.op.is_some()
-            && let Ok(series) = crate::diag::stiction::LoopSeries::from_frame(frame, plant, l, 0..frame.len)
-        {
-            let a = crate::diag::stiction::assess(&series.input(), &crate::diag::stiction::StictionOptions::default());
+        if let Some(a) = valve {
             k.stiction = Some(a.verdict);
             k.stiction_probability = Some(a.probability);
             k.stiction_s_pct = a.s_pct.as_ref().map(|e| e.value).filter(|_| a.percent_of_travel);

@@ -619,9 +619,16 @@ fn analyse_loops(
             let pv = get(&l.pv);
             let op = l.op.as_deref().map(&mut get);
             let sp = l.sp.as_deref().map(&mut get);
+            rep.stiction =
+                LoopSeries::from_frame(frame, plant, l, start..end).ok().map(|s| stiction::assess(&s.input(), &StictionOptions::default()));
             rep.result = match (pv, op.transpose(), sp.transpose()) {
                 (Ok(pv), op, sp) => {
-                    let op_range = l.op.as_deref().and_then(|t| plant.file.tags.get(t)).and_then(|m| m.range).unwrap_or([0.0, 100.0]);
+                    // The range the assessment read op on (the plant file's,
+                    // else its unit's or the data's: a fraction, 4–20 mA), so
+                    // the ellipse's width is on the same scale as S.
+                    let op_range = l.op.as_deref().and_then(|t| plant.file.tags.get(t)).and_then(|m| m.range).unwrap_or_else(|| {
+                        rep.stiction.as_ref().and_then(|a| a.op_scale.range.filter(|_| a.percent_of_travel)).unwrap_or([0.0, 100.0])
+                    });
                     let mut why_op = None;
                     let op = op.unwrap_or_else(|e| {
                         why_op = Some(e);
@@ -637,8 +644,6 @@ fn analyse_loops(
                 }
                 (Err(e), _, _) => LoopNonlinearity::not_computable(e),
             };
-            rep.stiction =
-                LoopSeries::from_frame(frame, plant, l, start..end).ok().map(|s| stiction::assess(&s.input(), &StictionOptions::default()));
             if let Some(a) = &rep.stiction {
                 verdict_from_assessment(&mut rep.result, a);
             }

@@ -47,7 +47,7 @@ pub mod stuck;
 
 pub use combine::{LIKELY, LN_LR, Level, Likelihood, Method, POSSIBLE, SHRINK, UNLIKELY};
 pub use hammerstein::FittedSeries;
-pub use prepare::{Excluded, Exclusion, PvQuality};
+pub use prepare::{Excluded, Exclusion, OpScale, PvQuality, ScaleSource};
 pub use series::LoopSeries;
 pub use shape::Oscillation;
 pub use shared::{SharedCycle, shared_cycles};
@@ -119,8 +119,13 @@ pub struct StictionInput<'a> {
     /// Per sample: the controller is in auto or cascade (from the mode
     /// tag); `None` without a mode tag (every sample counts as auto).
     pub auto: Option<&'a [bool]>,
-    /// op's range [lo, hi] (the plant file's tag range); `None`: [0, 100].
+    /// op's range [lo, hi] (the plant file's tag range); `None`: from
+    /// `op_unit`, else from the data (see [`OpScale`]).
     pub op_range: Option<[f64; 2]>,
+    /// op's unit (the plant file's tag unit): `%` or `mA` give the range
+    /// when `op_range` is `None`; another unit means op is not a valve's
+    /// travel (S and J in op's units).
+    pub op_unit: Option<&'a str>,
     /// Grid period, seconds (for the words only).
     pub period_s: f64,
     /// The plant file's `kind`.
@@ -253,6 +258,8 @@ pub struct StictionAssessment {
     pub j_pct: Option<Estimate>,
     /// Whether S and J are in % of the op range (else op units).
     pub percent_of_travel: bool,
+    /// The range S and J are a percentage of, and where it came from.
+    pub op_scale: OpScale,
     /// A nonlinearity other than stiction was found (bicoherence nonlinear,
     /// stiction unlikely or cannot tell).
     pub other_nonlinearity: bool,
@@ -457,7 +464,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
     assert!(input.sp.is_none_or(|s| s.len() == n), "sp and pv lengths differ");
     assert!(input.auto.is_none_or(|s| s.len() == n), "auto and pv lengths differ");
     let o = if o.validate().is_ok() { o.clone() } else { StictionOptions::default() };
-    let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range);
+    let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range, input.op_unit);
     let used: usize = p.stretches.iter().map(|r| r.len()).sum();
     let mut reasoning = Vec::new();
     reasoning.push(words_stretches(n, used, &p, input.period_s, input.auto.is_some()));
@@ -633,6 +640,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         s_pct,
         j_pct,
         percent_of_travel: p.percent,
+        op_scale: p.scale,
         other_nonlinearity: hos_nonlinear && !flagged,
         kind,
         kind_source,
@@ -1052,6 +1060,10 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     if period_s > 0.0 {
         s.push_str(&format!(" (sampling {})", crate::frame::human_duration(period_s)));
     }
+    if let Some(w) = words_scale(&p.scale) {
+        s.push_str("; ");
+        s.push_str(&w);
+    }
     if !p.spikes.is_empty() {
         let at: Vec<String> = p.spikes.iter().take(4).map(|k| k.to_string()).collect();
         s.push_str(&format!(
@@ -1084,6 +1096,30 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     }
     s.push('.');
     s
+}
+
+/// What S and J are a percentage of, unless the plant file's range says it.
+fn words_scale(scale: &prepare::OpScale) -> Option<String> {
+    use prepare::ScaleSource as S;
+    let range = scale.range.map(|[lo, hi]| format!("{lo}–{hi}")).unwrap_or_default();
+    let give = "give the op tag's range in the plant file if that is wrong";
+    let own = "give the op tag's range in the plant file for % of travel";
+    Some(match (scale.source, scale.outside) {
+        (S::PlantFile, false) => return None,
+        (_, true) => format!("op leaves its range {range} in more than 2 % of samples, so S and J are in op's own units"),
+        (S::Unit, false) => format!("op in % of {range} (from its unit; {give})"),
+        (S::Fraction, false) => {
+            format!("op lies within 0–1 throughout and the plant file gives no range or unit: read as a fraction of travel ({give})")
+        }
+        (S::Assumed, false) => format!("op taken as % of travel 0–100 (the plant file gives no range or unit; {give})"),
+        (S::ForeignUnit, false) => "op's unit in the plant file is not a valve's %, so S and J are in op's own units".to_string(),
+        (S::Centred, false) => format!(
+            "op goes below 0 in more than a tenth of samples without being pinned there (not a valve's % of travel: a mean-centred or normalised export, or a split-range output), so S and J are in op's own units ({own})"
+        ),
+        (S::OpUnits, false) => {
+            format!("op leaves 0–100 and the plant file gives no range or unit, so S and J are in op's own units ({own})")
+        }
+    })
 }
 
 fn words_kind(kind: Option<LoopKind>, ks: Source, integrating: bool, is: Source, fit: Option<&hammerstein::Fit>) -> String {
@@ -1175,6 +1211,7 @@ mod tests {
             sp: None,
             auto: None,
             op_range: None,
+            op_unit: None,
             period_s: 10.0,
             kind: None,
             integrating: None,
@@ -1210,7 +1247,7 @@ mod tests {
             let case = Case::generate(id);
             let rec = simulate(&case);
             let input = rec.input();
-            let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range);
+            let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range, input.op_unit);
             assert_eq!(controller_sign(&p), Some(case.gain.signum()), "case {id}");
             let a = assess(&input, &StictionOptions::default());
             let stuck = a.method(Method::StuckSegments).and_then(|m| m.level);

@@ -4,7 +4,7 @@
 
 use std::ops::Range;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::diag::oscillation::median;
 
@@ -51,12 +51,58 @@ pub struct PvQuality {
     pub coarse: bool,
 }
 
+/// Where op's travel scale (the range S and J are a percentage of) came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScaleSource {
+    /// The op tag's `range` in the plant file.
+    PlantFile,
+    /// The op tag's `unit` in the plant file: `%` (0–100) or `mA` (4–20).
+    Unit,
+    /// No range or unit given, and op lies within 0–1 throughout: a
+    /// fraction of travel.
+    Fraction,
+    /// No range or unit given: op lies within 0–100 and is taken as % of
+    /// travel.
+    Assumed,
+    /// op's own units: the plant file gives op a unit that is not a
+    /// valve's (a cascade master's op is its slave's set point, in m3/h).
+    ForeignUnit,
+    /// op's own units: nothing given, and more than a tenth of op lies
+    /// below 0 without being pinned there (a mean-centred or normalised
+    /// export, a split-range output).
+    Centred,
+    /// op's own units: nothing given, and op leaves 0–100.
+    OpUnits,
+}
+
+/// op's travel scale.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OpScale {
+    /// The range [lo, hi] op is a percentage of; `None` in op's own units.
+    pub range: Option<[f64; 2]>,
+    /// Where it came from.
+    pub source: ScaleSource,
+    /// op lies outside `range` (more than 2 % of samples beyond 2 % of it):
+    /// S and J are then in op's own units.
+    pub outside: bool,
+}
+
+impl OpScale {
+    /// S and J are in % of travel.
+    pub fn percent(&self) -> bool {
+        self.range.is_some() && !self.outside
+    }
+}
+
 /// The prepared record.
 pub(crate) struct Prepared {
     /// op on the travel scale: % of the op range, or op's own units.
     pub u: Vec<f64>,
     /// Whether `u` is in % of travel.
     pub percent: bool,
+    /// op's travel scale and where it came from.
+    pub scale: OpScale,
     pub y: Vec<f64>,
     /// sp − pv where both are valid (NaN elsewhere); −pv without a set point.
     pub e: Vec<f64>,
@@ -76,9 +122,17 @@ pub(crate) struct Prepared {
 pub(crate) const MIN_STRETCH: usize = 50;
 
 /// Prepare a record (`auto[k]`: the controller was in auto or cascade).
-pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&[bool]>, op_range: Option<[f64; 2]>) -> Prepared {
+pub(crate) fn prepare(
+    pv: &[f64],
+    op: &[f64],
+    sp: Option<&[f64]>,
+    auto: Option<&[bool]>,
+    op_range: Option<[f64; 2]>,
+    op_unit: Option<&str>,
+) -> Prepared {
     let n = pv.len();
-    let (percent, u) = travel_scale(op, op_range);
+    let (op_scale, u) = travel_scale(op, op_range, op_unit);
+    let percent = op_scale.percent();
     let mut reason: Vec<Option<Exclusion>> = (0..n)
         .map(|k| {
             if !(pv[k].is_finite() && op[k].is_finite()) {
@@ -144,7 +198,7 @@ pub(crate) fn prepare(pv: &[f64], op: &[f64], sp: Option<&[f64]>, auto: Option<&
         None => vec![false; n],
     };
     let sp_move_share = sp_moves.iter().filter(|&&m| m).count() as f64 / n.max(1) as f64;
-    Prepared { u, percent, y, e, sp_moves, sp_move_share, stretches, excluded, pv: pvq, spikes }
+    Prepared { u, percent, scale: op_scale, y, e, sp_moves, sp_move_share, stretches, excluded, pv: pvq, spikes }
 }
 
 /// How far beyond pv's typical increment a single-sample excursion must go,
@@ -220,18 +274,65 @@ fn frozen_travel(u: &[f64], percent: bool) -> bool {
 const FROZEN_TRAVEL_PCT: f64 = 20.0;
 
 /// op in % of its range when it lies in the range (98 % of samples within
-/// 2 % of it), else op as it is.
-fn travel_scale(op: &[f64], range: Option<[f64; 2]>) -> (bool, Vec<f64>) {
-    let [lo, hi] = range.unwrap_or([0.0, 100.0]);
-    let span = hi - lo;
+/// 2 % of it), else op as it is. The range is the plant file's, else its
+/// unit's (`%`, `mA`; another unit is not a valve's travel), else read from
+/// the data: a fraction of travel when op lies within 0–1 throughout, op's
+/// own units when it goes below 0 unpinned (a mean-centred or normalised
+/// export), 0–100 % when it lies within that, op's own units otherwise.
+fn travel_scale(op: &[f64], range: Option<[f64; 2]>, unit: Option<&str>) -> (OpScale, Vec<f64>) {
     let finite: Vec<f64> = op.iter().copied().filter(|v| v.is_finite()).collect();
-    if span > 0.0 && span.is_finite() && !finite.is_empty() {
-        let inside = finite.iter().filter(|&&v| v >= lo - 0.02 * span && v <= hi + 0.02 * span).count();
-        if inside as f64 >= 0.98 * finite.len() as f64 {
-            return (true, op.iter().map(|v| 100.0 * (v - lo) / span).collect());
+    let within = |[lo, hi]: [f64; 2], slack: f64| {
+        let span = hi - lo;
+        let inside = finite.iter().filter(|&&v| v >= lo - slack * span && v <= hi + slack * span).count();
+        span > 0.0 && span.is_finite() && !finite.is_empty() && inside as f64 >= 0.98 * finite.len() as f64
+    };
+    let unit_range = unit.map(|u| u.trim().to_ascii_lowercase()).and_then(|u| match u.as_str() {
+        u if u.starts_with('%') || u == "pct" || u == "percent" => Some([0.0, 100.0]),
+        "ma" => Some([4.0, 20.0]),
+        _ => None,
+    });
+    let (range, source) = match (range, unit_range, unit.map(str::trim).filter(|u| !u.is_empty())) {
+        (Some(r), ..) => (r, ScaleSource::PlantFile),
+        (None, Some(r), _) => (r, ScaleSource::Unit),
+        // A unit that is not a valve's (a cascade master's op is its
+        // slave's set point, in m3/h): op's own units.
+        (None, None, Some(_)) => return (OpScale { range: None, source: ScaleSource::ForeignUnit, outside: false }, op.to_vec()),
+        (None, None, None) => {
+            let (lo, hi) = finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            if hi > lo && lo >= -0.02 && hi <= 1.02 {
+                ([0.0, 1.0], ScaleSource::Fraction)
+            } else if centred(&finite) {
+                return (OpScale { range: None, source: ScaleSource::Centred, outside: false }, op.to_vec());
+            } else if !within([0.0, 100.0], 0.02) {
+                return (OpScale { range: None, source: ScaleSource::OpUnits, outside: false }, op.to_vec());
+            } else {
+                ([0.0, 100.0], ScaleSource::Assumed)
+            }
         }
+    };
+    if within(range, 0.02) {
+        let [lo, hi] = range;
+        (OpScale { range: Some(range), source, outside: false }, op.iter().map(|v| 100.0 * (v - lo) / (hi - lo)).collect())
+    } else {
+        (OpScale { range: Some(range), source, outside: true }, op.to_vec())
     }
-    (false, op.to_vec())
+}
+
+/// More than a tenth of op below −0.5 (half a percent under a 0–100 range)
+/// without most of it pinned at one value: not a valve's % of travel (a
+/// valve below its range is saturated there), a mean-centred export.
+fn centred(op: &[f64]) -> bool {
+    let mut below: Vec<f64> = op.iter().copied().filter(|&v| v < -0.5).collect();
+    if below.len() * 10 <= op.len() {
+        return false;
+    }
+    below.sort_by(f64::total_cmp);
+    let (mut best, mut run) = (1, 1);
+    for k in 1..below.len() {
+        run = if below[k] == below[k - 1] { run + 1 } else { 1 };
+        best = best.max(run);
+    }
+    2 * best < below.len()
 }
 
 fn pv_quality(pv: &[f64], reason: &[Option<Exclusion>]) -> PvQuality {
@@ -279,7 +380,7 @@ mod tests {
             *p = 10.0;
         }
         let auto: Vec<bool> = (0..n).map(|k| !(100..180).contains(&k)).collect();
-        let p = prepare(&pv, &op, None, Some(&auto), Some([0.0, 100.0]));
+        let p = prepare(&pv, &op, None, Some(&auto), Some([0.0, 100.0]), None);
         assert!(p.percent);
         let reasons: Vec<(usize, usize, Exclusion)> = p.excluded.iter().map(|e| (e.start, e.end, e.reason)).collect();
         assert!(reasons.contains(&(100, 180, Exclusion::Manual)), "{reasons:?}");
@@ -289,7 +390,57 @@ mod tests {
         assert!(!p.pv.coarse);
         // op outside its range is used as it is.
         let big: Vec<f64> = op.iter().map(|v| v * 4.0).collect();
-        assert!(!prepare(&pv, &big, None, None, None).percent);
+        assert!(!prepare(&pv, &big, None, None, None, None).percent);
+    }
+
+    /// op's scale without a range in the plant file: its unit, else the
+    /// data (a fraction, a mean-centred export, a valve pinned below 0).
+    #[test]
+    fn op_scale_comes_from_the_unit_or_the_data() {
+        let n = 400;
+        let op: Vec<f64> = (0..n).map(|k| 40.0 + 10.0 * (0.05 * k as f64).sin()).collect();
+        let scale = |op: &[f64], range, unit| travel_scale(op, range, unit);
+        let (s, u) = scale(&op, None, None);
+        let same = |u: &[f64]| u.iter().zip(&op).all(|(a, b)| (a - b).abs() < 1e-9);
+        assert_eq!((s.source, s.range, s.percent()), (ScaleSource::Assumed, Some([0.0, 100.0]), true));
+        assert!(same(&u));
+        let (s, _) = scale(&op, Some([0.0, 200.0]), Some("mA"));
+        assert_eq!((s.source, s.range), (ScaleSource::PlantFile, Some([0.0, 200.0])), "the range wins over the unit");
+        // A fraction of travel reads as the same % of travel.
+        let frac: Vec<f64> = op.iter().map(|v| v / 100.0).collect();
+        let (s, u) = scale(&frac, None, None);
+        assert_eq!((s.source, s.percent()), (ScaleSource::Fraction, true));
+        assert!(same(&u));
+        // 4–20 mA by its unit.
+        let ma: Vec<f64> = op.iter().map(|v| 4.0 + 0.16 * v).collect();
+        let (s, u) = scale(&ma, None, Some(" mA "));
+        assert_eq!((s.source, s.range, s.percent()), (ScaleSource::Unit, Some([4.0, 20.0]), true));
+        assert!(same(&u));
+        let (s, _) = scale(&ma, None, Some("%"));
+        assert_eq!((s.source, s.percent()), (ScaleSource::Unit, true));
+        // A cascade master's op, in its slave's units.
+        let (s, u) = scale(&op, None, Some("m3/h"));
+        assert_eq!((s.source, s.percent()), (ScaleSource::ForeignUnit, false));
+        assert_eq!(u, op);
+        // Mean-centred: below 0 and not pinned there.
+        let centred: Vec<f64> = op.iter().map(|v| (v - 40.0) / 10.0).collect();
+        let (s, u) = scale(&centred, None, None);
+        assert_eq!((s.source, s.percent()), (ScaleSource::Centred, false));
+        assert_eq!(u, centred);
+        // A valve pinned below its range (overdrive at −1.5 %) for a third
+        // of the record is saturated there, still on the % scale.
+        let pinned: Vec<f64> = op.iter().enumerate().map(|(k, &v)| if k < n / 3 { -1.5 } else { v }).collect();
+        let (s, _) = scale(&pinned, None, None);
+        assert_eq!((s.source, s.percent()), (ScaleSource::Assumed, true));
+        let pv = crate::testing::noise(n, 3);
+        let p = prepare(&pv, &pinned, None, None, None, None);
+        assert!(p.excluded.iter().any(|e| e.reason == Exclusion::Saturated && e.start == 0), "{:?}", p.excluded);
+        // Beyond 0–100: op's own units; beyond a given range too, said so.
+        let big: Vec<f64> = op.iter().map(|v| 390.0 + v / 10.0).collect();
+        assert_eq!(scale(&big, None, None).0.source, ScaleSource::OpUnits);
+        let (s, u) = scale(&big, Some([0.0, 100.0]), None);
+        assert_eq!((s.source, s.outside, s.percent()), (ScaleSource::PlantFile, true, false));
+        assert_eq!(u, big);
     }
 
     /// On a quantised pv the holds of a stuck valve stay in (they are the
@@ -312,7 +463,7 @@ mod tests {
             pv[k] = pv[699];
             op[k] = 50.0 + 0.3 * (k - 700) as f64;
         }
-        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]));
+        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]), None);
         assert!(p.pv.coarse);
         let held: Vec<(usize, usize)> = p.excluded.iter().filter(|e| e.reason == Exclusion::PvHeld).map(|e| (e.start, e.end)).collect();
         assert_eq!(held.len(), 1, "{held:?}");
@@ -331,7 +482,7 @@ mod tests {
         let op: Vec<f64> = (0..n).map(|k| 40.0 + 0.01 * k as f64).collect();
         pv[150] += 3.0;
         pv[451] -= 4.0;
-        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]));
+        let p = prepare(&pv, &op, None, None, Some([0.0, 100.0]), None);
         assert_eq!(p.spikes, vec![150, 451]);
         assert!((p.y[150] - 10.0).abs() < 0.3 && (p.y[451] - 13.0).abs() < 0.3, "{} {}", p.y[150], p.y[451]);
         assert!((p.y[300] - pv[300]).abs() < 1e-12 && (p.e[150] + p.y[150]).abs() < 1e-12);
@@ -342,7 +493,7 @@ mod tests {
         let mut saw: Vec<f64> = (0..200).map(|k| 50.0 + 0.01 * (k % 20) as f64).collect();
         let kept = [50.006, 49.971, 49.935, 50.003, 50.071, 50.139, 49.858, 50.085, 50.019, 49.952, 49.886, 49.819, 49.893];
         saw[94..107].copy_from_slice(&kept);
-        let p = prepare(&saw, &op[..200], None, None, Some([0.0, 100.0]));
+        let p = prepare(&saw, &op[..200], None, None, Some([0.0, 100.0]), None);
         assert!(p.spikes.is_empty(), "{:?}", p.spikes);
     }
 }

@@ -24,6 +24,8 @@ pub struct LoopSeries {
     pub auto: Option<Vec<bool>>,
     /// op's range from the plant file's tag entry.
     pub op_range: Option<[f64; 2]>,
+    /// The op tag's unit in the plant file.
+    pub op_unit: Option<String>,
     /// Grid period, seconds.
     pub period_s: f64,
     /// The plant file's `kind` and `integrating`.
@@ -62,6 +64,7 @@ impl LoopSeries {
             sp,
             auto,
             op_range: plant.file.tags.get(op_tag).and_then(|m| m.range),
+            op_unit: plant.file.tags.get(op_tag).and_then(|m| m.unit.clone()),
             period_s: frame.period_ns as f64 * 1e-9,
             kind: l.kind,
             integrating: l.integrating,
@@ -77,6 +80,7 @@ impl LoopSeries {
             sp: self.sp.as_deref(),
             auto: self.auto.as_deref(),
             op_range: self.op_range,
+            op_unit: self.op_unit.as_deref(),
             period_s: self.period_s,
             kind: self.kind,
             integrating: self.integrating,

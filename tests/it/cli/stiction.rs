@@ -146,3 +146,64 @@ fn a_possible_on_one_method_is_said_to_be_a_lead() {
     }
     eprintln!("free valves read possible on one method: {leads}");
 }
+
+/// One valve, one answer, whatever op's units: the same simulated sticky
+/// flow loop exported with op in % (no range given), as a fraction of
+/// travel, in 4–20 mA (the op tag's unit says so), with the plant file's
+/// range, and mean-centred. Each is read on its scale, says so, and gets
+/// the same verdict; S in % of travel is the same on every % scale (before,
+/// the fraction read as saturated throughout and the mA export as a band
+/// below the 0.5 % floor).
+#[test]
+fn op_in_any_units_gets_one_answer() {
+    use forensics::frame::{Quality, RawLog, TagSeries};
+    use forensics::sim::stiction_bench::{Case, simulate};
+    let r = simulate(&Case { samples: 2000, ..Case::example_sticky_flow(7) });
+    let d = crate::common::tmp();
+    let mean = r.op.iter().sum::<f64>() / r.op.len() as f64;
+    let run = |name: &str, op: &dyn Fn(f64) -> f64, op_meta: &str| -> Value {
+        let mut log = RawLog::default();
+        for (tag, values) in [("L.pv", &r.pv), ("L.op", &r.op), ("L.sp", &r.sp)] {
+            let mut s = TagSeries::new(tag);
+            for (k, &v) in values.iter().enumerate() {
+                s.push(crate::common::T0 + k as i64 * crate::common::SEC, if tag == "L.op" { op(v) } else { v }, Quality::Good);
+            }
+            log.series.push(s);
+        }
+        log.normalise();
+        let file = crate::common::write(d.path(), &format!("{name}.parquet"), &log, forensics::source::Format::ParquetWide);
+        let plant = d.path().join(format!("{name}.plant.toml"));
+        let tags =
+            if op_meta.is_empty() { String::new() } else { format!("[tags.\"L.op\"]\n{op_meta}\n[tags.\"L.pv\"]\n[tags.\"L.sp\"]\n") };
+        std::fs::write(&plant, format!("name = \"units\"\n{tags}[[loops]]\nname = \"L\"\npv = \"L.pv\"\nop = \"L.op\"\nsp = \"L.sp\"\n"))
+            .unwrap();
+        let out =
+            bin().args(["stiction", &file.display().to_string(), "--plant", &plant.display().to_string(), "--json"]).output().unwrap();
+        assert_eq!(out.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let j = json(&out);
+        validate("stiction.schema.json", &j);
+        j["loops"][0]["assessment"].clone()
+    };
+    let pct = run("percent", &|v| v, "");
+    assert!(flagged(&pct), "S = 3 %: {}", pct["reasoning"]);
+    let s_pct = pct["s_pct"]["value"].as_f64().unwrap();
+    for (name, op, meta, source) in [
+        ("range", &(|v| v) as &dyn Fn(f64) -> f64, "range = [0.0, 100.0]", "plant_file"),
+        ("fraction", &|v| v / 100.0, "", "fraction"),
+        ("milliamps", &|v| 4.0 + 0.16 * v, "unit = \"mA\"", "unit"),
+    ] {
+        let a = run(name, op, meta);
+        assert_eq!(a["op_scale"]["source"], source, "{name}");
+        assert_eq!(a["verdict"], pct["verdict"], "{name}: {}", a["reasoning"]);
+        assert_eq!(a["percent_of_travel"], true, "{name}");
+        let s = a["s_pct"]["value"].as_f64().unwrap();
+        assert!((s - s_pct).abs() <= 1e-6 * s_pct, "{name}: S {s} against {s_pct}");
+    }
+    assert_eq!(pct["op_scale"]["source"], "assumed");
+    assert!(pct["reasoning"][0].as_str().unwrap().contains("op taken as % of travel 0–100"), "{}", pct["reasoning"][0]);
+    let centred = run("centred", &|v| v - mean, "");
+    assert_eq!(centred["op_scale"]["source"], "centred");
+    assert_eq!(centred["percent_of_travel"], false);
+    assert_eq!(centred["verdict"], pct["verdict"], "{}", centred["reasoning"]);
+    assert!(centred["reasoning"][0].as_str().unwrap().contains("mean-centred"), "{}", centred["reasoning"][0]);
+}
