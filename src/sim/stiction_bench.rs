@@ -292,6 +292,7 @@ impl Record {
             auto: self.auto.as_deref(),
             op_range: Some([0.0, 100.0]),
             op_unit: None,
+            held: &[],
             period_s: self.period_s,
             kind: None,
             integrating: None,

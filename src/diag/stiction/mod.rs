@@ -48,7 +48,7 @@ pub mod stuck;
 pub use combine::{LIKELY, LN_LR, Level, Likelihood, Method, POSSIBLE, SHRINK, UNLIKELY};
 pub use hammerstein::FittedSeries;
 pub use prepare::{Excluded, Exclusion, OpScale, PvQuality, ScaleSource};
-pub use series::LoopSeries;
+pub use series::{HeldTag, LoopSeries};
 pub use shape::Oscillation;
 pub use shared::{SharedCycle, shared_cycles};
 
@@ -126,6 +126,9 @@ pub struct StictionInput<'a> {
     /// when `op_range` is `None`; another unit means op is not a valve's
     /// travel (S and J in op's units).
     pub op_unit: Option<&'a str>,
+    /// The loop's tags held on the grid as stored on change (for the words
+    /// and the report; the series already hold the filled values).
+    pub held: &'a [HeldTag],
     /// Grid period, seconds (for the words only).
     pub period_s: f64,
     /// The plant file's `kind`.
@@ -260,6 +263,8 @@ pub struct StictionAssessment {
     pub percent_of_travel: bool,
     /// The range S and J are a percentage of, and where it came from.
     pub op_scale: OpScale,
+    /// The loop's tags held on the grid as stored on change.
+    pub held_tags: Vec<HeldTag>,
     /// A nonlinearity other than stiction was found (bicoherence nonlinear,
     /// stiction unlikely or cannot tell).
     pub other_nonlinearity: bool,
@@ -467,7 +472,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
     let p = prepare::prepare(input.pv, input.op, input.sp, input.auto, input.op_range, input.op_unit);
     let used: usize = p.stretches.iter().map(|r| r.len()).sum();
     let mut reasoning = Vec::new();
-    reasoning.push(words_stretches(n, used, &p, input.period_s, input.auto.is_some()));
+    reasoning.push(words_stretches(n, used, &p, input.period_s, input.auto.is_some(), input.held));
     let (kind, kind_source) = match (input.kind, LoopKind::from_name(input.name)) {
         (Some(k), _) => (Some(k), Source::PlantFile),
         (None, Some(k)) => (Some(k), Source::Name),
@@ -641,6 +646,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         j_pct,
         percent_of_travel: p.percent,
         op_scale: p.scale,
+        held_tags: input.held.to_vec(),
         other_nonlinearity: hos_nonlinear && !flagged,
         kind,
         kind_source,
@@ -1032,7 +1038,7 @@ fn shape_reports(
     out
 }
 
-fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, has_mode: bool) -> String {
+fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, has_mode: bool, held: &[HeldTag]) -> String {
     let mut s = format!("Used {used} of {n} samples in {} stretch{}", p.stretches.len(), if p.stretches.len() == 1 { "" } else { "es" });
     let list: Vec<String> = p.stretches.iter().take(6).map(|r| format!("{}–{}", r.start, r.end)).collect();
     if !list.is_empty() {
@@ -1059,6 +1065,19 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     }
     if period_s > 0.0 {
         s.push_str(&format!(" (sampling {})", crate::frame::human_duration(period_s)));
+    }
+    for h in held {
+        let how = match h.limit {
+            Some(l) => format!(
+                "held from its last sample across {} grid points, holes of up to {} while the historian stored the loop's other signals (--hold {}={} chooses instead)",
+                h.filled,
+                crate::frame::human_duration(l as f64 * period_s),
+                h.tag,
+                hold_words(l as f64 * period_s)
+            ),
+            None => format!("held from each sample until the next, as a state is ({} grid points filled)", h.filled),
+        };
+        s.push_str(&format!("; {} has holes on the grid as a historian storing on change leaves: {how}", h.tag));
     }
     if let Some(w) = words_scale(&p.scale) {
         s.push_str("; ");
@@ -1096,6 +1115,18 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     }
     s.push('.');
     s
+}
+
+/// A duration as `--hold` takes it (`90s`, `5min`, `2h`).
+fn hold_words(secs: f64) -> String {
+    let s = secs.round().max(1.0) as i64;
+    if s % 3600 == 0 {
+        format!("{}h", s / 3600)
+    } else if s % 60 == 0 {
+        format!("{}min", s / 60)
+    } else {
+        format!("{s}s")
+    }
 }
 
 /// What S and J are a percentage of, unless the plant file's range says it.
@@ -1212,6 +1243,7 @@ mod tests {
             auto: None,
             op_range: None,
             op_unit: None,
+            held: &[],
             period_s: 10.0,
             kind: None,
             integrating: None,

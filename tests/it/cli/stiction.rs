@@ -207,3 +207,59 @@ fn op_in_any_units_gets_one_answer() {
     assert_eq!(centred["verdict"], pct["verdict"], "{}", centred["reasoning"]);
     assert!(centred["reasoning"][0].as_str().unwrap().contains("mean-centred"), "{}", centred["reasoning"][0]);
 }
+
+/// A historian that stores on change (exception reporting: a sample only
+/// when the value moves by more than its deadband, the mode only when it
+/// changes) leaves short holes on the grid. The loop's tags are held across
+/// them as `--hold` would hold them, and the reasoning says so with the
+/// flag; the sticky valve is still read (before, two thirds of the grid
+/// were invalid and the mode unknown, so manual: cannot tell).
+#[test]
+fn a_record_stored_on_change_is_held_and_read() {
+    use forensics::frame::{Quality, RawLog, TagSeries};
+    use forensics::sim::stiction_bench::{Case, simulate};
+    let r = simulate(&Case { samples: 2000, ..Case::example_sticky_flow(7) });
+    let mut log = RawLog::default();
+    let mode = vec![1.0; r.pv.len()];
+    let mut kept = 0;
+    for (tag, values) in [("L.pv", &r.pv), ("L.op", &r.op), ("L.sp", &r.sp), ("L.mode", &mode)] {
+        let mut steps: Vec<f64> = values.windows(2).map(|w| (w[1] - w[0]).abs()).filter(|d| *d > 0.0).collect();
+        steps.sort_by(f64::total_cmp);
+        let deadband = steps.get(steps.len() / 2).copied().unwrap_or(0.0);
+        let mut s = TagSeries::new(tag);
+        let mut last = f64::NAN;
+        for (k, &v) in values.iter().enumerate() {
+            if !((v - last).abs() <= deadband) {
+                s.push(crate::common::T0 + k as i64 * crate::common::SEC, v, Quality::Good);
+                last = v;
+            }
+        }
+        kept += s.len();
+        log.series.push(s);
+    }
+    assert!(kept < 3 * r.pv.len(), "the export keeps {kept} of {} samples", 4 * r.pv.len());
+    log.normalise();
+    let d = crate::common::tmp();
+    let file = crate::common::write(d.path(), "on-change.parquet", &log, forensics::source::Format::ParquetLong);
+    let plant = d.path().join("on-change.plant.toml");
+    std::fs::write(
+        &plant,
+        "name = \"on-change\"\n[[loops]]\nname = \"L\"\npv = \"L.pv\"\nop = \"L.op\"\nsp = \"L.sp\"\nmode = \"L.mode\"\n",
+    )
+    .unwrap();
+    let out = bin().args(["stiction", &file.display().to_string(), "--plant", &plant.display().to_string(), "--json"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let j = json(&out);
+    validate("stiction.schema.json", &j);
+    let a = &j["loops"][0]["assessment"];
+    let held: Vec<&str> = a["held_tags"].as_array().unwrap().iter().map(|h| h["tag"].as_str().unwrap()).collect();
+    for tag in ["L.pv", "L.op", "L.mode"] {
+        assert!(held.contains(&tag), "{tag} not held: {held:?}");
+    }
+    assert!(a["held_tags"].as_array().unwrap().iter().any(|h| h["tag"] == "L.mode" && h["limit"].is_null()), "{}", a["held_tags"]);
+    let first = a["reasoning"][0].as_str().unwrap();
+    assert!(first.contains("--hold L.pv="), "{first}");
+    let used = a["samples_used"].as_u64().unwrap() as f64 / a["samples"].as_u64().unwrap() as f64;
+    assert!(used > 0.8, "{used}: {first}");
+    assert!(flagged(a), "S = 3 %: {}", a["reasoning"]);
+}
