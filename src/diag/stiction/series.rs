@@ -63,9 +63,10 @@ impl LoopSeries {
         let signals: Vec<&str> = [Some(l.pv.as_str()), Some(op_tag), l.sp.as_deref()].into_iter().flatten().collect();
         // Grid points where the historian stored one of the loop's signals:
         // it was up there.
+        let columns: Vec<usize> = signals.iter().filter_map(|t| frame.column(t)).collect();
         let mut alive = vec![0usize; range.len() + 1];
         for k in 0..range.len() {
-            let up = signals.iter().filter_map(|t| frame.column(t)).any(|j| frame.valid[j][range.start + k]);
+            let up = columns.iter().any(|&j| frame.valid[j][range.start + k]);
             alive[k + 1] = alive[k] + usize::from(up);
         }
         let mut held = Vec::new();
@@ -91,7 +92,11 @@ impl LoopSeries {
             } else if frame.stats.get(j).is_some_and(|s| s.held > 0) {
                 None
             } else {
-                crate::segment::gap_summary(frame, j).and_then(|g| g.hold_samples)
+                // The holes within the range, as `segment` judges a tag's.
+                let holes: Vec<bool> = range.clone().map(|k| !frame.valid[j][k] && !frame.columns[j][k].is_finite()).collect();
+                let mut lens: Vec<usize> = crate::frame::runs(&holes, true).iter().map(|r| r.len()).collect();
+                lens.sort_unstable();
+                crate::segment::stored_on_change(&lens)
             };
             let Some(limit) = limit else { return Some(v) };
             // Only grid points without a sample: a bad-quality sample stays out.
