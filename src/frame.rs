@@ -702,6 +702,19 @@ pub fn rfc3339(t_ns: i64) -> String {
     dt.to_rfc3339_opts(chrono::SecondsFormat::AutoSi, true)
 }
 
+/// A duration as the command line takes it (`90s`, `5min`, `2h`), whole
+/// seconds, at least 1 s.
+pub fn flag_duration(secs: f64) -> String {
+    let s = (secs.round() as i64).max(1);
+    if s % 3600 == 0 {
+        format!("{}h", s / 3600)
+    } else if s % 60 == 0 {
+        format!("{}min", s / 60)
+    } else {
+        format!("{s}s")
+    }
+}
+
 /// `2 h 13 min`, `45 s`, `3 d 4 h`.
 pub fn human_duration(secs: f64) -> String {
     let s = secs.round() as i64;

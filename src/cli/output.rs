@@ -203,15 +203,8 @@ pub struct GapsOut {
 
 /// `--hold TAG=D` for a tag with gaps of up to `samples` grid points.
 pub fn hold_flag(tag: &str, samples: usize, period_ns: i64) -> String {
-    let secs = (samples as i64 * period_ns).div_euclid(1_000_000_000).max(1);
-    let d = if secs % 3600 == 0 {
-        format!("{}h", secs / 3600)
-    } else if secs % 60 == 0 {
-        format!("{}min", secs / 60)
-    } else {
-        format!("{secs}s")
-    };
-    format!("{tag}={d}")
+    let secs = (samples as i64 * period_ns).div_euclid(1_000_000_000);
+    format!("{tag}={}", crate::frame::flag_duration(secs as f64))
 }
 
 /// An RFC 3339 UTC time of a report as printed: in `tz` when given.

@@ -1073,7 +1073,7 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
                 h.filled,
                 crate::frame::human_duration(l as f64 * period_s),
                 h.tag,
-                hold_words(l as f64 * period_s)
+                crate::frame::flag_duration(l as f64 * period_s)
             ),
             None => format!("held from each sample until the next, as a state is ({} grid points filled)", h.filled),
         };
@@ -1115,18 +1115,6 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     }
     s.push('.');
     s
-}
-
-/// A duration as `--hold` takes it (`90s`, `5min`, `2h`).
-fn hold_words(secs: f64) -> String {
-    let s = secs.round().max(1.0) as i64;
-    if s % 3600 == 0 {
-        format!("{}h", s / 3600)
-    } else if s % 60 == 0 {
-        format!("{}min", s / 60)
-    } else {
-        format!("{s}s")
-    }
 }
 
 /// What S and J are a percentage of, unless the plant file's range says it.
