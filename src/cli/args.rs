@@ -215,7 +215,10 @@ pub enum Command {
     /// unlikely or cannot tell, with the reasoning (docs/stiction.md).
     ///
     /// Only auto-mode, unsaturated stretches are used (the mode tag and the
-    /// op tag's range from the plant file); `kind` and `integrating` of a
+    /// op tag's range from the plant file; without a range, op's unit, else
+    /// the data: a fraction of travel, 0–100 %, or op's own units). Tags a
+    /// historian stores on change are held across their holes, as --hold
+    /// would, and said so. `kind` and `integrating` of a
     /// loop come from the plant file, else from its name and the data. A
     /// loop whose stiction lead oscillates at the period of another loop
     /// reading "likely" is told it may be that loop's cycle passed on
