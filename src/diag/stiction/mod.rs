@@ -499,7 +499,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         }
     });
     let (integrating, integrating_source, fit) = if enough && pv_varies && travel > 0.0 {
-        let s_max = (0.9 * travel).min(if p.percent { 20.0 } else { f64::INFINITY });
+        let s_max = (0.9 * travel).min(if p.percent() { 20.0 } else { f64::INFINITY });
         let s_min = (s_max / 200.0).max(0.02 * s_max.min(1.0));
         let fam_given = input.integrating.map(|i| if i { Family::Integrating } else { Family::SelfRegulating });
         let family = fam_given.unwrap_or_else(|| infer_family(&uc, &p, kind));
@@ -590,7 +590,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
                 "op does not move".into()
             },
         ),
-        Some((f, _)) => hammerstein_report(f, p.percent),
+        Some((f, _)) => hammerstein_report(f, p.percent()),
     });
     // 3. Stuck segments (fast self-regulating loops).
     methods.push(stuck_report(&p, fit.as_ref().map(|f| &f.0), kind, integrating, travel, pv_varies, enough, flat_pv(input)));
@@ -632,7 +632,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         _ => (None, None),
     };
     let only_method = single_method(c.verdict, &methods);
-    reasoning.push(words_verdict(&c, &methods, only_method, s_pct, j_pct, p.percent));
+    reasoning.push(words_verdict(&c, &methods, only_method, s_pct, j_pct, p.percent()));
     let confidence = match c.verdict {
         Likelihood::Likely | Likelihood::Possible => c.probability,
         Likelihood::Unlikely => 1.0 - c.probability,
@@ -644,7 +644,7 @@ pub fn assess(input: &StictionInput, o: &StictionOptions) -> StictionAssessment 
         confidence,
         s_pct,
         j_pct,
-        percent_of_travel: p.percent,
+        percent_of_travel: p.percent(),
         op_scale: p.scale,
         held_tags: input.held.to_vec(),
         other_nonlinearity: hos_nonlinear && !flagged,

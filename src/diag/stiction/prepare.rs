@@ -99,8 +99,6 @@ impl OpScale {
 pub(crate) struct Prepared {
     /// op on the travel scale: % of the op range, or op's own units.
     pub u: Vec<f64>,
-    /// Whether `u` is in % of travel.
-    pub percent: bool,
     /// op's travel scale and where it came from.
     pub scale: OpScale,
     pub y: Vec<f64>,
@@ -116,6 +114,13 @@ pub(crate) struct Prepared {
     /// Samples where pv was a single-sample spike, replaced in `y` by the
     /// mean of its neighbours (see `mend_spikes`).
     pub spikes: Vec<usize>,
+}
+
+impl Prepared {
+    /// Whether `u` is in % of travel.
+    pub fn percent(&self) -> bool {
+        self.scale.percent()
+    }
 }
 
 /// Shortest usable stretch, samples.
@@ -198,7 +203,7 @@ pub(crate) fn prepare(
         None => vec![false; n],
     };
     let sp_move_share = sp_moves.iter().filter(|&&m| m).count() as f64 / n.max(1) as f64;
-    Prepared { u, percent, scale: op_scale, y, e, sp_moves, sp_move_share, stretches, excluded, pv: pvq, spikes }
+    Prepared { u, scale: op_scale, y, e, sp_moves, sp_move_share, stretches, excluded, pv: pvq, spikes }
 }
 
 /// How far beyond pv's typical increment a single-sample excursion must go,
@@ -286,12 +291,13 @@ fn travel_scale(op: &[f64], range: Option<[f64; 2]>, unit: Option<&str>) -> (OpS
         let inside = finite.iter().filter(|&&v| v >= lo - slack * span && v <= hi + slack * span).count();
         span > 0.0 && span.is_finite() && !finite.is_empty() && inside as f64 >= 0.98 * finite.len() as f64
     };
-    let unit_range = unit.map(|u| u.trim().to_ascii_lowercase()).and_then(|u| match u.as_str() {
+    let unit = unit.map(str::trim).filter(|u| !u.is_empty());
+    let unit_range = unit.map(str::to_ascii_lowercase).and_then(|u| match u.as_str() {
         u if u.starts_with('%') || u == "pct" || u == "percent" => Some([0.0, 100.0]),
         "ma" => Some([4.0, 20.0]),
         _ => None,
     });
-    let (range, source) = match (range, unit_range, unit.map(str::trim).filter(|u| !u.is_empty())) {
+    let (range, source) = match (range, unit_range, unit) {
         (Some(r), ..) => (r, ScaleSource::PlantFile),
         (None, Some(r), _) => (r, ScaleSource::Unit),
         // A unit that is not a valve's (a cascade master's op is its
@@ -381,7 +387,7 @@ mod tests {
         }
         let auto: Vec<bool> = (0..n).map(|k| !(100..180).contains(&k)).collect();
         let p = prepare(&pv, &op, None, Some(&auto), Some([0.0, 100.0]), None);
-        assert!(p.percent);
+        assert!(p.percent());
         let reasons: Vec<(usize, usize, Exclusion)> = p.excluded.iter().map(|e| (e.start, e.end, e.reason)).collect();
         assert!(reasons.contains(&(100, 180, Exclusion::Manual)), "{reasons:?}");
         assert!(reasons.contains(&(200, 230, Exclusion::PvHeld)), "{reasons:?}");
@@ -390,7 +396,7 @@ mod tests {
         assert!(!p.pv.coarse);
         // op outside its range is used as it is.
         let big: Vec<f64> = op.iter().map(|v| v * 4.0).collect();
-        assert!(!prepare(&pv, &big, None, None, None, None).percent);
+        assert!(!prepare(&pv, &big, None, None, None, None).percent());
     }
 
     /// op's scale without a range in the plant file: its unit, else the

@@ -87,36 +87,30 @@ impl LoopSeries {
                 .zip(&frame.valid[j][range.clone()])
                 .map(|(&v, &ok)| if ok && v.is_finite() { v } else { f64::NAN })
                 .collect();
+            // Grid points without a sample (a bad-quality sample is not a hole).
+            let holes: Vec<bool> = range.clone().map(|k| !frame.valid[j][k] && !frame.columns[j][k].is_finite()).collect();
+            let holes = crate::frame::runs(&holes, true);
             let limit = if state {
                 Some(usize::MAX)
             } else if frame.stats.get(j).is_some_and(|s| s.held > 0) {
                 None
             } else {
-                // The holes within the range, as `segment` judges a tag's.
-                let holes: Vec<bool> = range.clone().map(|k| !frame.valid[j][k] && !frame.columns[j][k].is_finite()).collect();
-                let mut lens: Vec<usize> = crate::frame::runs(&holes, true).iter().map(|r| r.len()).collect();
+                // Judged as `segment` judges a tag's holes.
+                let mut lens: Vec<usize> = holes.iter().map(|r| r.len()).collect();
                 lens.sort_unstable();
                 crate::segment::stored_on_change(&lens)
             };
             let Some(limit) = limit else { return Some(v) };
-            // Only grid points without a sample: a bad-quality sample stays out.
-            let missing = |k: usize| !frame.valid[j][range.start + k] && !frame.columns[j][range.start + k].is_finite();
             let (mut filled, mut longest) = (0, 0);
-            let mut k = 0;
-            while k < v.len() {
-                if !missing(k) || k == 0 || !v[k - 1].is_finite() {
-                    k += 1;
-                    continue;
+            for r in holes {
+                // Held from a sample before it, if it is short or the
+                // historian was up.
+                if r.start > 0 && v[r.start - 1].is_finite() && (r.len() <= limit || alive[r.end] > alive[r.start]) {
+                    let last = v[r.start - 1];
+                    v[r.clone()].fill(last);
+                    filled += r.len();
+                    longest = longest.max(r.len());
                 }
-                let end = (k..v.len()).find(|&i| !missing(i)).unwrap_or(v.len());
-                if end - k <= limit || alive[end] > alive[k] {
-                    for i in k..end {
-                        v[i] = v[k - 1];
-                    }
-                    filled += end - k;
-                    longest = longest.max(end - k);
-                }
-                k = end;
             }
             if filled > 0 {
                 held.push(HeldTag { tag: tag.to_string(), limit: (!state).then_some(longest), filled });
