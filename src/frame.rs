@@ -10,6 +10,11 @@
 //! - a grid point with no sample is a gap: value NaN, invalid. Nothing is
 //!   interpolated. `hold_ns` (off by default) forward-fills for at most that
 //!   long, for historians that store on change;
+//! - with `hold_stored_on_change`, a tag without a hold of its own whose
+//!   holes look stored on change ([`stored_on_change`]) is held from its last
+//!   sample across them, and a state tag (`state_tags`: a loop's mode, an
+//!   MPC's status) across any hole, where the historian stored another tag
+//!   meanwhile ([`AutoHold`]);
 //! - only samples of `good` quality are valid.
 
 use crate::error::{Error, Result};
@@ -351,6 +356,16 @@ pub struct AlignOptions {
     /// Per tag, instead of `hold_ns` (store-on-change tags among tags
     /// sampled regularly): one tag's rule never fills another's outage.
     pub hold_tags: Vec<(String, i64)>,
+    /// Hold the tags whose holes look stored on change, those without a rule
+    /// in `hold_tags` and only while `hold_ns` is 0 (a rule for every tag is
+    /// the user's choice); see [`AutoHold`]. Default off: nothing filled.
+    pub hold_stored_on_change: bool,
+    /// Tags that are states (a loop's mode, an MPC's status: written when
+    /// they change), held across any hole while another tag was stored,
+    /// unless `hold_tags` gives them a rule. Whatever `hold_ns` says: a hold
+    /// of minutes for every tag would leave a mode written once an hour
+    /// mostly unknown.
+    pub state_tags: Vec<String>,
 }
 
 impl AlignOptions {
@@ -358,6 +373,47 @@ impl AlignOptions {
     pub fn hold_for(&self, tag: &str) -> i64 {
         self.hold_tags.iter().find(|(t, _)| t == tag).map_or(self.hold_ns, |&(_, h)| h)
     }
+
+    /// Whether `tag` is held by [`AutoHold`]'s rules, and as a state.
+    fn auto_hold(&self, tag: &str) -> Option<bool> {
+        if self.hold_tags.iter().any(|(t, _)| t == tag) {
+            None
+        } else if self.state_tags.iter().any(|t| t == tag) {
+            Some(true)
+        } else {
+            (self.hold_stored_on_change && self.hold_ns == 0).then_some(false)
+        }
+    }
+}
+
+/// A tag held across its holes without a rule of the user's
+/// ([`AlignOptions::hold_stored_on_change`], [`AlignOptions::state_tags`]).
+///
+/// A historian that stores on change writes a sample when the value moves
+/// more than its deadband: a steady stretch leaves a hole on the grid, and
+/// the value there is the last one stored. Left with its holes such a tag
+/// reads as mostly invalid. Every hole up to the tag's usual length
+/// (`usual`, see [`stored_on_change`]) is held; a longer one too while the
+/// historian stored another tag (it was up and the value did not move: a
+/// stuck valve's pv is such a hole). An outage stays a hole: with tags
+/// sampled regularly in the log (a sample at nine in ten grid points or
+/// more), the stretch where none of them has a sample, and a hole is held
+/// up to its start; with none (every tag stored on change, so the whole
+/// historian is silent wherever nothing moved), a hole in which no other
+/// tag was stored. There, a hole that spans an outage and the steady
+/// stretches around it is held across it. A state is held so across any
+/// hole, and its usual ones whole when they look stored on change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct AutoHold {
+    /// A state (mode, status) rather than a value stored on change.
+    pub state: bool,
+    /// The tag's usual hole, grid points (nine in ten are no longer); 0
+    /// for a state whose holes do not look stored on change.
+    pub usual: usize,
+    /// Grid points filled.
+    pub filled: usize,
+    /// The longest hole filled, grid points.
+    pub longest: usize,
 }
 
 /// Statistics of one tag's alignment.
@@ -369,6 +425,8 @@ pub struct AlignStats {
     pub collisions: usize,
     /// Grid points filled by `hold`.
     pub held: usize,
+    /// Holes held without a rule of the user's, when there were any.
+    pub auto_hold: Option<AutoHold>,
 }
 
 /// The grid a log is aligned to: origin, period and length.
@@ -419,7 +477,9 @@ impl Grid {
 
 impl TagFrame {
     /// Align one series onto `grid` as the next column.
-    fn push(&mut self, grid: &Grid, s: &TagSeries, opts: &AlignOptions) {
+    /// `stored[k]` counts the tags with a sample at `k`, for
+    /// [`hold_automatically`](Self::hold_automatically).
+    fn push(&mut self, grid: &Grid, s: &TagSeries, opts: &AlignOptions, stored: &mut [u32]) {
         let Grid { lo, period_ns, len } = *grid;
         let mut col = vec![f64::NAN; len];
         let mut ok = vec![false; len];
@@ -441,6 +501,9 @@ impl TagFrame {
             dist[k] = d;
             col[k] = s.value[i];
             ok[k] = s.is_valid(i);
+        }
+        for (n, &d) in stored.iter_mut().zip(&dist) {
+            *n += u32::from(d != i64::MAX);
         }
         let hold_ns = opts.hold_for(&s.tag);
         if hold_ns > 0 {
@@ -497,9 +560,11 @@ impl TagFrame {
     pub fn align(log: &RawLog, opts: &AlignOptions) -> Result<TagFrame> {
         let grid = Grid::new(log, opts)?;
         let mut frame = grid.frame(log.series.len());
+        let mut stored = vec![0; grid.len];
         for s in &log.series {
-            frame.push(&grid, s, opts);
+            frame.push(&grid, s, opts, &mut stored);
         }
+        frame.hold_automatically(opts, &stored);
         Ok(frame)
     }
 
@@ -511,10 +576,78 @@ impl TagFrame {
     pub fn align_owned(log: RawLog, opts: &AlignOptions) -> Result<(TagFrame, SourceInfo)> {
         let grid = Grid::new(&log, opts)?;
         let mut frame = grid.frame(log.series.len());
+        let mut stored = vec![0; grid.len];
         for s in log.series {
-            frame.push(&grid, &s, opts);
+            frame.push(&grid, &s, opts, &mut stored);
         }
+        frame.hold_automatically(opts, &stored);
         Ok((frame, log.source))
+    }
+
+    /// The holds of [`AutoHold`]; `stored[k]` counts the tags with a sample
+    /// at grid point `k`.
+    fn hold_automatically(&mut self, opts: &AlignOptions, stored: &[u32]) {
+        // A grid point without a sample (a bad-quality one is not a hole).
+        let holes = |col: &[f64], ok: &[bool]| runs(&col.iter().zip(ok).map(|(v, &ok)| !ok && !v.is_finite()).collect::<Vec<_>>(), true);
+        // Each held tag's usual hole.
+        let usual: Vec<Option<(bool, usize)>> = (0..self.tags.len())
+            .map(|j| {
+                let state = opts.auto_hold(&self.tags[j])?;
+                let mut lens: Vec<usize> = holes(&self.columns[j], &self.valid[j]).iter().map(|r| r.len()).collect();
+                lens.sort_unstable();
+                match stored_on_change(&lens) {
+                    Some(u) => Some((state, u)),
+                    None => state.then_some((state, 0)),
+                }
+            })
+            .collect();
+        if usual.iter().all(Option::is_none) {
+            return;
+        }
+        // Where the historian was up. With tags sampled regularly (a sample
+        // at nine in ten grid points or more), it was down where none of
+        // them has one: a long hole is held up to there. Without any (every
+        // tag stored on change, the whole historian silent wherever nothing
+        // moved), a hole is held where another tag was stored in it:
+        // up[r.end] > up[r.start], up[k] counting the grid points before k
+        // where some tag was (the hole's own tag has no sample there).
+        let regular: Vec<usize> = (0..self.tags.len()).filter(|&j| self.stats[j].raw_samples * 10 >= self.len * 9).collect();
+        let down: Option<Vec<bool>> = (!regular.is_empty())
+            .then(|| (0..self.len).map(|k| !regular.iter().any(|&j| self.valid[j][k] || self.columns[j][k].is_finite())).collect());
+        let up: Vec<u32> = std::iter::once(0)
+            .chain(stored.iter().scan(0, |n, &c| {
+                *n += u32::from(c > 0);
+                Some(*n)
+            }))
+            .collect();
+        for (j, u) in usual.into_iter().enumerate() {
+            let Some((state, usual)) = u else { continue };
+            let (col, ok) = (&mut self.columns[j], &mut self.valid[j]);
+            let mut h = AutoHold { state, usual, filled: 0, longest: 0 };
+            for r in holes(col, ok) {
+                if r.start == 0 || !ok[r.start - 1] {
+                    continue;
+                }
+                // Held from the valid sample before it: a usual hole whole,
+                // a longer one while the historian was up.
+                let end = match &down {
+                    _ if r.len() <= usual => r.end,
+                    Some(down) => r.clone().find(|&k| down[k]).unwrap_or(r.end),
+                    None if up[r.end] > up[r.start] => r.end,
+                    None => r.start,
+                };
+                if end > r.start {
+                    let last = col[r.start - 1];
+                    col[r.start..end].fill(last);
+                    ok[r.start..end].fill(true);
+                    h.filled += end - r.start;
+                    h.longest = h.longest.max(end - r.start);
+                }
+            }
+            if h.filled > 0 {
+                self.stats[j].auto_hold = Some(h);
+            }
+        }
     }
 
     /// The samples `range` of every column, as a frame of their own (sample 0
@@ -574,6 +707,21 @@ impl TagFrame {
     pub fn gaps(&self, j: usize) -> Vec<std::ops::Range<usize>> {
         runs(&self.valid[j], false)
     }
+}
+
+/// Whether a tag's hole lengths (sorted, grid points) look like store on
+/// change: at least 10 holes, nine in ten of them at most 30 points. A
+/// historian that stores on change writes a sample when the value moves
+/// more than its deadband, so a steady stretch leaves a short hole on the
+/// grid, again and again; an outage leaves a few long ones. Returns the
+/// hold (grid points) that fills nine in ten of them, the longest left as
+/// holes.
+pub fn stored_on_change(sorted_lens: &[usize]) -> Option<usize> {
+    if sorted_lens.len() < 10 {
+        return None;
+    }
+    let p90 = sorted_lens[(sorted_lens.len() * 9).div_ceil(10) - 1];
+    (p90 <= 30).then_some(p90)
 }
 
 /// Half-open ranges where `mask[k] == value`.
@@ -808,6 +956,60 @@ mod tests {
         let f = TagFrame::align(&log, &opts).unwrap();
         assert_eq!(f.valid[0], vec![true, true, true, false, true]);
         assert_eq!(f.stats[0].held, 2);
+    }
+
+    /// A tag stored on change is held across its usual holes and across a
+    /// long one while another tag was stored, not across an outage; a
+    /// state across any hole; a rule of the user's wins over both.
+    #[test]
+    fn stored_on_change_tags_and_states_are_held_but_not_outages() {
+        let at = |ks: Vec<i64>| ks.into_iter().map(|k| k * 1_000).collect::<Vec<i64>>();
+        // a: every point but an outage 150..170, where every tag is silent.
+        let a = at((0..200).filter(|k| !(150..170).contains(k)).collect());
+        // b: on change, a sample every third point (holes of 2), none over
+        // 58..90 (a steady stretch: a was stored), and around the outage.
+        let b =
+            at((0..200).filter(|k| (k % 3 == 0 || *k == 149 || *k == 170) && !(58..90).contains(k) && !(150..170).contains(k)).collect());
+        // m: a mode written at 0 and 100.
+        let m = at(vec![0, 100]);
+        let v = |t: &[i64]| t.iter().map(|&t| t as f64).collect::<Vec<f64>>();
+        let log = RawLog { series: vec![series("a", &a, &v(&a)), series("b", &b, &v(&b)), series("m", &m, &v(&m))], ..Default::default() };
+        let auto = AlignOptions { period_ns: Some(1_000), hold_stored_on_change: true, state_tags: vec!["m".into()], ..Default::default() };
+        let f = TagFrame::align(&log, &auto).unwrap();
+        assert_eq!(f.stats[0].auto_hold, None, "a regular tag's outage stays");
+        assert!((150..170).all(|k| !f.valid[0][k]));
+        let hb = f.stats[1].auto_hold.unwrap();
+        assert_eq!((hb.state, hb.usual, hb.longest), (false, 2, 32));
+        assert!((0..200).filter(|k| !(150..170).contains(k)).all(|k| f.valid[1][k]), "{:?}", f.valid[1]);
+        assert!((150..170).all(|k| !f.valid[1][k]), "b's hole in the outage stays");
+        assert_eq!(f.columns[1][89], 57_000.0, "held from the last sample");
+        // m up to the outage: its value after it is not known.
+        let hm = f.stats[2].auto_hold.unwrap();
+        assert!(hm.state && f.valid[2][..150].iter().all(|&ok| ok) && !f.valid[2][150..].iter().any(|&ok| ok));
+        assert_eq!(f.columns[2][99], 0.0);
+        assert_eq!(f.columns[2][149], 100_000.0);
+        // Without the option nothing is filled.
+        let f = TagFrame::align(&log, &AlignOptions { period_ns: Some(1_000), ..Default::default() }).unwrap();
+        assert!(f.stats.iter().all(|s| s.auto_hold.is_none()));
+        // A rule for the tag, or one for every tag, is the user's choice; a
+        // state is held whatever the rule for every tag says.
+        let own = AlignOptions { hold_tags: vec![("b".into(), 0), ("m".into(), 0)], ..auto.clone() };
+        let f = TagFrame::align(&log, &own).unwrap();
+        assert!(f.stats.iter().all(|s| s.auto_hold.is_none()));
+        let every = AlignOptions { hold_ns: 1_000, ..auto.clone() };
+        let f = TagFrame::align(&log, &every).unwrap();
+        assert!(f.stats[1].auto_hold.is_none() && f.stats[1].held > 0);
+        assert!(f.stats[2].auto_hold.is_some());
+        let (g, _) = TagFrame::align_owned(log.clone(), &auto).unwrap();
+        assert_eq!(format!("{g:?}"), format!("{:?}", TagFrame::align(&log, &auto).unwrap()));
+        // With no tag sampled regularly (a sampled at 4 points in 5), silence
+        // is no outage: a hole is held where another tag was stored in it,
+        // and one where none was stays.
+        let a = at((0..200).filter(|k| k % 5 != 0 && !(150..170).contains(k)).collect());
+        let log = RawLog { series: vec![series("a", &a, &v(&a)), series("b", &b, &v(&b)), series("m", &m, &v(&m))], ..Default::default() };
+        let f = TagFrame::align(&log, &auto).unwrap();
+        assert!(f.valid[2].iter().all(|&ok| ok), "m across the silence, others stored in its hole");
+        assert!((150..170).all(|k| !f.valid[1][k]), "b's hole where no tag was stored stays");
     }
 
     #[test]

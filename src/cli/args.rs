@@ -217,8 +217,8 @@ pub enum Command {
     /// Only auto-mode, unsaturated stretches are used (the mode tag and the
     /// op tag's range from the plant file; without a range, op's unit, else
     /// the data: a fraction of travel, 0–100 %, or op's own units). Tags a
-    /// historian stores on change are held across their holes, as --hold
-    /// would, and said so. `kind` and `integrating` of a
+    /// historian stores on change are held across their holes (see --hold),
+    /// and said so. `kind` and `integrating` of a
     /// loop come from the plant file, else from its name and the data. A
     /// loop whose stiction lead oscillates at the period of another loop
     /// reading "likely" is told it may be that loop's cycle passed on
@@ -579,7 +579,12 @@ pub struct ReadArgs {
     /// long ago, for historians that store on change: `5min` for every tag,
     /// `TAG=5min` for one (comma-separated or repeated). A tag's own rule,
     /// here or as `tags."TAG".hold` in the plant file (this one first),
-    /// beats the rule for every tag. Default: never fill.
+    /// beats the rule for every tag. Default: a tag whose holes look stored
+    /// on change (many and short), and the plant file's mode, set-point,
+    /// MPC status and limit tags, are held from their last sample across
+    /// their holes while the historian was up, and said so (not by `info`).
+    /// `TAG=none` leaves that tag's holes; `none` fills nothing but those
+    /// state tags.
     #[arg(long, value_delimiter = ',', value_name = "[TAG=]DURATION")]
     pub hold: Vec<String>,
     /// Use every intact message of a damaged MCAP file and report what was lost.

@@ -75,9 +75,13 @@ fn rename(e: Error, flag: &'static str) -> Error {
     }
 }
 
-/// `--hold` (`5min` for every tag, `TAG=5min` for one) over the plant
-/// file's `tags."TAG".hold`.
-fn holds(a: &ReadArgs, plant: Option<&Path>, align: &mut AlignOptions) -> Result<()> {
+/// `--hold` (`5min` for every tag, `TAG=5min` for one, `none` for no
+/// fill) over the plant file's `tags."TAG".hold`. With `auto`, tags stored
+/// on change are held unless a rule for every tag was given, and the plant
+/// file's mode and MPC status tags as states ([`AlignOptions`]).
+fn holds(a: &ReadArgs, plant: Option<&Path>, auto: bool, align: &mut AlignOptions) -> Result<()> {
+    let duration = |d: &str| if d.trim().eq_ignore_ascii_case("none") { Ok(0) } else { parse_duration_ns("--hold", d.trim()) };
+    align.hold_stored_on_change = auto;
     if let Some(p) = plant {
         let file = Plant::load(p)?.file;
         for (tag, meta) in &file.tags {
@@ -85,23 +89,58 @@ fn holds(a: &ReadArgs, plant: Option<&Path>, align: &mut AlignOptions) -> Result
                 align.hold_tags.push((tag.clone(), parse_duration_ns("hold", h).map_err(|e| e.at_path(p))?));
             }
         }
+        if auto {
+            align.state_tags = file.state_tags();
+        }
     }
     for h in &a.hold {
         match h.rsplit_once('=') {
             Some((tag, d)) => {
-                let ns = parse_duration_ns("--hold", d.trim())?;
+                let ns = duration(d)?;
                 align.hold_tags.retain(|(t, _)| t != tag.trim());
                 align.hold_tags.insert(0, (tag.trim().to_string(), ns));
             }
-            None => align.hold_ns = parse_duration_ns("--hold", h)?,
+            None => {
+                align.hold_ns = duration(h)?;
+                align.hold_stored_on_change = false;
+            }
         }
     }
     Ok(())
 }
 
+/// Say which tags the grid held without a rule of the user's, and how to
+/// choose instead.
+fn auto_held(path: &Path, frame: &TagFrame, g: &Global) {
+    let held: Vec<String> = (0..frame.tags.len())
+        .filter_map(|j| {
+            let h = frame.stats[j].auto_hold?;
+            let secs = |n: usize| crate::frame::human_duration(n as f64 * frame.period_secs());
+            Some(if h.state {
+                format!("{} (a state, {} grid points)", frame.tags[j], h.filled)
+            } else {
+                format!("{} ({} grid points, holes usually up to {}, longest {})", frame.tags[j], h.filled, secs(h.usual), secs(h.longest))
+            })
+        })
+        .collect();
+    if held.is_empty() {
+        return;
+    }
+    let shown = held.len().min(4);
+    let more = if held.len() > shown { format!(" and {} more", held.len() - shown) } else { String::new() };
+    note(
+        g,
+        &format!(
+            "note: {}: held from the last sample across holes where the historian was up, as a tag stored on change is: {}{more}; --hold TAG=none leaves a tag's holes, --hold none every tag's (docs/historian.md)",
+            path.display(),
+            held[..shown].join(", ")
+        ),
+    );
+}
+
 /// Read the log and put it on a grid, showing a spinner meanwhile.
 pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
-    let (align, sp, log) = read_raw(&a.log, &a.read, None, g)?;
+    let (align, sp, log) = read_raw(&a.log, &a.read, None, false, g)?;
     let frame = TagFrame::align(&log, &align).map_err(|e| e.at_path(&a.log))?;
     sp.finish_and_clear();
     salvaged(&a.log, &log.source, g);
@@ -112,20 +151,29 @@ pub fn load(a: &LogArgs, g: &Global) -> Result<(RawLog, TagFrame)> {
 /// raw samples. Each tag's samples are freed as its column is made, so the
 /// peak is the log plus one column, not the log plus the frame (a week of
 /// 200 tags at 1 s: 2.1 instead of 3.2 GB).
-/// `plant` is the plant file, for its per-tag holds.
+/// `plant` is the plant file, for its per-tag holds and its state tags.
+/// Tags stored on change are held across their holes (said in a note);
+/// [`load`], for `info`, shows the file as it is.
 pub fn load_frame(path: &Path, a: &ReadArgs, plant: Option<&Path>, g: &Global) -> Result<TagFrame> {
-    let (align, sp, log) = read_raw(path, a, plant, g)?;
+    let (align, sp, log) = read_raw(path, a, plant, true, g)?;
     let (frame, source) = TagFrame::align_owned(log, &align).map_err(|e| e.at_path(path))?;
     sp.finish_and_clear();
     salvaged(path, &source, g);
+    auto_held(path, &frame, g);
     Ok(frame)
 }
 
-fn read_raw(path: &Path, a: &ReadArgs, plant: Option<&Path>, g: &Global) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
+fn read_raw(
+    path: &Path,
+    a: &ReadArgs,
+    plant: Option<&Path>,
+    auto: bool,
+    g: &Global,
+) -> Result<(AlignOptions, indicatif::ProgressBar, RawLog)> {
     let opts = read_options(a)?;
     let mut align = AlignOptions::default();
     align.period_ns = a.period.as_deref().map(|p| parse_duration_ns("--period", p)).transpose()?;
-    holds(a, plant, &mut align)?;
+    holds(a, plant, auto, &mut align)?;
     let sp = spinner(g, format!("reading {}", path.display()));
     let log = source::read(path, &opts)?;
     for n in &log.source.notes {

@@ -177,6 +177,25 @@ pub struct SegmentReport {
     pub mpc: Vec<MpcOut>,
     /// Tags with many gaps, summarised (their gaps are in `periods` too).
     pub repeated_gaps: Vec<GapsOut>,
+    /// Tags the grid held across their holes without a rule of the user's
+    /// (`frame::AutoHold`).
+    pub held_tags: Vec<HeldOut>,
+}
+
+/// A tag held across its holes without a rule of the user's.
+#[derive(Debug, Serialize)]
+pub struct HeldOut {
+    /// The tag.
+    pub tag: String,
+    /// A state (mode, set point, status, limit).
+    pub state: bool,
+    /// Grid points filled.
+    pub filled_samples: usize,
+    /// The usual hole, seconds (0 for a state whose holes do not look
+    /// stored on change).
+    pub usual_s: f64,
+    /// The longest hole filled, seconds.
+    pub longest_s: f64,
 }
 
 /// The repeated gaps of one tag.
@@ -305,6 +324,21 @@ pub fn segment_report(file: &str, frame: &TagFrame, seg: &Segmentation) -> Segme
                 last_end: rfc3339(frame.start_ns + g.last_end as i64 * frame.period_ns),
                 stored_on_change: g.hold_samples.is_some(),
                 suggested_hold: g.hold_samples.map(|h| hold_flag(&g.tag, h, frame.period_ns)),
+            })
+            .collect(),
+        held_tags: frame
+            .tags
+            .iter()
+            .zip(&frame.stats)
+            .filter_map(|(tag, s)| {
+                let h = s.auto_hold?;
+                Some(HeldOut {
+                    tag: tag.clone(),
+                    state: h.state,
+                    filled_samples: h.filled,
+                    usual_s: h.usual as f64 * p,
+                    longest_s: h.longest as f64 * p,
+                })
             })
             .collect(),
     }

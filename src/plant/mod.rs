@@ -541,6 +541,21 @@ pub struct Plant {
     pub warnings: Vec<PlantWarning>,
 }
 
+impl PlantFile {
+    /// The tags that are states, written when someone changes them: each
+    /// loop's mode and set point, each MPC's status and limit tags. The grid
+    /// holds them across their holes ([`crate::frame::AlignOptions::state_tags`]).
+    pub fn state_tags(&self) -> Vec<String> {
+        let loops = self.loops.iter().flat_map(|l| [l.mode.as_deref(), l.sp.as_deref()]).flatten();
+        let limits = self.mpc.iter().flat_map(|m| {
+            let mv = m.mv.iter().flat_map(|v| [v.high.as_ref(), v.low.as_ref()]);
+            let cv = m.cv.iter().flat_map(|c| [c.high.as_ref(), c.low.as_ref()]);
+            mv.chain(cv).flatten().filter_map(Limit::tag).chain(Some(m.status.as_str()).filter(|t| !t.is_empty()))
+        });
+        loops.chain(limits).map(str::to_string).collect()
+    }
+}
+
 impl Plant {
     /// Read and validate a plant file.
     ///

@@ -21,7 +21,7 @@ use std::ops::Range;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::frame::{TagFrame, runs};
+use crate::frame::{TagFrame, runs, stored_on_change};
 use crate::plant::Plant;
 
 /// What kind of operating period a stretch of the log is.
@@ -150,7 +150,7 @@ pub struct GapSummary {
     /// One past the last grid index of the last gap.
     pub last_end: usize,
     /// Whether the gaps look like a historian storing the tag on change
-    /// (see [`stored_on_change`]), and the hold that would fill them.
+    /// (see [`crate::frame::stored_on_change`]), and the hold that would fill them.
     pub hold_samples: Option<usize>,
 }
 
@@ -172,21 +172,6 @@ pub fn gap_summary(frame: &TagFrame, j: usize) -> Option<GapSummary> {
         last_end: gaps[gaps.len() - 1].end,
         hold_samples: stored_on_change(&lens),
     })
-}
-
-/// Whether a tag's gap lengths (sorted, grid points) look like store on
-/// change: at least 10 gaps, nine in ten of them at most 30 points. A
-/// historian that stores on change writes a sample when the value moves
-/// more than its deadband, so a steady stretch leaves a short hole on the
-/// grid, again and again; an outage leaves a few long ones. Returns the
-/// hold (grid points) that fills nine in ten of them, the longest left as
-/// gaps.
-pub fn stored_on_change(sorted_lens: &[usize]) -> Option<usize> {
-    if sorted_lens.len() < 10 {
-        return None;
-    }
-    let p90 = sorted_lens[(sorted_lens.len() * 9).div_ceil(10) - 1];
-    (p90 <= 30).then_some(p90)
 }
 
 /// Cut `frame` into operating periods.

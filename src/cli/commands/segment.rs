@@ -57,6 +57,18 @@ pub fn run(a: &SegmentArgs, g: &Global) -> Result<u8> {
         };
         writeln!(out, "{:<9} {:<24} {} .. {}  ({})", p.kind, who, shown(&p.start, tz), shown(&p.end, tz), human_duration(p.duration_s))?;
     }
+    for h in &r.held_tags {
+        let what =
+            if h.state { "a state".to_string() } else { format!("stored on change, holes usually up to {}", human_duration(h.usual_s)) };
+        writeln!(
+            out,
+            "held      {:<24} {} grid points from the last sample ({what}; longest {}); --hold {}=none leaves its holes",
+            h.tag,
+            h.filled_samples,
+            human_duration(h.longest_s),
+            h.tag
+        )?;
+    }
     for s in &r.repeated_gaps {
         writeln!(
             out,

@@ -1069,7 +1069,7 @@ fn words_stretches(n: usize, used: usize, p: &prepare::Prepared, period_s: f64, 
     for h in held {
         let how = match h.limit {
             Some(l) => format!(
-                "held from its last sample across {} grid points, holes of up to {} while the historian stored the loop's other signals (--hold {}={} chooses instead)",
+                "held from its last sample across {} grid points, holes of up to {} while the historian stored other tags (--hold {}={} chooses instead)",
                 h.filled,
                 crate::frame::human_duration(l as f64 * period_s),
                 h.tag,

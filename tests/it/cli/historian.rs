@@ -49,47 +49,81 @@ fn info_shows_units_status_counts_and_the_time_column() {
 }
 
 #[test]
-fn a_stored_on_change_tag_is_summarised_and_held_alone() {
+fn a_stored_on_change_tag_is_held_alone_or_summarised_when_asked() {
     let d = tmp();
     let p = file(&d, "pi.csv", &pi_export());
+    // TI102 is held from its last sample; LI200's real outage is not.
     let out = bin().args(["segment", "--timezone", "Europe/Berlin"]).arg(&p).output().unwrap();
+    let (text, err) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(text.lines().any(|l| l.starts_with("held") && l.contains("TI102.PV") && l.contains("270 grid points")), "{text}");
+    assert!(text.contains("--hold TI102.PV=none leaves its holes"), "{text}");
+    assert!(!text.lines().any(|l| l.starts_with("gap") && l.contains("TI102.PV")), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("gap") && l.contains("LI200.PV") && l.contains("5 min")), "{text}");
+    assert!(err.contains("TI102.PV (270 grid points, holes usually up to 30 s") && err.contains("--hold TAG=none"), "{err}");
+    let j = json(&bin().args(["segment", "--json"]).arg(&p).output().unwrap());
+    validate_schema("segment.schema.json", &j);
+    let held = j["held_tags"].as_array().unwrap();
+    assert_eq!(held.len(), 1, "{j}");
+    assert_eq!(
+        (held[0]["tag"].as_str(), held[0]["state"].as_bool(), held[0]["usual_s"].as_f64()),
+        (Some("TI102.PV"), Some(false), Some(30.0))
+    );
+    assert!(j["repeated_gaps"].as_array().unwrap().is_empty(), "{j}");
+
+    // `--hold TI102.PV=none` leaves its holes: one summary line, not one per
+    // gap, with the hold that would fill them.
+    let out = bin().args(["segment", "--hold", "TI102.PV=none"]).arg(&p).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     let ti_lines = text.lines().filter(|l| l.contains("TI102.PV")).count();
     assert_eq!(ti_lines, 1, "one summary line, not one per gap: {text}");
     assert!(text.contains("90 gaps, typically 30 s") && text.contains("--hold TI102.PV=30s"), "{text}");
-    // The real outage of LI200 is not summarised as store on change.
-    assert!(text.lines().any(|l| l.starts_with("gap") && l.contains("LI200.PV") && l.contains("5 min")), "{text}");
-    let j = json(&bin().args(["segment", "--json"]).arg(&p).output().unwrap());
+    let j = json(&bin().args(["segment", "--json", "--hold", "none"]).arg(&p).output().unwrap());
     validate_schema("segment.schema.json", &j);
     assert_eq!(j["repeated_gaps"][0]["suggested_hold"], "TI102.PV=30s");
+    assert!(j["held_tags"].as_array().unwrap().is_empty(), "{j}");
 
-    // --hold TI102.PV=30s fills TI102 only: LI200's outage stays.
+    // `info` shows the file as it is; --hold TI102.PV=30s fills TI102 only:
+    // LI200's outage stays.
+    let j = json(&bin().args(["info", "--json"]).arg(&p).output().unwrap());
+    let by = |j: &serde_json::Value, t: &str| j["tags"].as_array().unwrap().iter().find(|x| x["tag"] == t).unwrap().clone();
+    assert_eq!(by(&j, "TI102.PV")["gaps"], 90);
     let j = json(&bin().args(["info", "--json", "--hold", "TI102.PV=30s"]).arg(&p).output().unwrap());
-    let by = |t: &str| j["tags"].as_array().unwrap().iter().find(|x| x["tag"] == t).unwrap().clone();
-    assert_eq!(by("TI102.PV")["gaps"], 0);
-    assert_eq!(by("LI200.PV")["longest_gap_s"], 300.0);
+    assert_eq!(by(&j, "TI102.PV")["gaps"], 0);
+    assert_eq!(by(&j, "LI200.PV")["longest_gap_s"], 300.0);
     // A plain --hold 5min fills every tag, erasing the outage.
     let j = json(&bin().args(["info", "--json", "--hold", "5min"]).arg(&p).output().unwrap());
-    assert_eq!(j["tags"].as_array().unwrap().iter().find(|x| x["tag"] == "LI200.PV").unwrap()["gaps"], 0);
+    assert_eq!(by(&j, "LI200.PV")["gaps"], 0);
     // The plant file's hold, with the plain rule for the others.
     let plant = file(&d, "p.plant.toml", "[tags.\"TI102.PV\"]\nhold = \"30s\"\n");
     let out = bin().args(["segment", "--json", "--plant"]).arg(&plant).arg(&p).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let j = json(&out);
     assert!(j["periods"].as_array().unwrap().iter().all(|x| x["tag"] != "TI102.PV"), "{j}");
+    assert!(j["held_tags"].as_array().unwrap().is_empty(), "the user's rule, not the automatic one: {j}");
     let bad = file(&d, "bad.plant.toml", "[tags.\"TI102.PV\"]\nhold = \"soon\"\n");
     assert_bad_input(
         bin().arg("segment").arg("--plant").arg(&bad).arg(&p),
         &["bad.plant.toml", "tags.\"TI102.PV\".hold", "not a duration"],
     );
+    assert_bad_input(bin().args(["segment", "--hold", "TI102.PV=never"]).arg(&p), &["--hold", "'never' is not a duration"]);
 }
 
+/// `oscillation` reads the tag stored on change as `segment` holds it, and
+/// points at the hold when told to leave its holes.
 #[test]
-fn oscillation_points_at_hold_for_a_stored_on_change_tag() {
+fn oscillation_reads_a_stored_on_change_tag_held() {
     let d = tmp();
     let p = file(&d, "pi.csv", &pi_export());
-    let out = bin().args(["oscillation", "--tags", "TI102.PV,FIC101.PV"]).arg(&p).output().unwrap();
+    let out = bin().args(["oscillation", "--json", "--tags", "TI102.PV,FIC101.PV"]).arg(&p).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let excluded = |j: &serde_json::Value| j["windows"][0]["excluded"].as_array().unwrap().iter().any(|x| x["tag"] == "TI102.PV");
+    let j = json(&out);
+    validate_schema("oscillation.schema.json", &j);
+    assert!(!excluded(&j), "TI102 is analysed: {j}");
+    let out = bin().args(["oscillation", "--hold", "none", "--tags", "TI102.PV,FIC101.PV"]).arg(&p).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
+    let j = json(&bin().args(["oscillation", "--json", "--hold", "none", "--tags", "TI102.PV,FIC101.PV"]).arg(&p).output().unwrap());
+    assert!(excluded(&j), "left with its holes, TI102 is too sparse: {j}");
     assert!(err.contains("'TI102.PV' looks stored on change") && err.contains("--hold TI102.PV=30s"), "{err}");
 }
 

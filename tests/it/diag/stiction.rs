@@ -95,7 +95,11 @@ fn every_real_loop_is_judged() {
             let mut ro = ReadOptions::default();
             ro.sort = true; // two records repeat timestamps
             let log = source::read(&path, &ro).unwrap_or_else(|e| panic!("{name}: {e}"));
-            let frame = TagFrame::align(&log, &AlignOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            // Aligned as the commands align it: tags stored on change held.
+            let mut align = AlignOptions::default();
+            align.hold_stored_on_change = true;
+            align.state_tags = plant.file.state_tags();
+            let frame = TagFrame::align(&log, &align).unwrap_or_else(|e| panic!("{name}: {e}"));
             let s = LoopSeries::from_frame(&frame, &plant, lp, 0..frame.len).unwrap();
             let a = assess(&s.input(), &StictionOptions::default());
             (name.clone(), label == "stiction", a)
