@@ -262,4 +262,14 @@ fn a_record_stored_on_change_is_held_and_read() {
     let used = a["samples_used"].as_u64().unwrap() as f64 / a["samples"].as_u64().unwrap() as f64;
     assert!(used > 0.8, "{used}: {first}");
     assert!(flagged(a), "S = 3 %: {}", a["reasoning"]);
+    // One log, one answer: `oscillation` analyses the same held values (its
+    // spectral analysis used to leave pv and op out) and gives the loop the
+    // same valve verdict.
+    let out = bin().args(["oscillation", &file.display().to_string(), "--plant", &plant.display().to_string(), "--json"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let o = json(&out);
+    validate("oscillation.schema.json", &o);
+    let excluded: Vec<&str> = o["windows"][0]["excluded"].as_array().unwrap().iter().map(|e| e["tag"].as_str().unwrap()).collect();
+    assert!(!excluded.contains(&"L.pv") && !excluded.contains(&"L.op"), "{excluded:?}");
+    assert_eq!(o["loops"][0]["stiction"]["verdict"], a["verdict"], "{}", o["loops"][0]);
 }
