@@ -589,7 +589,8 @@ impl TagFrame {
     fn hold_automatically(&mut self, opts: &AlignOptions, stored: &[u32]) {
         // A grid point without a sample (a bad-quality one is not a hole).
         let holes = |col: &[f64], ok: &[bool]| runs(&col.iter().zip(ok).map(|(v, &ok)| !ok && !v.is_finite()).collect::<Vec<_>>(), true);
-        // Each held tag's usual hole.
+        // Each held tag's usual hole (none for a state without holes: the
+        // masks below cost a pass over every tag).
         let usual: Vec<Option<(bool, usize)>> = (0..self.tags.len())
             .map(|j| {
                 let state = opts.auto_hold(&self.tags[j])?;
@@ -597,7 +598,7 @@ impl TagFrame {
                 lens.sort_unstable();
                 match stored_on_change(&lens) {
                     Some(u) => Some((state, u)),
-                    None => state.then_some((state, 0)),
+                    None => (state && !lens.is_empty()).then_some((state, 0)),
                 }
             })
             .collect();
