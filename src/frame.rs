@@ -12,9 +12,9 @@
 //!   long, for historians that store on change;
 //! - with `hold_stored_on_change`, a tag without a hold of its own whose
 //!   holes look stored on change ([`stored_on_change`]) is held from its last
-//!   sample across them, and a state tag (`state_tags`: a loop's mode, an
-//!   MPC's status) across any hole, where the historian stored another tag
-//!   meanwhile ([`AutoHold`]);
+//!   sample across them, and a state tag (`state_tags`: a loop's mode or set
+//!   point, an MPC's status or limit) across any hole, while the historian
+//!   was up ([`AutoHold`]);
 //! - only samples of `good` quality are valid.
 
 use crate::error::{Error, Result};
@@ -360,9 +360,9 @@ pub struct AlignOptions {
     /// in `hold_tags` and only while `hold_ns` is 0 (a rule for every tag is
     /// the user's choice); see [`AutoHold`]. Default off: nothing filled.
     pub hold_stored_on_change: bool,
-    /// Tags that are states (a loop's mode, an MPC's status: written when
-    /// they change), held across any hole while another tag was stored,
-    /// unless `hold_tags` gives them a rule. Whatever `hold_ns` says: a hold
+    /// Tags that are states (a loop's mode or set point, an MPC's status or
+    /// limit: written when they change), held across any hole while the
+    /// historian was up ([`AutoHold`]), unless `hold_tags` gives them a rule. Whatever `hold_ns` says: a hold
     /// of minutes for every tag would leave a mode written once an hour
     /// mostly unknown.
     pub state_tags: Vec<String>,
@@ -405,7 +405,8 @@ impl AlignOptions {
 /// hole, and its usual ones whole when they look stored on change.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct AutoHold {
-    /// A state (mode, status) rather than a value stored on change.
+    /// A state (mode, set point, status, limit) rather than a value stored
+    /// on change.
     pub state: bool,
     /// The tag's usual hole, grid points (nine in ten are no longer); 0
     /// for a state whose holes do not look stored on change.

@@ -78,7 +78,7 @@ fn rename(e: Error, flag: &'static str) -> Error {
 /// `--hold` (`5min` for every tag, `TAG=5min` for one, `none` for no
 /// fill) over the plant file's `tags."TAG".hold`. With `auto`, tags stored
 /// on change are held unless a rule for every tag was given, and the plant
-/// file's mode and MPC status tags as states ([`AlignOptions`]).
+/// file's state tags ([`crate::plant::PlantFile::state_tags`]) as states.
 fn holds(a: &ReadArgs, plant: Option<&Path>, auto: bool, align: &mut AlignOptions) -> Result<()> {
     let duration = |d: &str| if d.trim().eq_ignore_ascii_case("none") { Ok(0) } else { parse_duration_ns("--hold", d.trim()) };
     align.hold_stored_on_change = auto;

@@ -10,8 +10,8 @@ use crate::frame::TagFrame;
 use crate::plant::{Loop, Plant};
 
 /// One of a loop's tags held on the grid without a rule of the user's
-/// (`frame::AutoHold`: stored on change, or the mode, a state), as `--hold`
-/// would hold it. Over the whole log: a range of it may have fewer.
+/// (`frame::AutoHold`: stored on change, or a state: the mode, the set
+/// point), as `--hold` would hold it. Over the whole log: a range of it may have fewer.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct HeldTag {
     /// The tag.
@@ -61,7 +61,7 @@ impl LoopSeries {
     pub fn from_frame(frame: &TagFrame, plant: &Plant, l: &Loop, range: Range<usize>) -> std::result::Result<LoopSeries, String> {
         let op_tag = l.op.as_deref().ok_or("the plant file names no op tag for the loop")?;
         let mut held = Vec::new();
-        // The grid's holds of tags stored on change and of the mode
+        // The grid's holds of tags stored on change and of states
         // (`frame::AutoHold`, made as the log was aligned) are named, so the
         // reasoning can say which values were held.
         let mut col = |tag: &str| -> Option<Vec<f64>> {
