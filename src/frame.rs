@@ -478,9 +478,9 @@ impl Grid {
 
 impl TagFrame {
     /// Align one series onto `grid` as the next column.
-    /// `stored[k]` counts the tags with a sample at `k`, for
+    /// `stored[k]` is set where the tag has a sample, for
     /// [`hold_automatically`](Self::hold_automatically).
-    fn push(&mut self, grid: &Grid, s: &TagSeries, opts: &AlignOptions, stored: &mut [u32]) {
+    fn push(&mut self, grid: &Grid, s: &TagSeries, opts: &AlignOptions, stored: &mut [bool]) {
         let Grid { lo, period_ns, len } = *grid;
         let mut col = vec![f64::NAN; len];
         let mut ok = vec![false; len];
@@ -503,8 +503,8 @@ impl TagFrame {
             col[k] = s.value[i];
             ok[k] = s.is_valid(i);
         }
-        for (n, &d) in stored.iter_mut().zip(&dist) {
-            *n += u32::from(d != i64::MAX);
+        for (up, &d) in stored.iter_mut().zip(&dist) {
+            *up |= d != i64::MAX;
         }
         let hold_ns = opts.hold_for(&s.tag);
         if hold_ns > 0 {
@@ -561,7 +561,7 @@ impl TagFrame {
     pub fn align(log: &RawLog, opts: &AlignOptions) -> Result<TagFrame> {
         let grid = Grid::new(log, opts)?;
         let mut frame = grid.frame(log.series.len());
-        let mut stored = vec![0; grid.len];
+        let mut stored = vec![false; grid.len];
         for s in &log.series {
             frame.push(&grid, s, opts, &mut stored);
         }
@@ -577,7 +577,7 @@ impl TagFrame {
     pub fn align_owned(log: RawLog, opts: &AlignOptions) -> Result<(TagFrame, SourceInfo)> {
         let grid = Grid::new(&log, opts)?;
         let mut frame = grid.frame(log.series.len());
-        let mut stored = vec![0; grid.len];
+        let mut stored = vec![false; grid.len];
         for s in log.series {
             frame.push(&grid, &s, opts, &mut stored);
         }
@@ -585,25 +585,28 @@ impl TagFrame {
         Ok((frame, log.source))
     }
 
-    /// The holds of [`AutoHold`]; `stored[k]` counts the tags with a sample
-    /// at grid point `k`.
-    fn hold_automatically(&mut self, opts: &AlignOptions, stored: &[u32]) {
+    /// The holds of [`AutoHold`]; `stored[k]`: some tag has a sample at grid
+    /// point `k`.
+    fn hold_automatically(&mut self, opts: &AlignOptions, stored: &[bool]) {
         // A grid point without a sample (a bad-quality one is not a hole).
         let holes = |col: &[f64], ok: &[bool]| runs(&col.iter().zip(ok).map(|(v, &ok)| !ok && !v.is_finite()).collect::<Vec<_>>(), true);
-        // Each held tag's usual hole (none for a state without holes: the
-        // masks below cost a pass over every tag).
-        let usual: Vec<Option<(bool, usize)>> = (0..self.tags.len())
-            .map(|j| {
+        // Each held tag with its holes and its usual hole (none for a state
+        // without holes: the masks below cost a pass over every tag).
+        let held: Vec<(usize, bool, usize, Vec<std::ops::Range<usize>>)> = (0..self.tags.len())
+            .filter_map(|j| {
                 let state = opts.auto_hold(&self.tags[j])?;
-                let mut lens: Vec<usize> = holes(&self.columns[j], &self.valid[j]).iter().map(|r| r.len()).collect();
+                let holes = holes(&self.columns[j], &self.valid[j]);
+                let mut lens: Vec<usize> = holes.iter().map(|r| r.len()).collect();
                 lens.sort_unstable();
-                match stored_on_change(&lens) {
-                    Some(u) => Some((state, u)),
-                    None => (state && !lens.is_empty()).then_some((state, 0)),
-                }
+                let usual = match stored_on_change(&lens) {
+                    Some(u) => u,
+                    None if state && !lens.is_empty() => 0,
+                    None => return None,
+                };
+                Some((j, state, usual, holes))
             })
             .collect();
-        if usual.iter().all(Option::is_none) {
+        if held.is_empty() {
             return;
         }
         // Where the historian was up. With tags sampled regularly (a sample
@@ -612,21 +615,25 @@ impl TagFrame {
         // tag stored on change, the whole historian silent wherever nothing
         // moved), a hole is held where another tag was stored in it:
         // up[r.end] > up[r.start], up[k] counting the grid points before k
-        // where some tag was (the hole's own tag has no sample there).
+        // where some tag was (the hole's own tag has no sample there); only
+        // then is it needed.
         let regular: Vec<usize> = (0..self.tags.len()).filter(|&j| self.stats[j].raw_samples * 10 >= self.len * 9).collect();
         let down: Option<Vec<bool>> = (!regular.is_empty())
             .then(|| (0..self.len).map(|k| !regular.iter().any(|&j| self.valid[j][k] || self.columns[j][k].is_finite())).collect());
-        let up: Vec<u32> = std::iter::once(0)
-            .chain(stored.iter().scan(0, |n, &c| {
-                *n += u32::from(c > 0);
-                Some(*n)
-            }))
-            .collect();
-        for (j, u) in usual.into_iter().enumerate() {
-            let Some((state, usual)) = u else { continue };
+        let up: Vec<u32> = if down.is_some() {
+            Vec::new()
+        } else {
+            std::iter::once(0)
+                .chain(stored.iter().scan(0, |n, &up| {
+                    *n += u32::from(up);
+                    Some(*n)
+                }))
+                .collect()
+        };
+        for (j, state, usual, holes) in held {
             let (col, ok) = (&mut self.columns[j], &mut self.valid[j]);
             let mut h = AutoHold { state, usual, filled: 0, longest: 0 };
-            for r in holes(col, ok) {
+            for r in holes {
                 if r.start == 0 || !ok[r.start - 1] {
                     continue;
                 }

@@ -606,10 +606,7 @@ fn regulatory_layer(frame: &TagFrame, plant: &Plant, o: &AuditOptions, report: &
                 .map(|series| crate::diag::stiction::assess(&series.input(), &crate::diag::stiction::StictionOptions::default()));
         // op's range: the plant file's, else the one the assessment read op
         // on (its unit's, or a fraction of travel), else 0–100.
-        let op_range =
-            l.op.as_deref()
-                .and_then(|t| tag_range(plant, t))
-                .or_else(|| valve.as_ref().and_then(|a| a.op_scale.range.filter(|_| a.percent_of_travel)));
+        let op_range = l.op.as_deref().and_then(|t| tag_range(plant, t)).or_else(|| valve.as_ref().and_then(|a| a.op_scale.travel_range()));
         let signals = LoopSignals {
             pv,
             sp: l.sp.as_deref().and_then(sig),

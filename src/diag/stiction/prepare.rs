@@ -91,7 +91,12 @@ pub struct OpScale {
 impl OpScale {
     /// S and J are in % of travel.
     pub fn percent(&self) -> bool {
-        self.range.is_some() && !self.outside
+        self.travel_range().is_some()
+    }
+
+    /// The range op was read on as % of travel; `None` in op's own units.
+    pub fn travel_range(&self) -> Option<[f64; 2]> {
+        self.range.filter(|_| !self.outside)
     }
 }
 
