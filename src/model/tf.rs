@@ -64,7 +64,7 @@ impl Tf {
     }
 
     /// Internal constructor for coefficients known to be finite with a
-    /// non-zero den[0].
+    /// non-zero `den[0]`.
     fn normalised(mut num: Vec<f64>, mut den: Vec<f64>, mut delay: usize) -> Tf {
         let d0 = den[0];
         if d0 != 1.0 {

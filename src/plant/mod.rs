@@ -386,7 +386,7 @@ pub enum Model {
     DiscreteTf {
         /// Numerator coefficients b0, b1, … (in q⁻¹).
         num: Vec<f64>,
-        /// Denominator coefficients, den[0] ≠ 0 (normalised on load).
+        /// Denominator coefficients, `den[0] ≠ 0` (normalised on load).
         den: Vec<f64>,
         /// Pure delay in samples.
         #[serde(default)]
@@ -535,7 +535,7 @@ pub enum Controller {
 /// A validated plant description.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Plant {
-    /// The file's content, after normalisation (den[0] = 1).
+    /// The file's content, after normalisation (`den[0] = 1`).
     pub file: PlantFile,
     /// Things that are legal but worth telling the user.
     pub warnings: Vec<PlantWarning>,

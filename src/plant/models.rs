@@ -1,7 +1,7 @@
 //! The mathematics of the plant file's models and controllers: numbers
 //! finite and in range, state-space dimensions, poles and stability (the
 //! rules below, one for every model type), and the invertibility a noise
-//! model needs. Discrete transfer functions are normalised to den[0] = 1.
+//! model needs. Discrete transfer functions are normalised to `den[0] = 1`.
 //!
 //! **Stability**, one rule ([`poly::discrete_stability`],
 //! [`poly::continuous_stability`]): a pole outside the unit circle (Re p > 0
@@ -20,7 +20,7 @@ impl Model {
     /// The checks of a `[models.NAME]` entry, with `key` naming it in
     /// errors and warnings (the simulator checks its scenarios' process
     /// models with them); a discrete transfer function is normalised to
-    /// den[0] = 1.
+    /// `den[0] = 1`.
     ///
     /// # Errors
     /// [`Error::Plant`] naming the key and what is wrong.
@@ -33,7 +33,7 @@ impl Model {
 
 // ---------------------------------------------------------------- models
 
-/// Checks one model and normalises a discrete TF to den[0] = 1.
+/// Checks one model and normalises a discrete TF to `den[0] = 1`.
 pub(super) fn check_model(key: &str, model: &mut Model, w: &mut Warnings) -> Result<()> {
     match model {
         Model::DiscreteTf { num, den, delay: _, period_s } => {
@@ -78,7 +78,7 @@ pub(super) fn check_model(key: &str, model: &mut Model, w: &mut Warnings) -> Res
     }
 }
 
-/// num(s)/den(s) with a dead time: finite, den[0] ≠ 0, proper (`why` says
+/// num(s)/den(s) with a dead time: finite, `den[0] ≠ 0`, proper (`why` says
 /// why for the error); returns the poles.
 fn check_rational_s(key: &str, num: &[f64], den: &[f64], dead_s: f64, why: &str) -> Result<Vec<c64>> {
     coeffs(&format!("{key}.num"), num, "numerator")?;
@@ -104,7 +104,7 @@ fn check_gain(key: &str, gain: f64, w: &mut Warnings) -> Result<()> {
     Ok(())
 }
 
-/// den[0] ≠ 0, then divide num and den by it so den = 1 + a1 q⁻¹ + ….
+/// `den[0] ≠ 0`, then divide num and den by it so den = 1 + a1 q⁻¹ + ….
 fn normalise(key: &str, num: &mut [f64], den: &mut [f64]) -> Result<()> {
     let d0 = den[0];
     if d0 == 0.0 {

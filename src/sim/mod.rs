@@ -66,6 +66,7 @@ pub mod scenario;
 pub mod signal;
 pub mod stiction;
 pub mod stiction_bench;
+pub mod stiction_oracle;
 pub mod supervisor;
 pub mod system;
 pub mod truth;

@@ -582,14 +582,24 @@ impl Case {
 }
 
 /// The valve in the simulation.
-enum ValveSim {
+pub(crate) enum ValveSim {
     Linear,
     Choudhury(Stiction),
     He { fs: f64, fd: f64, v: f64 },
 }
 
 impl ValveSim {
-    fn step(&mut self, u: f64) -> f64 {
+    /// The valve `v`, at rest at `op0`.
+    pub(crate) fn new(v: Valve, op0: f64) -> ValveSim {
+        match v {
+            Valve::Linear => ValveSim::Linear,
+            Valve::Stiction { s, j } => ValveSim::Choudhury(Stiction::new(s, j, op0)),
+            Valve::Deadband { s } => ValveSim::Choudhury(Stiction::new(s, 0.0, op0)),
+            Valve::He { fs, fd } => ValveSim::He { fs, fd, v: op0 },
+        }
+    }
+
+    pub(crate) fn step(&mut self, u: f64) -> f64 {
         match self {
             ValveSim::Linear => u.clamp(0.0, 100.0),
             ValveSim::Choudhury(s) => s.step(u),
@@ -618,6 +628,103 @@ fn weighted<T: Copy>(mut x: f64, items: &[(T, f64)], fallback: T) -> T {
 
 /// Simulate a case (pure, deterministic).
 pub fn simulate(c: &Case) -> Record {
+    simulate_traced(c, false).0
+}
+
+/// What the simulation knew and a historian never logs, at every simulation
+/// step from the start of the burn-in: the input to
+/// [`super::stiction_oracle`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    /// op at rest before the first step (where the valve starts).
+    pub op0: f64,
+    /// op after each step's controller move (clamped).
+    pub op: Vec<f64>,
+    /// The external disturbance and saturation push (op-% equivalent).
+    pub ext: Vec<f64>,
+    /// The measurement the controller saw (before the historian's faults).
+    pub meas: Vec<f64>,
+    /// The sensor's drift (pv units).
+    pub drift: Vec<f64>,
+    /// The measurement is the frozen transmitter's, not the process's.
+    pub frozen: Vec<bool>,
+    /// First step of the record (after the burn-in).
+    pub start: usize,
+}
+
+/// The process of a case at the simulation step: the valve's delay line,
+/// the lags and the integrator, without the load (shared by [`simulate`] and
+/// the oracle, which runs it on a hypothesised valve position).
+pub(crate) struct Plant {
+    k: f64,
+    a1: f64,
+    a2: f64,
+    h: f64,
+    pv0: f64,
+    v_bal: f64,
+    integrating: bool,
+    tau2: bool,
+    equal_percentage: bool,
+    delay: usize,
+    vbuf: Vec<f64>,
+    x1: f64,
+    x2: f64,
+    level: f64,
+}
+
+impl Plant {
+    pub(crate) fn new(c: &Case, op0: f64) -> Plant {
+        let h = 1.0 / c.substeps.max(1) as f64;
+        let delay = (c.dead / h).round() as usize;
+        let mut p = Plant {
+            k: c.gain,
+            a1: (-h / c.tau1.max(1e-3)).exp(),
+            a2: if c.tau2 > 0.0 { (-h / c.tau2).exp() } else { 0.0 },
+            h,
+            pv0: 50.0,
+            v_bal: 0.0,
+            integrating: c.integrating,
+            tau2: c.tau2 > 0.0,
+            equal_percentage: c.equal_percentage,
+            delay,
+            vbuf: vec![op0; delay + 1],
+            x1: 0.0,
+            x2: 0.0,
+            level: 50.0,
+        };
+        p.v_bal = p.charac(op0);
+        p
+    }
+
+    fn charac(&self, v: f64) -> f64 {
+        if self.equal_percentage { 100.0 * (50f64.powf(v / 100.0) - 1.0) / 49.0 } else { v }
+    }
+
+    /// The process output this step, with the load and external push `dist`
+    /// (op-% equivalents), from the valve position of `delay` steps ago.
+    pub(crate) fn output(&mut self, dist: f64) -> f64 {
+        self.vbuf.rotate_right(1);
+        let vd = self.vbuf[self.delay.min(self.vbuf.len() - 1)];
+        let u = self.charac(vd) - self.v_bal;
+        if self.integrating {
+            self.x1 = self.a1 * self.x1 + (1.0 - self.a1) * (u + dist);
+            self.level += self.h * self.k * self.x1;
+            self.level
+        } else {
+            self.x1 = self.a1 * self.x1 + (1.0 - self.a1) * self.k * u;
+            self.x2 = if self.tau2 { self.a2 * self.x2 + (1.0 - self.a2) * self.x1 } else { self.x1 };
+            self.pv0 + self.x2 + self.k * dist
+        }
+    }
+
+    /// The valve position written this step.
+    pub(crate) fn push(&mut self, v: f64) {
+        self.vbuf[0] = v;
+    }
+}
+
+/// [`simulate`], and with `trace` what the simulation knew at every step.
+pub fn simulate_traced(c: &Case, trace: bool) -> (Record, Trace) {
     let mut rng = ChaCha8Rng::seed_from_u64(0x5717_8000 + c.id as u64);
     let m = c.substeps.max(1);
     let h = 1.0 / m as f64; // simulation step in logged samples
@@ -625,22 +732,11 @@ pub fn simulate(c: &Case) -> Record {
     let total = (burn + c.samples) * m;
     let op0 = if c.faults.saturate { 88.0 } else { rng.random_range(25.0..75.0) };
     let pv0 = 50.0;
-    let k = c.gain;
-    let charac = |v: f64| if c.equal_percentage { 100.0 * (50f64.powf(v / 100.0) - 1.0) / 49.0 } else { v };
-    let v_bal = charac(op0);
     let (kc, ti) = c.controller();
-    let kc = kc * k.signum();
-    let mut valve = match c.valve {
-        Valve::Linear => ValveSim::Linear,
-        Valve::Stiction { s, j } => ValveSim::Choudhury(Stiction::new(s, j, op0)),
-        Valve::Deadband { s } => ValveSim::Choudhury(Stiction::new(s, 0.0, op0)),
-        Valve::He { fs, fd } => ValveSim::He { fs, fd, v: op0 },
-    };
-    let a1 = (-h / c.tau1.max(1e-3)).exp();
-    let a2 = if c.tau2 > 0.0 { (-h / c.tau2).exp() } else { 0.0 };
-    let delay = (c.dead / h).round() as usize;
-    let mut vbuf = vec![op0; delay + 1];
-    let (mut x1, mut x2, mut level) = (0.0, 0.0, pv0);
+    let kc = kc * c.gain.signum();
+    let mut valve = ValveSim::new(c.valve, op0);
+    let mut plant = Plant::new(c, op0);
+    let mut tr = Trace { op0, start: burn * m, ..Trace::default() };
     let (mut op, mut e_prev) = (op0, 0.0);
     let mut load = 0.0;
     let unit = c.unit();
@@ -699,25 +795,16 @@ pub fn simulate(c: &Case) -> Record {
                 External::Sine { amplitude, period } => amplitude * (2.0 * std::f64::consts::PI * t / period).sin(),
                 External::Square { amplitude, period } => amplitude * if (t / period).fract() < 0.5 { 1.0 } else { -1.0 },
             };
-        // Process.
-        vbuf.rotate_right(1);
-        let vd = vbuf[delay.min(vbuf.len() - 1)];
-        let y_true = if c.integrating {
-            x1 = a1 * x1 + (1.0 - a1) * (charac(vd) - v_bal + load + ext);
-            level += h * k * x1;
-            level
-        } else {
-            x1 = a1 * x1 + (1.0 - a1) * k * (charac(vd) - v_bal);
-            x2 = if c.tau2 > 0.0 { a2 * x2 + (1.0 - a2) * x1 } else { x1 };
-            pv0 + x2 + k * (load + ext)
-        };
+        let y_true = plant.output(load + ext);
         let drift = c.faults.drift * (sample.saturating_sub(burn)) as f64 / c.samples as f64;
         let mut meas = y_true + drift + noise_sd * rng.sample::<f64, _>(rand_distr::StandardNormal);
+        let mut is_frozen = false;
         if let Some((a, b)) = frozen {
             if sample < a {
                 frozen_value = meas;
             } else if sample < b {
                 meas = frozen_value;
+                is_frozen = true;
             }
         }
         // Set point.
@@ -758,7 +845,14 @@ pub fn simulate(c: &Case) -> Record {
         op = op.clamp(0.0, 100.0);
         e_prev = e;
         let v = valve.step(op);
-        vbuf[0] = v;
+        plant.push(v);
+        if trace {
+            tr.op.push(op);
+            tr.ext.push(ext);
+            tr.meas.push(meas);
+            tr.drift.push(drift);
+            tr.frozen.push(is_frozen);
+        }
         if v == v_last {
             still += 1;
         } else {
@@ -790,7 +884,7 @@ pub fn simulate(c: &Case) -> Record {
     }
     historian(c, &mut out, &mut rng);
     out.auto = out.mode.as_ref().map(|m| m.iter().map(|&v| v == 1.0).collect());
-    out
+    (out, tr)
 }
 
 /// The historian's faults on the logged pv.

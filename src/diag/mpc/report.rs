@@ -28,7 +28,7 @@ pub struct AuditReport {
     /// Things that were not computed, with the reason and what to do.
     pub skipped: Vec<Skipped>,
     /// The plant-wide oscillations over the audited span (ch. 2–3), as
-    /// `oscillation` finds them over the same windows ([`attach_oscillation`]);
+    /// `oscillation` finds them over the same windows ([`attach_oscillation`](super::attach_oscillation));
     /// absent when the analysis was not run (see `skipped`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub oscillation: Option<PlantOscillations>,

@@ -2,7 +2,7 @@
 //! reasoning in words (§3.6: detect, then narrow the root cause down with
 //! the digraph, then confirm with the stiction test).
 //!
-//! 1. Peaks of all windows at one frequency are one oscillation ([`group`]).
+//! 1. Peaks of all windows at one frequency are one oscillation (`group`).
 //! 2. When the loops oscillating at that frequency cannot all be reached
 //!    from one of them in the control-loop digraph (§3.5), they have several
 //!    sources: [`split`] covers them greedily, each time with the

@@ -4,14 +4,14 @@
 //!    (ch. 2, [`crate::diag::oscillation`]), the OCI ranking per peak
 //!    (Eq. 3.1) and the spectral PCA baseline (Thornhill et al. 2002).
 //! 2. Peaks of different windows at the same frequency are one oscillation
-//!    ([`group`]): it has a first and last window, so the timeline says when
+//!    (`diagnosis::group`): it has a first and last window, so the timeline says when
 //!    it started.
 //! 3. Per loop of the plant file: bicoherence, NGI/NLI and the pv–op
 //!    ellipse (§3.2.1, [`crate::diag::nonlinearity`]).
 //! 4. The control-loop digraph (§3.5, [`crate::diag::topology`]): the loops
 //!    that can reach every loop found oscillating.
 //! 5. One ranked [`Diagnosis`] per oscillation, with its reasoning in words
-//!    ([`diagnosis`]).
+//!    (`diagnosis`).
 //!
 //! Everything here is pure: frame and plant in, [`OscillationReport`] out.
 //! The CLI prints it, the Rerun sink draws it.

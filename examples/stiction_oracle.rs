@@ -1,0 +1,112 @@
+//! The simulated stiction benchmark's ceiling: each sticky case and its free
+//! twin (the same loop, seed, noise and confounders with a linear valve)
+//! judged by the oracle of `forensics::sim::stiction_oracle`, which knows
+//! everything the simulator drew but the valve. Its balanced accuracy, at the
+//! Bayes threshold (log likelihood ratio 0) and at its best threshold, bounds
+//! what any method reading the logged records could reach on these pairs.
+//!
+//! ```text
+//! cargo run --release --example stiction_oracle [-- --cases 0..600] [--csv FILE]
+//! ```
+//!
+//! Per case (with `--csv`): the ratio on the sticky record and on its twin,
+//! reading every measurement the controller saw (`all`) or only the logged
+//! snapshots (`logged`).
+
+use std::io::Write;
+
+use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate_traced};
+use forensics::sim::stiction_oracle::log_likelihood_ratio;
+use rayon::prelude::*;
+
+struct Pair {
+    case: Case,
+    /// (sticky, twin) at every step, then at the logged snapshots only.
+    all: (f64, f64),
+    logged: (f64, f64),
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let mut range = 0..SIZE;
+    let mut csv = None;
+    let mut i = 1;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--cases" => {
+                let (a, b) = args[i + 1].split_once("..").expect("--cases A..B");
+                range = a.parse().unwrap()..b.parse().unwrap();
+                i += 1;
+            }
+            "--csv" => {
+                csv = Some(args[i + 1].clone());
+                i += 1;
+            }
+            other => panic!("unknown argument {other}"),
+        }
+        i += 1;
+    }
+    let pairs: Vec<Pair> = range
+        .into_par_iter()
+        .map(Case::generate)
+        .filter(|c| c.sticky)
+        .map(|case| {
+            let (_, tr) = simulate_traced(&case, true);
+            let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
+            let (_, tr0) = simulate_traced(&free, true);
+            let all = (log_likelihood_ratio(&case, case.valve, &tr, false), log_likelihood_ratio(&free, case.valve, &tr0, false));
+            let logged = (log_likelihood_ratio(&case, case.valve, &tr, true), log_likelihood_ratio(&free, case.valve, &tr0, true));
+            Pair { case, all, logged }
+        })
+        .collect();
+    if let Some(path) = csv {
+        let mut f = std::fs::File::create(&path).unwrap();
+        writeln!(f, "id,confounder,kind,integrating,substeps,samples,s,j,all_sticky,all_twin,logged_sticky,logged_twin").unwrap();
+        for p in &pairs {
+            let (s, j) = match p.case.valve {
+                Valve::Stiction { s, j } => (s, j),
+                Valve::He { fs, fd } => (fs + fd, fs - fd),
+                _ => (0.0, 0.0),
+            };
+            let c = &p.case;
+            writeln!(
+                f,
+                "{},{:?},{:?},{},{},{},{s:.3},{j:.3},{:.3},{:.3},{:.3},{:.3}",
+                c.id, c.confounder, c.kind, c.integrating, c.substeps, c.samples, p.all.0, p.all.1, p.logged.0, p.logged.1
+            )
+            .unwrap();
+        }
+        eprintln!("wrote {path}");
+    }
+    let report = |label: &str, sel: &dyn Fn(&Pair) -> bool| {
+        let part: Vec<&Pair> = pairs.iter().filter(|p| sel(p)).collect();
+        if part.is_empty() {
+            return;
+        }
+        println!("{label}: {} pairs", part.len());
+        for (what, get) in [("every step", (|p: &Pair| p.all) as fn(&Pair) -> (f64, f64)), ("logged only", |p: &Pair| p.logged)] {
+            let v: Vec<(f64, f64)> = part.iter().map(|p| get(p)).collect();
+            let at = |th: f64| {
+                let tp = v.iter().filter(|x| x.0 > th).count() as f64;
+                let tn = v.iter().filter(|x| x.1 <= th).count() as f64;
+                0.5 * (tp + tn) / v.len() as f64
+            };
+            let (best, th) = v
+                .iter()
+                .flat_map(|x| [x.0, x.1])
+                .map(|th| (at(th), th))
+                .fold((at(0.0), 0.0), |a, b| if b.0 > a.0 { b } else { a });
+            println!("  {what:<12} BA {:.3} at ln LR 0, best {best:.3} at {th:.1}", at(0.0));
+        }
+    };
+    for (name, split) in [("calibration (even)", 0), ("held-out (odd)", 1)] {
+        report(name, &|p| p.case.id % 2 == split);
+    }
+    report("all", &|_| true);
+    for m in [1, 2, 5, 10, 12] {
+        report(&format!("  {m} controller steps per sample"), &|p| p.case.substeps == m);
+    }
+    for (lo, hi) in [(200, 600), (600, 2500), (2500, usize::MAX)] {
+        report(&format!("  {lo} to {hi} samples"), &|p| (lo..hi).contains(&p.case.samples));
+    }
+}
