@@ -91,11 +91,8 @@ fn main() {
                 let tn = v.iter().filter(|x| x.1 <= th).count() as f64;
                 0.5 * (tp + tn) / v.len() as f64
             };
-            let (best, th) = v
-                .iter()
-                .flat_map(|x| [x.0, x.1])
-                .map(|th| (at(th), th))
-                .fold((at(0.0), 0.0), |a, b| if b.0 > a.0 { b } else { a });
+            let (best, th) =
+                v.iter().flat_map(|x| [x.0, x.1]).map(|th| (at(th), th)).fold((at(0.0), 0.0), |a, b| if b.0 > a.0 { b } else { a });
             println!("  {what:<12} BA {:.3} at ln LR 0, best {best:.3} at {th:.1}", at(0.0));
         }
     };
