@@ -15,8 +15,8 @@
 
 use std::io::Write;
 
-use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate_traced};
-use forensics::sim::stiction_oracle::log_likelihood_ratio;
+use forensics::sim::stiction_bench::{Case, SIZE, Valve};
+use forensics::sim::stiction_oracle::{TwinRatios, twin_ratios};
 use rayon::prelude::*;
 
 struct Pair {
@@ -51,11 +51,7 @@ fn main() {
         .map(Case::generate)
         .filter(|c| c.sticky)
         .map(|case| {
-            let (_, tr) = simulate_traced(&case, true);
-            let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
-            let (_, tr0) = simulate_traced(&free, true);
-            let all = (log_likelihood_ratio(&case, case.valve, &tr, false), log_likelihood_ratio(&free, case.valve, &tr0, false));
-            let logged = (log_likelihood_ratio(&case, case.valve, &tr, true), log_likelihood_ratio(&free, case.valve, &tr0, true));
+            let TwinRatios { all, logged } = twin_ratios(&case);
             Pair { case, all, logged }
         })
         .collect();

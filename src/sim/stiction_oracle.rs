@@ -24,7 +24,28 @@
 //! `cargo run --release --example stiction_oracle` runs it over the
 //! benchmark's sticky cases and their free twins (docs/stiction.md).
 
-use super::stiction_bench::{Case, Plant, Trace, Valve, ValveSim};
+use super::stiction_bench::{Case, Plant, Trace, Valve, ValveSim, simulate_traced};
+
+/// The oracle's ratios on a sticky case and on its free twin (the same
+/// loop, seed, noise and confounders with a linear valve): the sticky
+/// record should score above 0, the twin at or below.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwinRatios {
+    /// (sticky, twin), reading every measurement the controller saw.
+    pub all: (f64, f64),
+    /// (sticky, twin), reading the logged snapshots only.
+    pub logged: (f64, f64),
+}
+
+/// Simulates the sticky case `c` and its free twin and judges both
+/// ([`log_likelihood_ratio`]).
+pub fn twin_ratios(c: &Case) -> TwinRatios {
+    let (_, tr) = simulate_traced(c, true);
+    let free = Case { sticky: false, valve: Valve::Linear, ..c.clone() };
+    let (_, tr0) = simulate_traced(&free, true);
+    let judge = |logged: bool| (log_likelihood_ratio(c, c.valve, &tr, logged), log_likelihood_ratio(&free, c.valve, &tr0, logged));
+    TwinRatios { all: judge(false), logged: judge(true) }
+}
 
 /// The oracle's log likelihood ratio, ln p(meas | sticky) − ln p(meas |
 /// free), of the measurements in `tr` (a simulation of `c`, sticky or not),
@@ -73,8 +94,8 @@ pub fn log_likelihood_ratio(c: &Case, valve: Valve, tr: &Trace, logged_only: boo
             for row in &mut p {
                 row[0] *= phi;
             }
-            for j in 0..3 {
-                p[0][j] *= phi;
+            for x in &mut p[0] {
+                *x *= phi;
             }
             p[0][0] += q;
         }
@@ -124,7 +145,6 @@ fn mat_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::stiction_bench::simulate_traced;
 
     /// The oracle tells a plainly sticky flow valve from its free twin, and
     /// its statistic has the sign of the truth on both.

@@ -10,8 +10,8 @@ use std::path::PathBuf;
 use forensics::diag::stiction::{Likelihood, LoopSeries, Method, MethodVerdict, StictionAssessment, StictionOptions, assess};
 use forensics::frame::{AlignOptions, TagFrame};
 use forensics::plant::Plant;
-use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate, simulate_traced};
-use forensics::sim::stiction_oracle::log_likelihood_ratio;
+use forensics::sim::stiction_bench::{Case, SIZE, simulate};
+use forensics::sim::stiction_oracle::twin_ratios;
 use forensics::source::{self, ReadOptions};
 use rayon::prelude::*;
 
@@ -75,24 +75,15 @@ fn simulated_benchmark_combined_balanced_accuracy_floor() {
 /// itself (not a method) would have lost the information the floor needs.
 #[test]
 fn simulated_benchmark_sticky_valves_are_separable_by_the_oracle() {
-    let pairs: Vec<(usize, f64, f64)> = subset()
-        .into_par_iter()
-        .map(Case::generate)
-        .filter(|c| c.sticky)
-        .map(|c| {
-            let (_, tr) = simulate_traced(&c, true);
-            let free = Case { sticky: false, valve: Valve::Linear, ..c.clone() };
-            let (_, tr0) = simulate_traced(&free, true);
-            (c.id, log_likelihood_ratio(&c, c.valve, &tr, false), log_likelihood_ratio(&free, c.valve, &tr0, false))
-        })
-        .collect();
+    let pairs: Vec<(usize, (f64, f64))> =
+        subset().into_par_iter().map(Case::generate).filter(|c| c.sticky).map(|c| (c.id, twin_ratios(&c).all)).collect();
     assert!(pairs.len() >= 80, "{} pairs", pairs.len());
-    let right = pairs.iter().map(|p| usize::from(p.1 > 0.0) + usize::from(p.2 <= 0.0)).sum::<usize>();
+    let right = pairs.iter().map(|p| usize::from(p.1.0 > 0.0) + usize::from(p.1.1 <= 0.0)).sum::<usize>();
     let ba = right as f64 / (2 * pairs.len()) as f64;
     let wrong: Vec<String> =
-        pairs.iter().filter(|p| p.1 <= 0.0 || p.2 > 0.0).map(|p| format!("case {}: {:.1} / {:.1}", p.0, p.1, p.2)).collect();
+        pairs.iter().filter(|p| p.1.0 <= 0.0 || p.1.1 > 0.0).map(|p| format!("case {}: {:.1} / {:.1}", p.0, p.1.0, p.1.1)).collect();
     println!("oracle balanced accuracy {ba:.3} on {} pairs; wrong: {wrong:?}", pairs.len());
-    assert!(pairs.iter().all(|p| p.1.is_finite() && p.2.is_finite()));
+    assert!(pairs.iter().all(|p| p.1.0.is_finite() && p.1.1.is_finite()));
     assert!(ba >= 0.98, "the oracle's balanced accuracy {ba:.3} < 0.98: {wrong:?}");
 }
 
