@@ -4,11 +4,11 @@
 A research aid for docs/stiction.md (tenth session), not part of the product
 or the tests. The Hammerstein fit's valve is Choudhury's model driven by the
 logged op, and where the controller runs faster than the historian logs, its
-slips come at other times than the true valve's (`stiction-oracle.py`). This
+slips come at other times than the true valve's (`stiction-true-valve.py`). This
 script measures the lead that followed: let the data place the slips.
 
 The valve holds between slips and, at a slip at sample t, jumps to op(t).
-The slip times minimise the one-step criterion of `stiction-oracle.py` (pv's
+The slip times minimise the one-step criterion of `stiction-true-valve.py` (pv's
 increments from pv's own past, the set point's moves and the valve's last
 three increments and level at delay d) plus a penalty of `--penalty`
 residual variances per slip. Two limits hold: op has travelled at least
@@ -51,7 +51,7 @@ import os
 
 import numpy as np
 
-_spec = importlib.util.spec_from_file_location("oracle", os.path.join(os.path.dirname(os.path.abspath(__file__)), "stiction-oracle.py"))
+_spec = importlib.util.spec_from_file_location("oracle", os.path.join(os.path.dirname(os.path.abspath(__file__)), "stiction-true-valve.py"))
 oracle = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(oracle)
 

@@ -1278,7 +1278,7 @@ mod tests {
     /// Benchmark case 136: a sticky pressure valve (S 3.9 %, J 2.1 %) whose
     /// controller runs ten times per logged sample. Its break-aways fall
     /// between the samples, so no valve model driven by the logged op beats
-    /// op (`scripts/stiction-oracle.py`: Choudhury's model at the true S and
+    /// op (`scripts/stiction-true-valve.py`: Choudhury's model at the true S and
     /// J reaches LR −98, the true valve 323),
     /// and the reason says why a "no" can be such a valve; the stuck
     /// segments still read it.

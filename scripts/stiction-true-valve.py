@@ -27,7 +27,7 @@ logged op loses their timing.
 
     mkdir -p DIR
     cargo run --release --example stiction_bench -- --dump 0..600 DIR
-    python3 scripts/stiction-oracle.py DIR [--max-samples 3000] [--proportional]
+    python3 scripts/stiction-true-valve.py DIR [--max-samples 3000] [--proportional]
 
 Needs NumPy. Records longer than 6000 samples are block-averaged to about
 3000 rows, as the fit does.
