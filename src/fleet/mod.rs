@@ -1,6 +1,6 @@
 //! Many logs, one job per log: the list of logs ([`manifest`]), what each
 //! job is expected to need and what may be spent ([`memory`]), and the
-//! scheduler that runs the jobs within both ([`schedule`]). The commands
+//! scheduler that runs the jobs within both ([`schedule`](mod@schedule)). The commands
 //! that run over a fleet (`audit`, `oscillation`, `validate`) and the
 //! hive-partitioned findings ([`crate::sink::findings::write_hive`]) are
 //! the CLI's; docs/fleet.md describes the whole.

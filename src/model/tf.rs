@@ -1,7 +1,7 @@
 //! Discrete transfer functions in the backward shift q⁻¹, as values: algebra
 //! (series, parallel, feedback), frequency response and filtering of whole
 //! signals. The stateful sample-by-sample form is a
-//! [`Filter`](crate::model::filter::Filter); [`Tf::filter_state`] gives one.
+//! [`Filter`]; [`Tf::filter_state`] gives one.
 //!
 //! ```text
 //! G(q) = q^{-d} (b0 + b1 q⁻¹ + … + bn q⁻ⁿ) / (1 + a1 q⁻¹ + … + am q⁻ᵐ)

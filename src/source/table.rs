@@ -225,7 +225,7 @@ fn check_parquet_ranges(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Read a CSV log. Under [`no_panic`] like Parquet: no CSV input has made
+/// Read a CSV log. Under `no_panic` like Parquet: no CSV input has made
 /// polars panic in fuzzing so far, but its CSV reader shares the decoders
 /// that did for Parquet, and a panic must never reach the user.
 ///

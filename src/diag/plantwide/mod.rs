@@ -55,7 +55,7 @@ pub struct PlantwideOptions {
     /// Bicoherence and stiction (§3.2.1).
     pub nonlinearity: NonlinearityOptions,
     /// Largest share of a window's samples that may be invalid and bridged
-    /// by straight lines ([`prepare`]); a tag with more is left out of the
+    /// by straight lines (`prepare`); a tag with more is left out of the
     /// window. Default: 0.05.
     pub max_fill: f64,
     /// Peaks are one oscillation when their frequencies differ by at most

@@ -1,13 +1,13 @@
 //! Hammerstein fit: the two-parameter stiction model of Choudhury, Thornhill
 //! & Shah (2005) ([`crate::sim::stiction::Stiction`]) in series with a
-//! low-order linear model with delay ([`super::linear`]), fitted to op → pv
+//! low-order linear model with delay (`linear`), fitted to op → pv
 //! by separable least squares over a coarse-to-fine (S, J) grid (Jelali
 //! 2008), against the best purely linear model of the same family.
 //!
 //! For each candidate (S, J) the valve position v = stiction(op; S, J) is
 //! simulated at the record's own rate (block-averaged like op and pv when
 //! the record is fitted on block means), and the criterion is the one-step
-//! prediction of pv's increments from pv's own past and v's ([`super::arx`];
+//! prediction of pv's increments from pv's own past and v's (`arx`;
 //! its module docs say why not the output error of op → pv in closed loop),
 //! each model at its best delay:
 //!
@@ -28,7 +28,7 @@
 //! (`docs/stiction.md`). The marginal 95 % interval of S (and of J) is the
 //! profile-likelihood set { S : N ln(min_J RSS(S, J) / RSS_min) ≤ χ²₁(0.95) }
 //! read off the grid (research notes §3.7). The output-error fits of
-//! [`super::linear`] still give τ, delay and gain of both models and the
+//! `linear` still give τ, delay and gain of both models and the
 //! drawn series.
 //!
 //! # References

@@ -20,7 +20,7 @@
 //!    for fast loops ([`stuck`]), and for regularly oscillating loops
 //!    [`Method::HorchCcf`] (self-regulating), [`Method::HorchIntegrating`]
 //!    and [`Method::CurveFit`] ([`shape`]);
-//! 4. [`combine`]: graded votes, likelihood ratios calibrated on the
+//! 4. `combine`: graded votes, likelihood ratios calibrated on the
 //!    simulated benchmark ([`crate::sim::stiction_bench`]).
 //!
 //! Every threshold and how it was calibrated: `docs/stiction.md`.
