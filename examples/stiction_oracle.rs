@@ -6,17 +6,20 @@
 //! what any method reading the logged records could reach on these pairs.
 //!
 //! ```text
-//! cargo run --release --example stiction_oracle [-- --cases 0..600] [--csv FILE]
+//! cargo run --release --example stiction_oracle [-- --cases 0..600] [--fit-valve] [--csv FILE]
 //! ```
 //!
 //! Per case (with `--csv`): the ratio on the sticky record and on its twin,
 //! reading every measurement the controller saw (`all`) or only the logged
-//! snapshots (`logged`).
+//! snapshots (`logged`). With `--fit-valve` (about a minute), also the
+//! oracle that knows the process but not the valve: the largest ratio over
+//! a grid of S and J (`fitted`), a generalised likelihood ratio whose
+//! threshold is no longer 0.
 
 use std::io::Write;
 
-use forensics::sim::stiction_bench::{Case, SIZE, Valve};
-use forensics::sim::stiction_oracle::{TwinRatios, twin_ratios};
+use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate_traced};
+use forensics::sim::stiction_oracle::{TwinRatios, log_likelihood_ratio, twin_ratios};
 use rayon::prelude::*;
 
 struct Pair {
@@ -24,12 +27,36 @@ struct Pair {
     /// (sticky, twin) at every step, then at the logged snapshots only.
     all: (f64, f64),
     logged: (f64, f64),
+    /// (sticky, twin), every step, the valve's S and J fitted on a grid
+    /// (the process still known): the largest ratio over the grid.
+    fitted: (f64, f64),
+}
+
+/// The grid of `--fit-valve`: S from 0.3 % to 12 % in steps of 1.08×, J/S
+/// in thirds (the Hammerstein fit's coarse grid, over the benchmark's
+/// range of S), Choudhury's valve starting at rest at op0 as the simulator's.
+fn fitted_valve(case: &Case) -> (f64, f64) {
+    let (_, tr) = simulate_traced(case, true);
+    let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
+    let (_, tr0) = simulate_traced(&free, true);
+    let steps = ((12.0f64 / 0.3).ln() / 1.08f64.ln()).ceil() as i32;
+    let mut best = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for k in 0..=steps {
+        let s = 0.3 * 1.08f64.powi(k);
+        for jr in [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0] {
+            let v = Valve::Stiction { s, j: jr * s };
+            best.0 = best.0.max(log_likelihood_ratio(case, v, &tr, false));
+            best.1 = best.1.max(log_likelihood_ratio(&free, v, &tr0, false));
+        }
+    }
+    best
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mut range = 0..SIZE;
     let mut csv = None;
+    let mut fit_valve = false;
     let mut i = 1;
     while i < args.len() {
         match args[i].as_str() {
@@ -38,6 +65,7 @@ fn main() {
                 range = a.parse().unwrap()..b.parse().unwrap();
                 i += 1;
             }
+            "--fit-valve" => fit_valve = true,
             "--csv" => {
                 csv = Some(args[i + 1].clone());
                 i += 1;
@@ -52,12 +80,17 @@ fn main() {
         .filter(|c| c.sticky)
         .map(|case| {
             let TwinRatios { all, logged } = twin_ratios(&case);
-            Pair { case, all, logged }
+            let fitted = if fit_valve { fitted_valve(&case) } else { (f64::NAN, f64::NAN) };
+            Pair { case, all, logged, fitted }
         })
         .collect();
     if let Some(path) = csv {
         let mut f = std::fs::File::create(&path).unwrap();
-        writeln!(f, "id,confounder,kind,integrating,substeps,samples,s,j,all_sticky,all_twin,logged_sticky,logged_twin").unwrap();
+        writeln!(
+            f,
+            "id,confounder,kind,integrating,substeps,samples,s,j,all_sticky,all_twin,logged_sticky,logged_twin,fitted_sticky,fitted_twin"
+        )
+        .unwrap();
         for p in &pairs {
             let (s, j) = match p.case.valve {
                 Valve::Stiction { s, j } => (s, j),
@@ -67,8 +100,19 @@ fn main() {
             let c = &p.case;
             writeln!(
                 f,
-                "{},{:?},{:?},{},{},{},{s:.3},{j:.3},{:.3},{:.3},{:.3},{:.3}",
-                c.id, c.confounder, c.kind, c.integrating, c.substeps, c.samples, p.all.0, p.all.1, p.logged.0, p.logged.1
+                "{},{:?},{:?},{},{},{},{s:.3},{j:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+                c.id,
+                c.confounder,
+                c.kind,
+                c.integrating,
+                c.substeps,
+                c.samples,
+                p.all.0,
+                p.all.1,
+                p.logged.0,
+                p.logged.1,
+                p.fitted.0,
+                p.fitted.1
             )
             .unwrap();
         }
@@ -80,7 +124,14 @@ fn main() {
             return;
         }
         println!("{label}: {} pairs", part.len());
-        for (what, get) in [("every step", (|p: &Pair| p.all) as fn(&Pair) -> (f64, f64)), ("logged only", |p: &Pair| p.logged)] {
+        for (what, get) in [
+            ("every step", (|p: &Pair| p.all) as fn(&Pair) -> (f64, f64)),
+            ("logged only", |p: &Pair| p.logged),
+            ("valve fitted", |p: &Pair| p.fitted),
+        ] {
+            if part.iter().any(|p| get(p).0.is_nan()) {
+                continue;
+            }
             let v: Vec<(f64, f64)> = part.iter().map(|p| get(p)).collect();
             let at = |th: f64| {
                 let tp = v.iter().filter(|x| x.0 > th).count() as f64;
