@@ -15,7 +15,7 @@ use std::io::Write;
 use std::time::Instant;
 
 use forensics::diag::stiction::{Level, Likelihood, Method, MethodVerdict, StictionOptions, assess};
-use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate};
+use forensics::sim::stiction_bench::{Case, SIZE, simulate};
 use rayon::prelude::*;
 
 struct Row {
@@ -95,7 +95,7 @@ fn main() {
         rows.par_iter()
             .filter(|r| r.case.sticky)
             .map(|r| {
-                let free = Case { sticky: false, valve: Valve::Linear, ..r.case.clone() };
+                let free = r.case.free_twin();
                 let rec = simulate(&free);
                 let input = if with_kind { rec.input_with_kind() } else { rec.input() };
                 (r.case.id, r.verdict.flags_stiction(), assess(&input, &o).verdict.flags_stiction())

@@ -37,7 +37,7 @@ struct Pair {
 /// range of S), Choudhury's valve starting at rest at op0 as the simulator's.
 fn fitted_valve(case: &Case) -> (f64, f64) {
     let (_, tr) = simulate_traced(case, true);
-    let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
+    let free = case.free_twin();
     let (_, tr0) = simulate_traced(&free, true);
     let steps = ((12.0f64 / 0.3).ln() / 1.08f64.ln()).ceil() as i32;
     let mut best = (f64::NEG_INFINITY, f64::NEG_INFINITY);

@@ -551,6 +551,12 @@ impl Case {
         self.gain.abs() * if self.integrating { 20.0 } else { 1.0 }
     }
 
+    /// The same loop (seed, noise, confounders) with a linear valve: the
+    /// free twin of a sticky case.
+    pub fn free_twin(&self) -> Case {
+        Case { sticky: false, valve: Valve::Linear, ..self.clone() }
+    }
+
     /// A plain sticky flow loop (for examples and doctests).
     pub fn example_sticky_flow(seed: u64) -> Case {
         Case {

@@ -41,7 +41,7 @@ pub struct TwinRatios {
 /// ([`log_likelihood_ratio`]).
 pub fn twin_ratios(c: &Case) -> TwinRatios {
     let (_, tr) = simulate_traced(c, true);
-    let free = Case { sticky: false, valve: Valve::Linear, ..c.clone() };
+    let free = c.free_twin();
     let (_, tr0) = simulate_traced(&free, true);
     let judge = |logged: bool| (log_likelihood_ratio(c, c.valve, &tr, logged), log_likelihood_ratio(&free, c.valve, &tr0, logged));
     TwinRatios { all: judge(false), logged: judge(true) }
@@ -152,7 +152,7 @@ mod tests {
     fn oracle_separates_a_sticky_valve_from_its_free_twin() {
         let c = Case::example_sticky_flow(1);
         let (_, tr) = simulate_traced(&c, true);
-        let free = Case { sticky: false, valve: Valve::Linear, ..c.clone() };
+        let free = c.free_twin();
         let (_, tr0) = simulate_traced(&free, true);
         let sticky = log_likelihood_ratio(&c, c.valve, &tr, false);
         let twin = log_likelihood_ratio(&free, c.valve, &tr0, false);

@@ -160,9 +160,8 @@ fn every_real_loop_is_judged() {
 /// by 3 % still is.
 #[test]
 fn a_significant_but_tiny_band_is_not_stiction() {
-    use forensics::sim::stiction_bench::Valve;
     let sticky = Case { samples: 10_000, ..Case::example_sticky_flow(7) };
-    let free = Case { sticky: false, valve: Valve::Linear, ..sticky.clone() };
+    let free = sticky.free_twin();
     let o = StictionOptions::default();
     let a = assess(&simulate(&free).input(), &o);
     let h = a.method(Method::Hammerstein).expect("the fit ran");
@@ -193,7 +192,7 @@ fn slow_sticky_loops_are_read_at_the_valves_own_delay() {
         assert!(a.verdict.flags_stiction(), "case {id}: {:?}: {}", a.verdict, a.reasoning.join(" "));
         let fitted = a.s_pct.expect("S estimated").value;
         assert!((fitted - s).abs() < 0.3 * s, "case {id}: S {fitted:.2} against {s:.2}");
-        let free = Case { sticky: false, valve: Valve::Linear, ..case.clone() };
+        let free = case.free_twin();
         let b = assess(&simulate(&free).input(), &o);
         assert!(!b.verdict.flags_stiction(), "case {id}, free: {:?}: {}", b.verdict, b.reasoning.join(" "));
     }
