@@ -542,6 +542,11 @@ pub struct Plant {
 }
 
 impl PlantFile {
+    /// The `range` the file gives `tag` (`[tags.NAME]`), if any.
+    pub fn tag_range(&self, tag: &str) -> Option<[f64; 2]> {
+        self.tags.get(tag).and_then(|m| m.range)
+    }
+
     /// The tags that are states, written when someone changes them: each
     /// loop's mode and set point, each MPC's status and limit tags. The grid
     /// holds them across their holes ([`crate::frame::AlignOptions::state_tags`]).

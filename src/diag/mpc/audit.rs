@@ -127,10 +127,6 @@ fn limit<'a>(frame: &'a TagFrame, l: &Option<Limit>, key: &str) -> Result<LimitS
     })
 }
 
-fn tag_range(plant: &Plant, tag: &str) -> Option<[f64; 2]> {
-    plant.file.tags.get(tag).and_then(|m| m.range)
-}
-
 /// An application's signals, resolved once.
 struct AppSignals<'a> {
     on: Vec<bool>,
@@ -167,7 +163,7 @@ fn resolve<'a>(frame: &'a TagFrame, plant: &Plant, a: usize, app: &MpcApp) -> Re
             lp: Some(lp),
             high: limit(frame, &mv.high, &format!("{key}.high"))?,
             low: limit(frame, &mv.low, &format!("{key}.low"))?,
-            tag_range: tag_range(plant, &mv.sp),
+            tag_range: plant.file.tag_range(&mv.sp),
         });
     }
     let mut cvs = Vec::new();
@@ -178,11 +174,11 @@ fn resolve<'a>(frame: &'a TagFrame, plant: &Plant, a: usize, app: &MpcApp) -> Re
             lp: cv.lp_target.as_deref().map(|t| signal(frame, t, &format!("{key}.lp_target"))).transpose()?,
             high: limit(frame, &cv.high, &format!("{key}.high"))?,
             low: limit(frame, &cv.low, &format!("{key}.low"))?,
-            tag_range: tag_range(plant, &cv.pv),
+            tag_range: plant.file.tag_range(&cv.pv),
         });
     }
     let ffs = app.ff.iter().enumerate().map(|(i, f)| signal(frame, &f.tag, &format!("mpc[{a}].ff[{i}].tag"))).collect::<Result<_>>()?;
-    let ff_ranges = app.ff.iter().map(|f| tag_range(plant, &f.tag).map(|[l, h]| h - l).filter(|r| *r > 0.0)).collect();
+    let ff_ranges = app.ff.iter().map(|f| plant.file.tag_range(&f.tag).map(|[l, h]| h - l).filter(|r| *r > 0.0)).collect();
     Ok(AppSignals { on, known, mvs, cvs, ffs, ff_ranges })
 }
 
@@ -606,13 +602,16 @@ fn regulatory_layer(frame: &TagFrame, plant: &Plant, o: &AuditOptions, report: &
                 .map(|series| crate::diag::stiction::assess(&series.input(), &crate::diag::stiction::StictionOptions::default()));
         // op's range: the plant file's, else the one the assessment read op
         // on (its unit's, or a fraction of travel), else 0–100.
-        let op_range = l.op.as_deref().and_then(|t| tag_range(plant, t)).or_else(|| valve.as_ref().and_then(|a| a.op_scale.travel_range()));
+        let op_range = crate::diag::stiction::OpScale::drawing_range(
+            valve.as_ref().map(|a| &a.op_scale),
+            l.op.as_deref().and_then(|t| plant.file.tag_range(t)),
+        );
         let signals = LoopSignals {
             pv,
             sp: l.sp.as_deref().and_then(sig),
             op: l.op.as_deref().and_then(sig),
             mode: l.mode.as_deref().and_then(sig).map(|m| (m, [l.mode_codes.manual, l.mode_codes.auto, l.mode_codes.cascade])),
-            pv_range: tag_range(plant, &l.pv).map(|[a, b]| b - a).filter(|r| *r > 0.0),
+            pv_range: plant.file.tag_range(&l.pv).map(|[a, b]| b - a).filter(|r| *r > 0.0),
             op_range: op_range.map_or(100.0, |[a, b]| b - a).max(f64::MIN_POSITIVE),
         };
         let mut k = regulatory::kpis(&l.name, l.unit.as_deref(), under, &signals, 0..frame.len, period_s, &o.regulatory);

@@ -626,11 +626,11 @@ fn analyse_loops(
                     // The range the assessment read op on (the plant file's,
                     // else its unit's or the data's: a fraction, 4–20 mA), so
                     // the ellipse's width is on the same scale as S.
-                    let op_range =
-                        l.op.as_deref()
-                            .and_then(|t| plant.file.tags.get(t))
-                            .and_then(|m| m.range)
-                            .unwrap_or_else(|| rep.stiction.as_ref().and_then(|a| a.op_scale.travel_range()).unwrap_or([0.0, 100.0]));
+                    let op_range = stiction::OpScale::drawing_range(
+                        rep.stiction.as_ref().map(|a| &a.op_scale),
+                        l.op.as_deref().and_then(|t| plant.file.tag_range(t)),
+                    )
+                    .unwrap_or([0.0, 100.0]);
                     let mut why_op = None;
                     let op = op.unwrap_or_else(|e| {
                         why_op = Some(e);

@@ -98,6 +98,13 @@ impl OpScale {
     pub fn travel_range(&self) -> Option<[f64; 2]> {
         self.range.filter(|_| !self.outside)
     }
+
+    /// op's range for a drawing or a width on S's scale: the plant file's
+    /// `file_range` for the op tag, else the one the assessment read op on
+    /// (its unit's, or the data's), where it has one.
+    pub fn drawing_range(scale: Option<&OpScale>, file_range: Option<[f64; 2]>) -> Option<[f64; 2]> {
+        file_range.or_else(|| scale.and_then(OpScale::travel_range))
+    }
 }
 
 /// The prepared record.

@@ -88,7 +88,7 @@ impl LoopSeries {
             op,
             sp,
             auto,
-            op_range: plant.file.tags.get(op_tag).and_then(|m| m.range),
+            op_range: plant.file.tag_range(op_tag),
             op_unit: plant.file.tags.get(op_tag).and_then(|m| m.unit.clone()),
             held,
             period_s: frame.period_ns as f64 * 1e-9,

@@ -76,7 +76,7 @@ pub(super) fn plan(frame: &TagFrame, plant: Option<&Plant>) -> Plan {
     };
     if let Some(plant) = plant {
         let file = &plant.file;
-        let range = |tag: &str| file.tags.get(tag).and_then(|m| m.range);
+        let range = |tag: &str| file.tag_range(tag);
         for l in &file.loops {
             let unit = l.unit.as_deref();
             let mut pv_view = vec![role::PV.to_string()];
