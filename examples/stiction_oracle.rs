@@ -18,8 +18,8 @@
 
 use std::io::Write;
 
-use forensics::sim::stiction_bench::{Case, SIZE, Valve, simulate_traced};
-use forensics::sim::stiction_oracle::{TwinRatios, log_likelihood_ratio, twin_ratios};
+use forensics::sim::stiction_bench::{Case, SIZE, Valve};
+use forensics::sim::stiction_oracle::Twins;
 use rayon::prelude::*;
 
 struct Pair {
@@ -35,18 +35,14 @@ struct Pair {
 /// The grid of `--fit-valve`: S from 0.3 % to 12 % in steps of 1.08×, J/S
 /// in thirds (the Hammerstein fit's coarse grid, over the benchmark's
 /// range of S), Choudhury's valve starting at rest at op0 as the simulator's.
-fn fitted_valve(case: &Case) -> (f64, f64) {
-    let (_, tr) = simulate_traced(case, true);
-    let free = case.free_twin();
-    let (_, tr0) = simulate_traced(&free, true);
+fn fitted_valve(twins: &Twins) -> (f64, f64) {
     let steps = ((12.0f64 / 0.3).ln() / 1.08f64.ln()).ceil() as i32;
     let mut best = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for k in 0..=steps {
         let s = 0.3 * 1.08f64.powi(k);
         for jr in [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0] {
-            let v = Valve::Stiction { s, j: jr * s };
-            best.0 = best.0.max(log_likelihood_ratio(case, v, &tr, false));
-            best.1 = best.1.max(log_likelihood_ratio(&free, v, &tr0, false));
+            let (sticky, twin) = twins.ratios(Valve::Stiction { s, j: jr * s }, false);
+            best = (best.0.max(sticky), best.1.max(twin));
         }
     }
     best
@@ -79,8 +75,9 @@ fn main() {
         .map(Case::generate)
         .filter(|c| c.sticky)
         .map(|case| {
-            let TwinRatios { all, logged } = twin_ratios(&case);
-            let fitted = if fit_valve { fitted_valve(&case) } else { (f64::NAN, f64::NAN) };
+            let twins = Twins::simulate(&case);
+            let (all, logged) = (twins.ratios(case.valve, false), twins.ratios(case.valve, true));
+            let fitted = if fit_valve { fitted_valve(&twins) } else { (f64::NAN, f64::NAN) };
             Pair { case, all, logged, fitted }
         })
         .collect();

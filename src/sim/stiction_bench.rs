@@ -658,6 +658,9 @@ pub struct Trace {
     pub start: usize,
 }
 
+/// pv at rest (the set point's start and the process's operating point).
+const PV0: f64 = 50.0;
+
 /// The process of a case at the simulation step: the valve's delay line,
 /// the lags and the integrator, without the load (shared by [`simulate`] and
 /// the oracle, which runs it on a hypothesised valve position).
@@ -666,7 +669,6 @@ pub(crate) struct Plant {
     a1: f64,
     a2: f64,
     h: f64,
-    pv0: f64,
     v_bal: f64,
     integrating: bool,
     tau2: bool,
@@ -687,7 +689,6 @@ impl Plant {
             a1: (-h / c.tau1.max(1e-3)).exp(),
             a2: if c.tau2 > 0.0 { (-h / c.tau2).exp() } else { 0.0 },
             h,
-            pv0: 50.0,
             v_bal: 0.0,
             integrating: c.integrating,
             tau2: c.tau2 > 0.0,
@@ -696,7 +697,7 @@ impl Plant {
             vbuf: vec![op0; delay + 1],
             x1: 0.0,
             x2: 0.0,
-            level: 50.0,
+            level: PV0,
         };
         p.v_bal = p.charac(op0);
         p
@@ -719,7 +720,7 @@ impl Plant {
         } else {
             self.x1 = self.a1 * self.x1 + (1.0 - self.a1) * self.k * u;
             self.x2 = if self.tau2 { self.a2 * self.x2 + (1.0 - self.a2) * self.x1 } else { self.x1 };
-            self.pv0 + self.x2 + self.k * dist
+            PV0 + self.x2 + self.k * dist
         }
     }
 
@@ -737,7 +738,6 @@ pub fn simulate_traced(c: &Case, trace: bool) -> (Record, Trace) {
     let burn = (400.0 + 20.0 * (c.tau1 + c.tau2 + c.dead)).min(4000.0) as usize;
     let total = (burn + c.samples) * m;
     let op0 = if c.faults.saturate { 88.0 } else { rng.random_range(25.0..75.0) };
-    let pv0 = 50.0;
     let (kc, ti) = c.controller();
     let kc = kc * c.gain.signum();
     let mut valve = ValveSim::new(c.valve, op0);
@@ -747,7 +747,7 @@ pub fn simulate_traced(c: &Case, trace: bool) -> (Record, Trace) {
     let mut load = 0.0;
     let unit = c.unit();
     let noise_sd = c.noise * unit;
-    let mut sp_target = pv0;
+    let mut sp_target = PV0;
     let mut cascade = 0.0;
     // Set-point step times (logged samples from the start of the record).
     let steps: Vec<(usize, f64)> = match c.setpoint {
@@ -770,7 +770,7 @@ pub fn simulate_traced(c: &Case, trace: bool) -> (Record, Trace) {
         let a = (s * c.samples as f64) as usize + burn;
         (a, a + (l * c.samples as f64).max(20.0) as usize, tag)
     });
-    let mut frozen_value = pv0;
+    let mut frozen_value = PV0;
     let mut out = Record {
         pv: Vec::with_capacity(c.samples),
         op: Vec::with_capacity(c.samples),
@@ -825,7 +825,7 @@ pub fn simulate_traced(c: &Case, trace: bool) -> (Record, Trace) {
             }
             if let SetPoint::Cascade { sd } = c.setpoint {
                 cascade = 0.97 * cascade + sd * unit * rng.sample::<f64, _>(rand_distr::StandardNormal);
-                sp_target = pv0 + cascade * 10.0;
+                sp_target = PV0 + cascade * 10.0;
             }
         }
         if let (SetPoint::Ramps { length, .. }, Some(r)) = (c.setpoint, rec)

@@ -37,14 +37,39 @@ pub struct TwinRatios {
     pub logged: (f64, f64),
 }
 
-/// Simulates the sticky case `c` and its free twin and judges both
-/// ([`log_likelihood_ratio`]).
+/// A sticky case and its free twin, simulated once and judged under any
+/// sticky hypothesis.
+pub struct Twins<'a> {
+    case: &'a Case,
+    free: Case,
+    sticky: Trace,
+    twin: Trace,
+}
+
+impl<'a> Twins<'a> {
+    /// Simulates the sticky case `case` and its free twin.
+    pub fn simulate(case: &'a Case) -> Twins<'a> {
+        let free = case.free_twin();
+        let (_, sticky) = simulate_traced(case, true);
+        let (_, twin) = simulate_traced(&free, true);
+        Twins { case, free, sticky, twin }
+    }
+
+    /// ([`log_likelihood_ratio`] on the sticky record, on the twin) with
+    /// `valve` as the sticky hypothesis.
+    pub fn ratios(&self, valve: Valve, logged_only: bool) -> (f64, f64) {
+        (
+            log_likelihood_ratio(self.case, valve, &self.sticky, logged_only),
+            log_likelihood_ratio(&self.free, valve, &self.twin, logged_only),
+        )
+    }
+}
+
+/// Simulates the sticky case `c` and its free twin and judges both under
+/// the case's own valve.
 pub fn twin_ratios(c: &Case) -> TwinRatios {
-    let (_, tr) = simulate_traced(c, true);
-    let free = c.free_twin();
-    let (_, tr0) = simulate_traced(&free, true);
-    let judge = |logged: bool| (log_likelihood_ratio(c, c.valve, &tr, logged), log_likelihood_ratio(&free, c.valve, &tr0, logged));
-    TwinRatios { all: judge(false), logged: judge(true) }
+    let t = Twins::simulate(c);
+    TwinRatios { all: t.ratios(c.valve, false), logged: t.ratios(c.valve, true) }
 }
 
 /// The oracle's log likelihood ratio, ln p(meas | sticky) − ln p(meas |
@@ -151,14 +176,11 @@ mod tests {
     #[test]
     fn oracle_separates_a_sticky_valve_from_its_free_twin() {
         let c = Case::example_sticky_flow(1);
-        let (_, tr) = simulate_traced(&c, true);
-        let free = c.free_twin();
-        let (_, tr0) = simulate_traced(&free, true);
-        let sticky = log_likelihood_ratio(&c, c.valve, &tr, false);
-        let twin = log_likelihood_ratio(&free, c.valve, &tr0, false);
+        let t = Twins::simulate(&c);
+        let (sticky, twin) = t.ratios(c.valve, false);
         assert!(sticky > 50.0 && twin < -50.0, "{sticky} {twin}");
         // Its own valve under the wrong label: the ratio of a free valve
         // against itself is 0.
-        assert_eq!(log_likelihood_ratio(&free, Valve::Linear, &tr0, true), 0.0);
+        assert_eq!(t.ratios(Valve::Linear, true).1, 0.0);
     }
 }
